@@ -1,0 +1,55 @@
+"""Dense reference evaluation of Prop. 1: the paper's coupled rows ``eqn:ELwm`` solved as one linear system.
+
+Kept readable rather than fast (NumPy, O(n^3)); it is the referee for :mod:`cablequad.dynamics.fast`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry import hat
+from ..params import Params
+from ..state import State
+
+
+def system_matrix(state: State, params: Params) -> np.ndarray:
+    """Left-hand matrix of ``eqn:ELwm`` acting on ``[ddx; domega_1; ...; domega_n]``, shape (3n+3, 3n+3)."""
+    n = params.n
+    M0, Mij, M00 = params.M0, params.Mlinks, params.M00
+    qh = [hat(q) for q in state.q]
+    A = np.zeros((3 + 3 * n, 3 + 3 * n))
+    A[0:3, 0:3] = M00 * np.eye(3)
+    for j in range(n):
+        A[0:3, 3 + 3 * j:6 + 3 * j] = -M0[j] * qh[j]
+    for i in range(n):
+        r = slice(3 + 3 * i, 6 + 3 * i)
+        A[r, 0:3] = M0[i] * qh[i]
+        for j in range(n):
+            c = slice(3 + 3 * j, 6 + 3 * j)
+            A[r, c] = Mij[i, i] * np.eye(3) if i == j else -Mij[i, j] * qh[i] @ qh[j]
+    return A
+
+
+def accelerations_dense(t: float, state: State, inputs, params: Params):
+    """``(ddx, dOmega, domega (n,3))`` from ``eqn:ELwm`` and ``eqn:Wdot`` by a dense solve.
+
+    ``omega_i`` is first projected onto the tangent plane of ``q_i`` (the model's domain is ``omega_i . q_i = 0``).
+    """
+    f, M = inputs
+    n = params.n
+    g, e3 = params.gravity, np.array([0.0, 0.0, 1.0])
+    M0, Mij, M00 = params.M0, params.Mlinks, params.M00
+    q = state.q
+    w = state.omega - np.sum(state.omega * q, axis=1)[:, None] * q
+    w2 = np.sum(w * w, axis=1)
+    tail = params.tail_masses
+    rhs = np.zeros(3 + 3 * n)
+    rhs[0:3] = (M0 * w2) @ q - f * state.R @ e3 + M00 * g * e3 + params.force_disturbance
+    for i in range(n):
+        s = sum(Mij[i, j] * w2[j] * np.cross(q[i], q[j]) for j in range(n) if j != i)
+        rhs[3 + 3 * i:6 + 3 * i] = s + tail[i] * g * params.link_lengths[i] * np.cross(q[i], e3)
+    sol = np.linalg.solve(system_matrix(state, params), rhs)
+    J = params.inertia
+    Om = state.Omega
+    Wdot = np.linalg.solve(J, np.asarray(M, float) + params.moment_disturbance - np.cross(Om, J @ Om))
+    return sol[0:3], Wdot, sol[3:].reshape(n, 3)

@@ -1,0 +1,192 @@
+"""Geometry of SO(3) and S^2: hat/vee, exponential and logarithm, their Jacobians, retractions.
+
+Everything here is compiled with Numba (``njit(cache=True)``) so that the dynamics, the integrator and the
+controllers call it in their hot loops; every function is also callable from Python with NumPy arrays.
+
+Conventions (paper, Sec. 2):
+- ``hat(x) @ y == cross(x, y)``; ``vee`` is its inverse (``eqn:Rdot`` uses ``R hat(Omega)``).
+- Attitude kinematics ``dR/dt = R hat(Omega)`` with ``Omega`` in the body frame (``eqn:Rdot``).
+- Link kinematics ``dq/dt = omega x q`` with ``omega`` in the inertial frame (``eqn:qidot``).
+
+Jacobians of the exponential (used by the Lie-group integrator):
+- ``R(t) = R0 exp(hat(theta(t)))`` solves ``dR/dt = R hat(Omega)`` iff ``dtheta/dt = Jr(theta)^-1 Omega``;
+- ``q(t) = exp(hat(phi(t))) q0`` solves ``dq/dt = omega x q`` iff ``dphi/dt = Jl(phi)^-1 omega``
+  (up to the component of ``omega`` along ``q``, which does not move ``q``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# Below this angle (rad) the trigonometric coefficients are evaluated by their Taylor series: at 1e-3 the
+# first neglected term is ~1e-19 relative, while the closed form would lose ~1e-10 to cancellation.
+_SMALL_ANGLE = 1e-3
+
+
+@njit(cache=True)
+def cross(a, b):
+    """Cross product of two 3-vectors (no allocation beyond the result)."""
+    out = np.empty(3)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
+
+
+@njit(cache=True)
+def dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True)
+def hat(x):
+    """Hat map R^3 -> so(3), ``hat(x) y = x x y`` (paper eqn. after ``eqn:qidot``)."""
+    out = np.zeros((3, 3))
+    out[0, 1] = -x[2]
+    out[0, 2] = x[1]
+    out[1, 0] = x[2]
+    out[1, 2] = -x[0]
+    out[2, 0] = -x[1]
+    out[2, 1] = x[0]
+    return out
+
+
+@njit(cache=True)
+def vee(X):
+    """Vee map so(3) -> R^3, inverse of :func:`hat` (reads the skew part of ``X``)."""
+    out = np.empty(3)
+    out[0] = 0.5 * (X[2, 1] - X[1, 2])
+    out[1] = 0.5 * (X[0, 2] - X[2, 0])
+    out[2] = 0.5 * (X[1, 0] - X[0, 1])
+    return out
+
+
+@njit(cache=True)
+def _rodrigues_coefficients(theta):
+    """Return (sin t / t, (1 - cos t) / t^2) without cancellation."""
+    if theta < _SMALL_ANGLE:
+        t2 = theta * theta
+        return 1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0
+    s = np.sin(0.5 * theta)
+    return np.sin(theta) / theta, 2.0 * s * s / (theta * theta)
+
+
+@njit(cache=True)
+def so3_exp(w):
+    """Exponential map so(3) -> SO(3): ``exp(hat(w))`` by Rodrigues' formula."""
+    theta = np.sqrt(dot3(w, w))
+    a, b = _rodrigues_coefficients(theta)
+    W = hat(w)
+    return np.eye(3) + a * W + b * (W @ W)
+
+
+@njit(cache=True)
+def so3_log(R):
+    """Logarithm SO(3) -> R^3 with ``so3_exp(so3_log(R)) == R``; angle in [0, pi].
+
+    Near ``pi`` the axis is read from the symmetric part of ``R`` (the skew part vanishes there).
+    """
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    c = min(1.0, max(-1.0, c))
+    theta = np.arccos(c)
+    skew = np.empty(3)
+    skew[0] = R[2, 1] - R[1, 2]
+    skew[1] = R[0, 2] - R[2, 0]
+    skew[2] = R[1, 0] - R[0, 1]
+    if theta < _SMALL_ANGLE:
+        # theta / (2 sin theta) = 1/2 + theta^2/12 + 7 theta^4/720
+        t2 = theta * theta
+        return (0.5 + t2 / 12.0 + 7.0 * t2 * t2 / 720.0) * skew
+    if theta < np.pi - 1e-4:
+        return (theta / (2.0 * np.sin(theta))) * skew
+    # Near pi: R ~ 2 a a^T - I. Take the best-conditioned column of (R + I)/2 = a a^T.
+    B = 0.5 * (R + np.eye(3))
+    k = 0
+    if B[1, 1] > B[k, k]:
+        k = 1
+    if B[2, 2] > B[k, k]:
+        k = 2
+    axis = B[:, k] / np.sqrt(max(B[k, k], 1e-300))
+    axis = axis / np.sqrt(dot3(axis, axis))
+    # Fix the sign of the axis with the (small) skew part, which is 2 sin(theta) a.
+    if dot3(axis, skew) < 0.0:
+        axis = -axis
+    # Refine the angle from both parts: sin from the skew part, cos from the trace.
+    s = 0.5 * dot3(axis, skew)
+    theta = np.arctan2(s, c)
+    return theta * axis
+
+
+@njit(cache=True)
+def _dexpinv_coefficient(theta):
+    """``1/t^2 - (1 + cos t) / (2 t sin t)``, the hat^2 coefficient of Jr^-1 and Jl^-1."""
+    if theta < _SMALL_ANGLE:
+        t2 = theta * theta
+        return 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+    return 1.0 / (theta * theta) - (1.0 + np.cos(theta)) / (2.0 * theta * np.sin(theta))
+
+
+@njit(cache=True)
+def dexpinv_right(theta, v):
+    """``Jr(theta)^-1 v = v + 1/2 theta x v + c(theta) theta x (theta x v)`` (valid for |theta| < pi)."""
+    t = np.sqrt(dot3(theta, theta))
+    c = _dexpinv_coefficient(t)
+    tv = cross(theta, v)
+    return v + 0.5 * tv + c * cross(theta, tv)
+
+
+@njit(cache=True)
+def dexpinv_left(phi, v):
+    """``Jl(phi)^-1 v = v - 1/2 phi x v + c(phi) phi x (phi x v)`` (valid for |phi| < pi)."""
+    t = np.sqrt(dot3(phi, phi))
+    c = _dexpinv_coefficient(t)
+    pv = cross(phi, v)
+    return v - 0.5 * pv + c * cross(phi, pv)
+
+
+@njit(cache=True)
+def rotate(w, q):
+    """``exp(hat(w)) q`` without forming the matrix (Rodrigues on a vector): the S^2 retraction."""
+    theta = np.sqrt(dot3(w, w))
+    a, b = _rodrigues_coefficients(theta)
+    wq = cross(w, q)
+    return q + a * wq + b * cross(w, wq)
+
+
+@njit(cache=True)
+def tangent_part(q, w):
+    """Projection of ``w`` onto the tangent plane of S^2 at unit ``q``: ``w - (q . w) q`` = ``-hat(q)^2 w``."""
+    return w - dot3(q, w) * q
+
+
+@njit(cache=True)
+def normalize(q):
+    return q / np.sqrt(dot3(q, q))
+
+
+@njit(cache=True)
+def reorthonormalize(R):
+    """One Newton step of the polar decomposition, ``R (3I - R^T R) / 2``.
+
+    For ``R`` within round-off of SO(3) this removes the accumulated round-off (quadratic convergence),
+    so it changes ``R`` by O(|R^T R - I|) only: it never alters the integrator's order.
+    """
+    return 0.5 * R @ (3.0 * np.eye(3) - R.T @ R)
+
+
+@njit(cache=True)
+def sat(sigma, y):
+    """Element-wise saturation ``sat_sigma`` of the paper (Sec. 4.1) onto [-sigma, sigma]."""
+    out = np.empty_like(y)
+    for i in range(y.shape[0]):
+        out[i] = min(sigma, max(-sigma, y[i]))
+    return out
+
+
+def is_rotation(R, tol: float = 1e-9) -> bool:
+    """True when ``R`` is a 3x3 rotation matrix to within ``tol`` (orthogonality and det = +1)."""
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        return False
+    return bool(np.max(np.abs(R.T @ R - np.eye(3))) <= tol and abs(np.linalg.det(R) - 1.0) <= tol)

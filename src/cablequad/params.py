@@ -1,0 +1,97 @@
+"""Physical parameters of the quadrotor and the cable, and the inertia coefficients of ``eqn:Mij``.
+
+Frames and units (paper, Sec. 2): inertial frame with e3 pointing down (along gravity); SI units throughout.
+The cable is n serial massless rigid links; the mass of link i is concentrated at its outboard end, so
+``link_masses[-1]`` is the payload.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _frozen_array(a, shape=None) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    if shape is not None:
+        out = out.reshape(shape)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class Params:
+    """Parameters of the model of Prop. 1.
+
+    Attributes:
+        mass: quadrotor mass m, kg.
+        inertia: quadrotor inertia J about its mass centre, body frame, kg m^2 (3x3 SPD).
+        link_masses: point masses m_i at the outboard end of each link, kg, shape (n,).
+        link_lengths: link lengths l_i, m, shape (n,).
+        gravity: g, m/s^2, acting along +e3.
+        force_disturbance: Delta_x, N, inertial frame, acting on the quadrotor (``eqn:xddot``).
+        moment_disturbance: Delta_R, N m, body frame (``eqn:Wdot``).
+    """
+
+    mass: float
+    inertia: np.ndarray
+    link_masses: np.ndarray
+    link_lengths: np.ndarray
+    gravity: float = 9.81
+    force_disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    moment_disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self):
+        J = np.asarray(self.inertia, dtype=float)
+        if J.shape == (3,):
+            J = np.diag(J)
+        object.__setattr__(self, "mass", float(self.mass))
+        object.__setattr__(self, "gravity", float(self.gravity))
+        object.__setattr__(self, "inertia", _frozen_array(J, (3, 3)))
+        object.__setattr__(self, "link_masses", _frozen_array(self.link_masses).ravel())
+        object.__setattr__(self, "link_lengths", _frozen_array(self.link_lengths).ravel())
+        object.__setattr__(self, "force_disturbance", _frozen_array(self.force_disturbance, (3,)))
+        object.__setattr__(self, "moment_disturbance", _frozen_array(self.moment_disturbance, (3,)))
+        if self.link_masses.shape != self.link_lengths.shape or self.link_masses.size < 1:
+            raise ValueError("link_masses and link_lengths must be non-empty and of equal length")
+
+    # ---- derived quantities (eqn:Mij) -------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of links."""
+        return int(self.link_masses.size)
+
+    @property
+    def tail_masses(self) -> np.ndarray:
+        """``sum_{a=i}^n m_a`` for each i (kg): the mass hanging from link i."""
+        return np.cumsum(self.link_masses[::-1])[::-1]
+
+    @property
+    def M00(self) -> float:
+        """Total mass ``m + sum m_i`` (kg), ``eqn:Mij``."""
+        return float(self.mass + self.link_masses.sum())
+
+    @property
+    def M0(self) -> np.ndarray:
+        """``M_0i = sum_{a=i}^n m_a l_i`` (kg m), ``eqn:Mij``."""
+        return self.tail_masses * self.link_lengths
+
+    @property
+    def Mlinks(self) -> np.ndarray:
+        """``M_ij = (sum_{a=max(i,j)}^n m_a) l_i l_j`` (kg m^2), ``eqn:Mij``, shape (n, n)."""
+        tail = self.tail_masses
+        idx = np.arange(self.n)
+        big = tail[np.maximum.outer(idx, idx)]
+        return big * np.outer(self.link_lengths, self.link_lengths)
+
+    @property
+    def hover_thrust(self) -> float:
+        """Thrust ``M00 g`` (N) that holds the hanging equilibrium at rest."""
+        return self.M00 * self.gravity
+
+    def with_(self, **changes) -> "Params":
+        """A copy with some fields replaced."""
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d.update(changes)
+        return Params(**d)
