@@ -29,7 +29,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..geometry import cross, dot3
 from ..params import Params
 from ..state import LINKS_START, State
 
@@ -55,77 +54,97 @@ def accelerations_into(y, Fth, M, P, n, out):
     moment in N m. Only the tangent part of each ``omega_i`` enters (through ``dq_i/dt = omega_i x q_i``), so the
     field is defined off TS^2 as well.
     """
+    accelerations_ws(y, Fth, M, P, n, out, np.empty(4 * n))
+
+
+@njit(cache=True)
+def accelerations_ws(y, Fth, M, P, n, out, ws):
+    """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``4 n`` floats.
+
+    Written in scalar arithmetic with no allocation: it is the innermost loop of every simulation.
+    """
     m = P[P_MASS]
     g = P[P_G]
-    lm = P[P_LINKS:P_LINKS + n]
-    ll = P[P_LINKS + n:P_LINKS + 2 * n]
-    # Force on the quadrotor other than the rod: F0 = Fth + m g e3 + Delta_x.
-    F0 = np.empty(3)
-    for k in range(3):
-        F0[k] = Fth[k] + P[P_DX + k]
-    F0[2] += m * g
-
+    lm0 = P_LINKS
+    ll0 = P_LINKS + n
     qb = LINKS_START
     wb = LINKS_START + 3 * n
-    # Tridiagonal system: diag d, off-diagonal e_i couples T_i and T_{i+1}; right-hand side r.
-    d = np.empty(n)
-    e = np.empty(n)
-    r = np.empty(n)
+    # Force on the quadrotor other than the rod: F0 = Fth + m g e3 + Delta_x.
+    F0x = Fth[0] + P[P_DX]
+    F0y = Fth[1] + P[P_DX + 1]
+    F0z = Fth[2] + P[P_DX + 2] + m * g
+    # Tridiagonal system  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (workspace: d, e, r, then T).
+    d = ws[0:n]
+    e = ws[n:2 * n]
+    r = ws[2 * n:3 * n]
+    T = ws[3 * n:4 * n]
     for i in range(n):
-        q = y[qb + 3 * i:qb + 3 * i + 3]
-        w = y[wb + 3 * i:wb + 3 * i + 3]
-        qd = cross(w, q)
-        mu_prev = m if i == 0 else lm[i - 1]
-        d[i] = 1.0 / lm[i] + 1.0 / mu_prev
-        r[i] = ll[i] * dot3(qd, qd)
+        j = qb + 3 * i
+        k = wb + 3 * i
+        qx, qy, qz = y[j], y[j + 1], y[j + 2]
+        wx, wy, wz = y[k], y[k + 1], y[k + 2]
+        # |dq/dt|^2 = |omega x q|^2
+        cx = wy * qz - wz * qy
+        cy = wz * qx - wx * qz
+        cz = wx * qy - wy * qx
+        mu_prev = m if i == 0 else P[lm0 + i - 1]
+        d[i] = 1.0 / P[lm0 + i] + 1.0 / mu_prev
+        r[i] = P[ll0 + i] * (cx * cx + cy * cy + cz * cz)
         if i + 1 < n:
-            e[i] = dot3(q, y[qb + 3 * i + 3:qb + 3 * i + 6]) / lm[i]
+            e[i] = (qx * y[j + 3] + qy * y[j + 4] + qz * y[j + 5]) / P[lm0 + i]
         else:
             e[i] = 0.0
-    q1 = y[qb:qb + 3]
-    r[0] += g * q1[2] - dot3(q1, F0) / m
-    # Thomas algorithm for  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (SPD, no pivoting needed).
-    cp = np.empty(n)
-    T = np.empty(n)
+    r[0] += g * y[qb + 2] - (y[qb] * F0x + y[qb + 1] * F0y + y[qb + 2] * F0z) / m
+    # Thomas algorithm (SPD tridiagonal: no pivoting needed). e is overwritten by the modified upper diagonal.
     denom = d[0]
-    cp[0] = -e[0] / denom
     T[0] = r[0] / denom
+    e_prev = e[0]
+    e[0] = -e[0] / denom
     for i in range(1, n):
-        denom = d[i] + e[i - 1] * cp[i - 1]
-        cp[i] = -e[i] / denom
-        T[i] = (r[i] + e[i - 1] * T[i - 1]) / denom
+        denom = d[i] + e_prev * e[i - 1]
+        T[i] = (r[i] + e_prev * T[i - 1]) / denom
+        e_prev = e[i]
+        e[i] = -e[i] / denom
     for i in range(n - 2, -1, -1):
-        T[i] -= cp[i] * T[i + 1]
+        T[i] -= e[i] * T[i + 1]
 
-    # Quadrotor acceleration a_0, then each link's relative acceleration.
-    a_prev = np.empty(3)
-    for k in range(3):
-        a_prev[k] = (F0[k] + T[0] * q1[k]) / m
-        out[k] = a_prev[k]
-    a_i = np.empty(3)
+    # Quadrotor acceleration a_0 = (F0 + T_1 q_1) / m, then each link: ddq_i = (a_i - a_{i-1}) / l_i.
+    apx = (F0x + T[0] * y[qb]) / m
+    apy = (F0y + T[0] * y[qb + 1]) / m
+    apz = (F0z + T[0] * y[qb + 2]) / m
+    out[0], out[1], out[2] = apx, apy, apz
     for i in range(n):
-        q = y[qb + 3 * i:qb + 3 * i + 3]
-        for k in range(3):
-            a_i[k] = -T[i] * q[k] / lm[i]
-            if i + 1 < n:
-                a_i[k] += T[i + 1] * y[qb + 3 * i + 3 + k] / lm[i]
-        a_i[2] += g
-        ddq = (a_i - a_prev) / ll[i]
-        wd = cross(q, ddq)
-        for k in range(3):
-            out[6 + 3 * i + k] = wd[k]
-            a_prev[k] = a_i[k]
+        j = qb + 3 * i
+        inv_mi = 1.0 / P[lm0 + i]
+        qx, qy, qz = y[j], y[j + 1], y[j + 2]
+        aix = -T[i] * qx * inv_mi
+        aiy = -T[i] * qy * inv_mi
+        aiz = -T[i] * qz * inv_mi + g
+        if i + 1 < n:
+            aix += T[i + 1] * y[j + 3] * inv_mi
+            aiy += T[i + 1] * y[j + 4] * inv_mi
+            aiz += T[i + 1] * y[j + 5] * inv_mi
+        inv_l = 1.0 / P[ll0 + i]
+        ddx = (aix - apx) * inv_l
+        ddy = (aiy - apy) * inv_l
+        ddz = (aiz - apz) * inv_l
+        # domega_i = q_i x ddq_i
+        o = 6 + 3 * i
+        out[o] = qy * ddz - qz * ddy
+        out[o + 1] = qz * ddx - qx * ddz
+        out[o + 2] = qx * ddy - qy * ddx
+        apx, apy, apz = aix, aiy, aiz
 
-    # Attitude, eqn:Wdot.
-    Om = y[15:18]
-    JOm = np.empty(3)
+    # Attitude, eqn:Wdot: J dOmega = M + Delta_R - Omega x J Omega.
+    Ox, Oy, Oz = y[15], y[16], y[17]
+    Jx = P[P_J] * Ox + P[P_J + 1] * Oy + P[P_J + 2] * Oz
+    Jy = P[P_J + 3] * Ox + P[P_J + 4] * Oy + P[P_J + 5] * Oz
+    Jz = P[P_J + 6] * Ox + P[P_J + 7] * Oy + P[P_J + 8] * Oz
+    tx = M[0] + P[P_DR] - (Oy * Jz - Oz * Jy)
+    ty = M[1] + P[P_DR + 1] - (Oz * Jx - Ox * Jz)
+    tz = M[2] + P[P_DR + 2] - (Ox * Jy - Oy * Jx)
     for a in range(3):
-        JOm[a] = P[P_J + 3 * a] * Om[0] + P[P_J + 3 * a + 1] * Om[1] + P[P_J + 3 * a + 2] * Om[2]
-    tau = cross(JOm, Om)  # -Omega x J Omega
-    for a in range(3):
-        tau[a] += M[a] + P[P_DR + a]
-    for a in range(3):
-        out[3 + a] = P[P_JINV + 3 * a] * tau[0] + P[P_JINV + 3 * a + 1] * tau[1] + P[P_JINV + 3 * a + 2] * tau[2]
+        out[3 + a] = P[P_JINV + 3 * a] * tx + P[P_JINV + 3 * a + 1] * ty + P[P_JINV + 3 * a + 2] * tz
 
 
 def thrust_force(f: float, R) -> np.ndarray:

@@ -1,0 +1,254 @@
+"""The simulation loop: integrator steps, controller rate, sampling, termination.
+
+``simulate(scenario)`` runs a validated scenario; :func:`run` is the same loop on plain objects
+(parameters, initial state, controller configuration, timing). The hot loop (:func:`run_steps`) is compiled;
+Python only slices it into chunks for the progress bar and for a clean stop on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit
+
+from .control import OpenLoop, compile_controller
+from .control.compiled import control_law
+from .dynamics.fast import accelerations_into, pack_params
+from .integrators import make_workspace, rkmk4_step
+from .params import Params
+from .state import LINKS_START, State
+from .trajectory import TerminationReason, Trajectory
+
+NONFINITE = 1  # status code of run_steps: NaN/inf in the state
+
+
+@njit(cache=True)
+def _record(i, y, z, f, Fth, M, out_y, out_z, out_f, out_u, out_M):
+    out_y[i, :] = y
+    for k in range(z.shape[0]):
+        out_z[i, k] = z[k]
+    out_f[i] = f
+    for k in range(3):
+        out_u[i, k] = Fth[k]
+        out_M[i, k] = M[k]
+
+
+@njit(cache=True)
+def run_steps(k0, k1, k_final, h, y, z, P, n, kind, cp, ctrl_every, spo, hold, ws,
+              out_y, out_z, out_f, out_u, out_M):
+    """Run steps ``k0 .. k1-1`` (time ``k h``), recording every ``spo``-th step (and ``k_final`` when reached).
+
+    ``ctrl_every > 0`` samples the controller every ``ctrl_every`` steps with zero-order hold (``hold`` keeps
+    ``[f, Fth (3), M (3)]`` across calls, and ``z`` takes a forward-Euler step per sample); ``0`` evaluates it at
+    every stage. Returns ``(status, k)``: ``status`` 0 when steps up to ``k1`` are done, otherwise the control
+    status or :data:`NONFINITE`, with ``k`` the step at whose start the run stopped.
+    """
+    nz = z.shape[0]
+    zdot = np.empty(max(nz, 1))
+    Fth = np.empty(3)
+    M = np.empty(3)
+    Fh = hold[1:4]
+    Mh = hold[4:7]
+    last = min(k1, k_final)
+    for k in range(k0, last + 1):
+        t = k * h
+        if ctrl_every > 0:
+            if k % ctrl_every == 0:
+                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M)
+                if status != 0:
+                    return status, k
+                hold[0] = f
+                hold[1:4] = Fth
+                hold[4:7] = M
+                for j in range(nz):
+                    z[j] += ctrl_every * h * zdot[j]
+        if k % spo == 0:
+            if ctrl_every > 0:
+                _record(k // spo, y, z, hold[0], Fh, Mh, out_y, out_z, out_f, out_u, out_M)
+            else:
+                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M)
+                if status != 0:
+                    return status, k
+                _record(k // spo, y, z, f, Fth, M, out_y, out_z, out_f, out_u, out_M)
+        if k == k1 or k == k_final:
+            break
+        status = rkmk4_step(t, h, y, z, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
+        if status != 0:
+            return status, k
+        for j in range(y.shape[0]):
+            if not np.isfinite(y[j]):
+                return NONFINITE, k + 1
+        for j in range(nz):
+            if not np.isfinite(z[j]):
+                return NONFINITE, k + 1
+    return 0, last
+
+
+def _timing(duration, step, output_interval):
+    n_steps = int(round(duration / step))
+    spo = int(round(output_interval / step))
+    if n_steps < 1 or spo < 1 or abs(n_steps * step - duration) > 1e-9 * duration \
+            or abs(spo * step - output_interval) > 1e-9 * output_interval or n_steps % spo:
+        raise ValueError("duration must be a multiple of output_interval, itself a multiple of step")
+    return n_steps, spo
+
+
+def _trajectory(out_y, out_z, out_f, out_u, out_M, count, n, output_interval, **meta) -> Trajectory:
+    Y = out_y[:count]
+    return Trajectory(
+        t=np.arange(count) * output_interval, x=Y[:, 0:3].copy(), v=Y[:, 3:6].copy(),
+        R=Y[:, 6:15].reshape(-1, 3, 3).copy(), Omega=Y[:, 15:18].copy(),
+        q=Y[:, LINKS_START:LINKS_START + 3 * n].reshape(-1, n, 3).copy(),
+        omega=Y[:, LINKS_START + 3 * n:].reshape(-1, n, 3).copy(),
+        f=out_f[:count].copy(), M=out_M[:count].copy(), u=out_u[:count].copy(), z=out_z[:count].copy(), **meta)
+
+
+def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
+        output_interval: float | None = None, integrator: str = "rkmk4", rtol: float = 1e-12,
+        atol: float = 1e-12, progress: bool = False) -> Trajectory:
+    """Simulate ``params`` from ``initial`` under ``controller`` (a configuration; default open loop at hover).
+
+    Times in s. ``integrator`` is ``"rkmk4"`` (fixed step ``step``) or ``"dop853"`` (scipy's adaptive
+    8th-order method on embedded coordinates at ``rtol``/``atol``, the high-accuracy reference). The run stops
+    early on NaN/inf or when the control law leaves its domain; what was computed is kept and the trajectory's
+    ``termination`` and ``message`` say when and why.
+    """
+    if initial.n != params.n:
+        raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
+    output_interval = step if output_interval is None else output_interval
+    n_steps, spo = _timing(duration, step, output_interval)
+    ctrl = compile_controller(controller if controller is not None else OpenLoop(), params)
+    if ctrl.rate_hz is not None:
+        ctrl_every = int(round(1.0 / (ctrl.rate_hz * step)))
+        if ctrl_every < 1 or abs(ctrl_every * step * ctrl.rate_hz - 1.0) > 1e-9:
+            raise ValueError("the control period must be a multiple of the integrator step")
+    else:
+        ctrl_every = 0
+    n, nz = params.n, ctrl.nz
+    N = n_steps // spo + 1
+    out_y = np.full((N, LINKS_START + 6 * n), np.nan)
+    out_z = np.zeros((N, nz))
+    out_f, out_u, out_M = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3))
+    y = initial.pack()
+    z = np.array(ctrl.z0, dtype=float)
+    P = pack_params(params)
+    t0 = time.perf_counter()
+    if integrator == "rkmk4":
+        status, k_stop = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress,
+                                    out_y, out_z, out_f, out_u, out_M)
+    elif integrator == "dop853":
+        if ctrl_every:
+            raise ValueError("the dop853 reference integrates continuous-time controllers only")
+        status, k_stop = _run_dop853(y, z, P, n, ctrl, step, n_steps, spo, rtol, atol,
+                                     out_y, out_z, out_f, out_u, out_M)
+    else:
+        raise ValueError(f"unknown integrator {integrator!r}; known: 'rkmk4', 'dop853'")
+    wall = time.perf_counter() - t0
+    t_stop = k_stop * step
+    if status == 0:
+        reason, msg, count = TerminationReason.COMPLETED, "", N
+    else:
+        count = k_stop // spo + 1 if k_stop % spo else k_stop // spo
+        count = min(count, N)
+        if status == "interrupted":
+            reason, msg = TerminationReason.INTERRUPTED, f"interrupted at t = {t_stop:.6g} s"
+        elif status == NONFINITE:
+            reason, msg = TerminationReason.NONFINITE_STATE, f"non-finite state at t = {t_stop:.6g} s"
+        else:
+            why = ctrl.status_messages.get(int(status), f"control law status {status}")
+            reason, msg = TerminationReason.CONTROLLER_DOMAIN, f"{why} at t = {t_stop:.6g} s"
+    return _trajectory(out_y, out_z, out_f, out_u, out_M, count, n, output_interval, termination=reason,
+                       message=msg, t_end=t_stop if status else duration, wall_time=wall)
+
+
+def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, *outs):
+    ws = make_workspace(n, ctrl.nz)
+    hold = np.zeros(7)
+    # Chunks of whole output intervals: about 1 % of the run each, for the progress bar and Ctrl-C.
+    chunk = max(spo, (n_steps // 100) // spo * spo)
+    bar = _progress_bar(n_steps, progress)
+    k = 0
+    try:
+        while True:
+            k1 = min(k + chunk, n_steps)
+            status, k_stop = run_steps(k, k1, n_steps, h, y, z, P, n, ctrl.kind, ctrl.cp, ctrl_every, spo, hold,
+                                       ws, *outs)
+            if bar is not None:
+                bar.update(k_stop - k)
+            if status != 0:
+                return status, k_stop
+            if k1 == n_steps:
+                return 0, n_steps
+            k = k1
+    except KeyboardInterrupt:
+        return "interrupted", k
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _progress_bar(total, enabled):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, unit="step", unit_scale=True, leave=False, desc="simulating")
+
+
+def _embedded_field(P, n, ctrl):
+    """dy/dt in embedded coordinates (R as 9 numbers), for scipy's integrators."""
+    nz = ctrl.nz
+    acc = np.empty(6 + 3 * n)
+    zdot = np.empty(max(nz, 1))
+    Fth, M = np.empty(3), np.empty(3)
+    wb = LINKS_START + 3 * n
+
+    def field(t, yz):
+        y, z = yz[:LINKS_START + 6 * n], yz[LINKS_START + 6 * n:]
+        status, _ = control_law(ctrl.kind, ctrl.cp, t, y, z, P, n, zdot, Fth, M)
+        if status != 0:
+            raise _ControlStop(status, t)
+        accelerations_into(y, Fth, M, P, n, acc)
+        R = y[6:15].reshape(3, 3)
+        Om = y[15:18]
+        q = y[LINKS_START:wb].reshape(n, 3)
+        w = y[wb:].reshape(n, 3)
+        Rdot = R @ np.array([[0.0, -Om[2], Om[1]], [Om[2], 0.0, -Om[0]], [-Om[1], Om[0], 0.0]])
+        return np.concatenate([y[3:6], acc[0:3], Rdot.ravel(), acc[3:6], np.cross(w, q).ravel(), acc[6:],
+                               zdot[:nz]])
+    return field
+
+
+class _ControlStop(Exception):
+    def __init__(self, status, t):
+        super().__init__(status, t)
+        self.status, self.t = status, t
+
+
+def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out_f, out_u, out_M):
+    from scipy.integrate import solve_ivp
+    N = n_steps // spo + 1
+    t_eval = np.arange(N) * spo * h
+    ny = y.size
+    field = _embedded_field(P, n, ctrl)
+    try:
+        sol = solve_ivp(field, (0.0, t_eval[-1]), np.concatenate([y, z]), method="DOP853", t_eval=t_eval,
+                        rtol=rtol, atol=atol)
+        Y = sol.y.T
+        status, k_stop = (0, n_steps) if sol.status == 0 else (NONFINITE, int(sol.t[-1] / h) if sol.t.size else 0)
+    except _ControlStop as stop:
+        return stop.status, int(stop.t / h)
+    zdot = np.empty(max(ctrl.nz, 1))
+    Fth, M = np.empty(3), np.empty(3)
+    for i, row in enumerate(Y):
+        yi, zi = row[:ny], row[ny:]
+        _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M)
+        _record(i, yi, zi, f, Fth, M, out_y, out_z, out_f, out_u, out_M)
+    return status, k_stop
+
+
+def simulate_open_loop(params: Params, initial: State, thrust: float, moment, duration: float, step: float,
+                       output_interval: float, integrator: str = "rkmk4") -> Trajectory:
+    """Open-loop run with constant thrust ``thrust`` (N) and body moment ``moment`` (N m)."""
+    return run(params, initial, OpenLoop(thrust=thrust, moment=np.asarray(moment, float)), duration=duration,
+               step=step, output_interval=output_interval, integrator=integrator)

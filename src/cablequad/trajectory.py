@@ -1,0 +1,82 @@
+"""Simulation results: the :class:`Trajectory` and why a run ended (:class:`TerminationReason`)."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .state import State
+
+
+class TerminationReason(str, enum.Enum):
+    """Why a run stopped. Everything computed before the stop is kept in the trajectory."""
+
+    COMPLETED = "completed"
+    NONFINITE_STATE = "nonfinite_state"  # NaN or inf appeared in the state
+    CONTROLLER_DOMAIN = "controller_domain"  # the control law left its domain (singular thrust, link up, ...)
+    INTERRUPTED = "interrupted"  # stopped by the user (Ctrl-C)
+
+
+# The arrays of the simulate format, with their shapes (N samples, n links).
+ARRAY_FIELDS = ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Samples at ``t = 0, output_interval, ...``; SI units, paper frames (e3 down).
+
+    ``t (N,)``, ``x, v (N,3)``, ``R (N,3,3)``, ``Omega (N,3)`` body frame, ``q, omega (N,n,3)`` (omega inertial),
+    ``f (N,)`` thrust magnitude, ``M (N,3)`` body moment and ``u (N,3)`` the control force on the quadrotor in
+    the inertial frame (``-f R e3``, or the fictitious input of the simplified model), all as applied at ``t``;
+    ``z (N,nz)`` the controller's internal states (integral terms).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    R: np.ndarray
+    Omega: np.ndarray
+    q: np.ndarray
+    omega: np.ndarray
+    f: np.ndarray
+    M: np.ndarray
+    u: np.ndarray
+    z: np.ndarray
+    termination: TerminationReason = TerminationReason.COMPLETED
+    message: str = ""
+    t_end: float = 0.0  # s, time reached by the integrator (the time of the failure if it stopped early)
+    wall_time: float = 0.0  # s
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return int(self.q.shape[1])
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    def state(self, i: int) -> State:
+        """The state at sample ``i``."""
+        return State(x=self.x[i], v=self.v[i], R=self.R[i], Omega=self.Omega[i], q=self.q[i], omega=self.omega[i])
+
+    def arrays(self) -> dict:
+        """The arrays of the simulate file format (plus ``z``)."""
+        d = {k: getattr(self, k) for k in ARRAY_FIELDS}
+        d["z"] = self.z
+        return d
+
+    def save_npz(self, path) -> None:
+        meta = np.array([self.termination.value, self.message])
+        np.savez_compressed(Path(path), **self.arrays(), termination=meta, t_end=np.array(self.t_end))
+
+    @classmethod
+    def load_npz(cls, path) -> "Trajectory":
+        with np.load(Path(path), allow_pickle=False) as d:
+            arrays = {k: d[k] for k in ARRAY_FIELDS}
+            z = d["z"] if "z" in d else np.zeros((len(arrays["t"]), 0))
+            term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
+            t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
+        return cls(**arrays, z=z, termination=TerminationReason(term), message=msg, t_end=t_end)
