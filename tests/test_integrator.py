@@ -65,15 +65,21 @@ def test_energy_is_conserved_in_free_fall(case, rng):
 def test_work_energy_balance_with_thrust_and_moment():
     p, s0 = _paper_start()
     f, M = 7.0, np.array([0.003, -0.002, 0.001])
-    tr = simulate_open_loop(p, s0, f, M, 2.0, 2e-4, 2e-4)
-    E = energies(tr, p)[2]
+    residuals = []
+    for h in (1e-3, 5e-4):
+        tr = simulate_open_loop(p, s0, f, M, 2.0, h, 1e-3)
+        E = energies(tr, p)[2]
+        residuals.append(np.max(np.abs(E - E[0] - tr.work)))
+    scale = np.max(np.abs(E))
+    print(f"work-energy residual over 2 s: {residuals} J at h = 1e-3, 5e-4 (energy scale {scale:.1f} J)")
+    # The balance E - E0 = W holds up to truncation error: small, and shrinking at order ~4 (16x per halving).
+    assert residuals[1] < 1e-9 * scale
+    assert residuals[0] / residuals[1] > 12
+    # The integrated work equals the quadrature of the power of the inputs evaluated from the samples.
     power = external_power(tr, tr.f, tr.M, p)
-    # Composite Simpson over the samples (2e-4 s apart): quadrature error ~ h^4 |P''''| << 1e-9.
     h = tr.t[1] - tr.t[0]
-    work = np.concatenate([[0.0], np.cumsum((power[:-1] + power[1:]) / 2 * h)])
     simpson = h / 3 * (power[0] + power[-1] + 4 * power[1:-1:2].sum() + 2 * power[2:-1:2].sum())
-    assert abs((E[-1] - E[0]) - simpson) < 1e-8 * max(1.0, abs(simpson))  # integrator + quadrature error
-    assert np.max(np.abs((E - E[0]) - work)) < 1e-4  # trapezoid along the way: h^2 error, a sanity bound
+    assert tr.work[-1] == pytest.approx(simpson, rel=1e-7)  # Simpson's h^4 error at h = 1e-3
 
 
 def test_single_pendulum_period_matches_small_oscillation_formula():

@@ -13,8 +13,12 @@ ends with the orthogonal projection ``omega_i <- omega_i - (q_i . omega_i) q_i``
 no more than the local error and keeps the order 4 (Hairer, Lubich & Wanner, GNI IV.4). ``q_i`` is then
 renormalised and ``R`` given one polar Newton step: both only remove round-off.
 
+The step also integrates the work ``W`` done on the system by the inputs and disturbances,
+``dW/dt = (Fth + Delta_x) . v + (M + Delta_R) . Omega``, with the same tableau; ``E(t) - E(0) - W(t)`` then measures
+the integrator's energy error whatever the inputs (``eqn:estef``).
+
 Flat layouts: the state ``y`` as in :mod:`cablequad.state`; the algebra vector (increments and stage slopes)
-``[x (3) | v (3) | theta (3) | Omega (3) | phi (3n) | omega (3n) | z (nz)]``.
+``[x (3) | v (3) | theta (3) | Omega (3) | phi (3n) | omega (3n) | z (nz) | W (1)]``.
 """
 
 from __future__ import annotations
@@ -23,13 +27,13 @@ import numpy as np
 from numba import njit
 
 from .control.compiled import control_law
-from .dynamics.fast import accelerations_ws
+from .dynamics.fast import P_DR, P_DX, accelerations_ws
 from .geometry import _dexpinv_coefficient, _rodrigues_coefficients, reorthonormalize, so3_exp
 from .state import LINKS_START
 
 
 def algebra_size(n: int, nz: int) -> int:
-    return 12 + 6 * n + nz
+    return 13 + 6 * n + nz
 
 
 @njit(cache=True)
@@ -107,6 +111,15 @@ def algebra_field(th, ys, acc, n, nz, zdot, K):
 
 
 @njit(cache=True)
+def input_power(y, Fth, M, P):
+    """Power (W) of the control force, the moment and the disturbances at state ``y``."""
+    p = 0.0
+    for k in range(3):
+        p += (Fth[k] + P[P_DX + k]) * y[3 + k] + (M[k] + P[P_DR + k]) * y[15 + k]
+    return p
+
+
+@njit(cache=True)
 def project(y, n):
     """Remove round-off from R and |q_i|, and the normal component of omega_i (see the module docstring)."""
     R = reorthonormalize(y[6:15].reshape(3, 3))
@@ -131,14 +144,14 @@ def project(y, n):
 def make_workspace(n, nz):
     """Scratch arrays for :func:`rkmk4_step`, allocated once per run so that the step allocates nothing."""
     ny = LINKS_START + 6 * n
-    na = 12 + 6 * n + nz
+    na = 13 + 6 * n + nz
     return (np.empty(ny), np.empty(max(nz, 1)), np.empty(na), np.empty((4, na)), np.empty(6 + 3 * n),
             np.empty(max(nz, 1)), np.empty(4 * n), np.empty(3), np.empty(3))
 
 
 @njit(cache=True)
-def rkmk4_step(t, h, y, z, P, n, nz, kind, cp, hold, Fh, Mh, ws):
-    """Advance ``(y, z)`` in place by one RKMK4 step of size ``h`` (s) from time ``t``.
+def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
+    """Advance ``(y, z, work[0])`` in place by one RKMK4 step of size ``h`` (s) from time ``t``.
 
     With ``hold`` the inputs ``(Fh, Mh)`` are held (zero-order hold) and ``z`` is left alone; otherwise the
     control law is evaluated at every stage and ``z`` integrated with the plant. Returns the control status
@@ -146,7 +159,7 @@ def rkmk4_step(t, h, y, z, P, n, nz, kind, cp, hold, Fh, Mh, ws):
     """
     ys, zs, th, K, acc, zdot, tws, Fth, M = ws
     c_stage = (0.0, 0.5, 0.5, 1.0)
-    na = 12 + 6 * n + nz
+    na = 13 + 6 * n + nz
     for s in range(4):
         if s == 0:
             th[:] = 0.0
@@ -166,11 +179,13 @@ def rkmk4_step(t, h, y, z, P, n, nz, kind, cp, hold, Fh, Mh, ws):
                 return status
         accelerations_ws(ys, Fth, M, P, n, acc, tws)
         algebra_field(th, ys, acc, n, nz, zdot, K[s])
+        K[s, na - 1] = input_power(ys, Fth, M, P)
     for k in range(na):
         th[k] = h / 6.0 * (K[0, k] + 2.0 * K[1, k] + 2.0 * K[2, k] + K[3, k])
     retract(y, z, th, n, nz, ys, zs)
     y[:] = ys
     for k in range(nz):
         z[k] = zs[k]
+    work[0] += th[na - 1]
     project(y, n)
     return 0

@@ -15,7 +15,7 @@ from numba import njit
 from .control import OpenLoop, compile_controller
 from .control.compiled import control_law
 from .dynamics.fast import accelerations_into, pack_params
-from .integrators import make_workspace, rkmk4_step
+from .integrators import input_power, make_workspace, rkmk4_step
 from .params import Params
 from .state import LINKS_START, State
 from .trajectory import TerminationReason, Trajectory
@@ -24,8 +24,9 @@ NONFINITE = 1  # status code of run_steps: NaN/inf in the state
 
 
 @njit(cache=True)
-def _record(i, y, z, f, Fth, M, out_y, out_z, out_f, out_u, out_M):
+def _record(i, y, z, work, f, Fth, M, out_y, out_z, out_w, out_f, out_u, out_M):
     out_y[i, :] = y
+    out_w[i] = work
     for k in range(z.shape[0]):
         out_z[i, k] = z[k]
     out_f[i] = f
@@ -35,8 +36,8 @@ def _record(i, y, z, f, Fth, M, out_y, out_z, out_f, out_u, out_M):
 
 
 @njit(cache=True)
-def run_steps(k0, k1, k_final, h, y, z, P, n, kind, cp, ctrl_every, spo, hold, ws,
-              out_y, out_z, out_f, out_u, out_M):
+def run_steps(k0, k1, k_final, h, y, z, work, P, n, kind, cp, ctrl_every, spo, hold, ws,
+              out_y, out_z, out_w, out_f, out_u, out_M):
     """Run steps ``k0 .. k1-1`` (time ``k h``), recording every ``spo``-th step (and ``k_final`` when reached).
 
     ``ctrl_every > 0`` samples the controller every ``ctrl_every`` steps with zero-order hold (``hold`` keeps
@@ -65,15 +66,15 @@ def run_steps(k0, k1, k_final, h, y, z, P, n, kind, cp, ctrl_every, spo, hold, w
                     z[j] += ctrl_every * h * zdot[j]
         if k % spo == 0:
             if ctrl_every > 0:
-                _record(k // spo, y, z, hold[0], Fh, Mh, out_y, out_z, out_f, out_u, out_M)
+                _record(k // spo, y, z, work[0], hold[0], Fh, Mh, out_y, out_z, out_w, out_f, out_u, out_M)
             else:
                 status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M)
                 if status != 0:
                     return status, k
-                _record(k // spo, y, z, f, Fth, M, out_y, out_z, out_f, out_u, out_M)
+                _record(k // spo, y, z, work[0], f, Fth, M, out_y, out_z, out_w, out_f, out_u, out_M)
         if k == k1 or k == k_final:
             break
-        status = rkmk4_step(t, h, y, z, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
+        status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
         if status != 0:
             return status, k
         for j in range(y.shape[0]):
@@ -94,14 +95,15 @@ def _timing(duration, step, output_interval):
     return n_steps, spo
 
 
-def _trajectory(out_y, out_z, out_f, out_u, out_M, count, n, output_interval, **meta) -> Trajectory:
+def _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, count, n, output_interval, **meta) -> Trajectory:
     Y = out_y[:count]
     return Trajectory(
         t=np.arange(count) * output_interval, x=Y[:, 0:3].copy(), v=Y[:, 3:6].copy(),
         R=Y[:, 6:15].reshape(-1, 3, 3).copy(), Omega=Y[:, 15:18].copy(),
         q=Y[:, LINKS_START:LINKS_START + 3 * n].reshape(-1, n, 3).copy(),
         omega=Y[:, LINKS_START + 3 * n:].reshape(-1, n, 3).copy(),
-        f=out_f[:count].copy(), M=out_M[:count].copy(), u=out_u[:count].copy(), z=out_z[:count].copy(), **meta)
+        f=out_f[:count].copy(), M=out_M[:count].copy(), u=out_u[:count].copy(), z=out_z[:count].copy(),
+        work=out_w[:count].copy(), **meta)
 
 
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
@@ -129,6 +131,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     N = n_steps // spo + 1
     out_y = np.full((N, LINKS_START + 6 * n), np.nan)
     out_z = np.zeros((N, nz))
+    out_w = np.full(N, np.nan)
     out_f, out_u, out_M = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3))
     y = initial.pack()
     z = np.array(ctrl.z0, dtype=float)
@@ -136,12 +139,12 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     t0 = time.perf_counter()
     if integrator == "rkmk4":
         status, k_stop = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress,
-                                    out_y, out_z, out_f, out_u, out_M)
+                                    out_y, out_z, out_w, out_f, out_u, out_M)
     elif integrator == "dop853":
         if ctrl_every:
             raise ValueError("the dop853 reference integrates continuous-time controllers only")
         status, k_stop = _run_dop853(y, z, P, n, ctrl, step, n_steps, spo, rtol, atol,
-                                     out_y, out_z, out_f, out_u, out_M)
+                                     out_y, out_z, out_w, out_f, out_u, out_M)
     else:
         raise ValueError(f"unknown integrator {integrator!r}; known: 'rkmk4', 'dop853'")
     wall = time.perf_counter() - t0
@@ -158,13 +161,14 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         else:
             why = ctrl.status_messages.get(int(status), f"control law status {status}")
             reason, msg = TerminationReason.CONTROLLER_DOMAIN, f"{why} at t = {t_stop:.6g} s"
-    return _trajectory(out_y, out_z, out_f, out_u, out_M, count, n, output_interval, termination=reason,
+    return _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, count, n, output_interval, termination=reason,
                        message=msg, t_end=t_stop if status else duration, wall_time=wall)
 
 
 def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, *outs):
     ws = make_workspace(n, ctrl.nz)
     hold = np.zeros(7)
+    work = np.zeros(1)
     # Chunks of whole output intervals: about 1 % of the run each, for the progress bar and Ctrl-C.
     chunk = max(spo, (n_steps // 100) // spo * spo)
     bar = _progress_bar(n_steps, progress)
@@ -172,8 +176,8 @@ def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, *outs):
     try:
         while True:
             k1 = min(k + chunk, n_steps)
-            status, k_stop = run_steps(k, k1, n_steps, h, y, z, P, n, ctrl.kind, ctrl.cp, ctrl_every, spo, hold,
-                                       ws, *outs)
+            status, k_stop = run_steps(k, k1, n_steps, h, y, z, work, P, n, ctrl.kind, ctrl.cp, ctrl_every, spo,
+                                       hold, ws, *outs)
             if bar is not None:
                 bar.update(k_stop - k)
             if status != 0:
@@ -204,7 +208,7 @@ def _embedded_field(P, n, ctrl):
     wb = LINKS_START + 3 * n
 
     def field(t, yz):
-        y, z = yz[:LINKS_START + 6 * n], yz[LINKS_START + 6 * n:]
+        y, z = yz[:LINKS_START + 6 * n], yz[LINKS_START + 6 * n:-1]
         status, _ = control_law(ctrl.kind, ctrl.cp, t, y, z, P, n, zdot, Fth, M)
         if status != 0:
             raise _ControlStop(status, t)
@@ -215,7 +219,7 @@ def _embedded_field(P, n, ctrl):
         w = y[wb:].reshape(n, 3)
         Rdot = R @ np.array([[0.0, -Om[2], Om[1]], [Om[2], 0.0, -Om[0]], [-Om[1], Om[0], 0.0]])
         return np.concatenate([y[3:6], acc[0:3], Rdot.ravel(), acc[3:6], np.cross(w, q).ravel(), acc[6:],
-                               zdot[:nz]])
+                               zdot[:nz], [input_power(y, Fth, M, P)]])
     return field
 
 
@@ -225,14 +229,14 @@ class _ControlStop(Exception):
         self.status, self.t = status, t
 
 
-def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out_f, out_u, out_M):
+def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out_w, out_f, out_u, out_M):
     from scipy.integrate import solve_ivp
     N = n_steps // spo + 1
     t_eval = np.arange(N) * spo * h
     ny = y.size
     field = _embedded_field(P, n, ctrl)
     try:
-        sol = solve_ivp(field, (0.0, t_eval[-1]), np.concatenate([y, z]), method="DOP853", t_eval=t_eval,
+        sol = solve_ivp(field, (0.0, t_eval[-1]), np.concatenate([y, z, [0.0]]), method="DOP853", t_eval=t_eval,
                         rtol=rtol, atol=atol)
         Y = sol.y.T
         status, k_stop = (0, n_steps) if sol.status == 0 else (NONFINITE, int(sol.t[-1] / h) if sol.t.size else 0)
@@ -241,9 +245,9 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out
     zdot = np.empty(max(ctrl.nz, 1))
     Fth, M = np.empty(3), np.empty(3)
     for i, row in enumerate(Y):
-        yi, zi = row[:ny], row[ny:]
+        yi, zi = row[:ny], row[ny:-1]
         _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M)
-        _record(i, yi, zi, f, Fth, M, out_y, out_z, out_f, out_u, out_M)
+        _record(i, yi, zi, row[-1], f, Fth, M, out_y, out_z, out_w, out_f, out_u, out_M)
     return status, k_stop
 
 

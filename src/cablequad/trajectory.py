@@ -31,7 +31,7 @@ class Trajectory:
     ``t (N,)``, ``x, v (N,3)``, ``R (N,3,3)``, ``Omega (N,3)`` body frame, ``q, omega (N,n,3)`` (omega inertial),
     ``f (N,)`` thrust magnitude, ``M (N,3)`` body moment and ``u (N,3)`` the control force on the quadrotor in
     the inertial frame (``-f R e3``, or the fictitious input of the simplified model), all as applied at ``t``;
-    ``z (N,nz)`` the controller's internal states (integral terms).
+    ``z (N,nz)`` the controller's internal states (integral terms); ``work (N,)`` the work of the inputs.
     """
 
     t: np.ndarray
@@ -45,6 +45,7 @@ class Trajectory:
     M: np.ndarray
     u: np.ndarray
     z: np.ndarray
+    work: np.ndarray  # (N,) J, work done by inputs and disturbances since t = 0 (integrated with the state)
     termination: TerminationReason = TerminationReason.COMPLETED
     message: str = ""
     t_end: float = 0.0  # s, time reached by the integrator (the time of the failure if it stopped early)
@@ -66,6 +67,7 @@ class Trajectory:
         """The arrays of the simulate file format (plus ``z``)."""
         d = {k: getattr(self, k) for k in ARRAY_FIELDS}
         d["z"] = self.z
+        d["work"] = self.work
         return d
 
     def save_npz(self, path) -> None:
@@ -76,7 +78,9 @@ class Trajectory:
     def load_npz(cls, path) -> "Trajectory":
         with np.load(Path(path), allow_pickle=False) as d:
             arrays = {k: d[k] for k in ARRAY_FIELDS}
-            z = d["z"] if "z" in d else np.zeros((len(arrays["t"]), 0))
+            N = len(arrays["t"])
+            z = d["z"] if "z" in d else np.zeros((N, 0))
+            work = d["work"] if "work" in d else np.full(N, np.nan)
             term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
             t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
-        return cls(**arrays, z=z, termination=TerminationReason(term), message=msg, t_end=t_end)
+        return cls(**arrays, z=z, work=work, termination=TerminationReason(term), message=msg, t_end=t_end)
