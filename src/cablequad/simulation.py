@@ -256,3 +256,11 @@ def simulate_open_loop(params: Params, initial: State, thrust: float, moment, du
     """Open-loop run with constant thrust ``thrust`` (N) and body moment ``moment`` (N m)."""
     return run(params, initial, OpenLoop(thrust=thrust, moment=np.asarray(moment, float)), duration=duration,
                step=step, output_interval=output_interval, integrator=integrator)
+
+
+def simulate(scenario, progress: bool = False) -> Trajectory:
+    """Run a validated :class:`~cablequad.scenario.Scenario` (see :func:`cablequad.load_scenario`)."""
+    sim = scenario.simulation
+    return run(scenario.params, scenario.initial, scenario.controller, duration=sim.duration, step=sim.step,
+               output_interval=sim.output_interval, integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol,
+               progress=progress)

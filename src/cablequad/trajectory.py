@@ -71,8 +71,9 @@ class Trajectory:
         return d
 
     def save_npz(self, path) -> None:
-        meta = np.array([self.termination.value, self.message])
-        np.savez_compressed(Path(path), **self.arrays(), termination=meta, t_end=np.array(self.t_end))
+        """Write the simulate file format (see :func:`cablequad.io.write_trajectory`)."""
+        from .io import write_trajectory
+        write_trajectory(self, Path(path), "npz")
 
     @classmethod
     def load_npz(cls, path) -> "Trajectory":

@@ -1,0 +1,116 @@
+"""Writing runs to disk: the trajectory (npz, csv or mat) and ``summary.json``, each written atomically.
+
+A file is first written next to its destination under a temporary name and then renamed into place, so a
+reader never sees a half-written file and an interrupted write leaves the previous file (or none).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from .dynamics import energies
+from .params import Params
+from .trajectory import ARRAY_FIELDS, Trajectory
+
+FORMATS = ("npz", "csv", "mat")
+
+
+@contextmanager
+def atomic_path(path: Path):
+    """Yield a temporary path in ``path``'s folder; rename it onto ``path`` when the block succeeds."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def csv_columns(n: int) -> list[str]:
+    """Column names of the CSV format: one row per sample, SI units, paper frames."""
+    cols = ["t"] + [f"x_{k}" for k in "123"] + [f"v_{k}" for k in "123"]
+    cols += [f"R_{a}{b}" for a in "123" for b in "123"] + [f"Omega_{k}" for k in "123"]
+    cols += [f"q{i}_{k}" for i in range(1, n + 1) for k in "123"]
+    cols += [f"omega{i}_{k}" for i in range(1, n + 1) for k in "123"]
+    cols += ["f"] + [f"M_{k}" for k in "123"] + [f"u_{k}" for k in "123"]
+    return cols
+
+
+def _csv_table(traj: Trajectory) -> np.ndarray:
+    N = len(traj)
+    return np.column_stack([traj.t, traj.x, traj.v, traj.R.reshape(N, 9), traj.Omega, traj.q.reshape(N, -1),
+                            traj.omega.reshape(N, -1), traj.f, traj.M, traj.u])
+
+
+def write_trajectory(traj: Trajectory, path: Path, fmt: str = "npz") -> Path:
+    """Write ``traj`` to ``path`` in ``fmt`` (``npz``: the arrays of :data:`ARRAY_FIELDS`; ``csv``: one row
+    per sample, columns :func:`csv_columns`; ``mat``: MATLAB v5 with the same array names as npz)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        if fmt == "npz":
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, **traj.arrays(), termination=np.array([traj.termination.value,
+                                                                             traj.message]),
+                                    t_end=np.array(traj.t_end))
+        elif fmt == "csv":
+            np.savetxt(tmp, _csv_table(traj), delimiter=",", header=",".join(csv_columns(traj.n)), comments="",
+                       fmt="%.17g")
+        elif fmt == "mat":
+            from scipy.io import savemat
+            savemat(tmp, {k: v for k, v in traj.arrays().items()}, do_compression=True, oned_as="column")
+        else:
+            raise ValueError(f"unknown format {fmt!r}; known: {FORMATS}")
+    return path
+
+
+def energy_report(traj: Trajectory, params: Params) -> dict:
+    """Energy bookkeeping of a run: ``E(t) - E(0) - W(t)`` is the integrator's error (W: work of the inputs)."""
+    if len(traj) == 0:
+        return {}
+    E = energies(traj, params)[2]
+    residual = E - E[0] - traj.work
+    scale = float(np.max(np.abs(E - E[0]))) or 1.0
+    return {
+        "initial_total_energy_J": float(E[0]),
+        "final_total_energy_J": float(E[-1]),
+        "work_of_inputs_J": float(traj.work[-1]),
+        "max_energy_balance_error_J": float(np.max(np.abs(residual))),
+        "max_energy_balance_error_relative": float(np.max(np.abs(residual)) / scale),
+    }
+
+
+def dumps_json(obj) -> str:
+    """JSON with two-space indentation, but lists of numbers kept on one line (vectors, matrix rows)."""
+    text = json.dumps(obj, indent=2, allow_nan=not _finite(obj))
+    return re.sub(r"\[\s+([-+0-9.eE,\s]+?)\s+\]", lambda m: "[" + ", ".join(m.group(1).split()).replace(",,", ",")
+                  + "]", text)
+
+
+def write_json(obj, path: Path) -> Path:
+    with atomic_path(Path(path)) as tmp:
+        tmp.write_text(dumps_json(obj) + "\n")
+    return Path(path)
+
+
+def _finite(obj) -> bool:
+    if isinstance(obj, float):
+        return np.isfinite(obj)
+    if isinstance(obj, dict):
+        return all(_finite(v) for v in obj.values())
+    if isinstance(obj, (list, tuple)):
+        return all(_finite(v) for v in obj)
+    return True
+
+
+__all__ = ["ARRAY_FIELDS", "FORMATS", "atomic_path", "csv_columns", "energy_report", "write_json",
+           "write_trajectory"]
