@@ -2,12 +2,20 @@
 
 import numpy as np
 import pytest
-from conftest import paper_params, random_params, random_state
 
-from cablequad.dynamics import (accelerations, accelerations_dense, kinetic_energy, kinetic_energy_inertia_form,
-                                linear_momentum, mass_positions, mass_velocities, system_matrix)
+from cablequad.dynamics import (
+    accelerations,
+    accelerations_dense,
+    kinetic_energy,
+    kinetic_energy_inertia_form,
+    linear_momentum,
+    mass_positions,
+    mass_velocities,
+    system_matrix,
+)
 from cablequad.params import Params
 from cablequad.state import State
+from conftest import paper_params, random_params, random_state
 
 E3 = np.array([0.0, 0.0, 1.0])
 

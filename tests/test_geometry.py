@@ -4,8 +4,18 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cablequad.geometry import (dexpinv_left, dexpinv_right, hat, is_rotation, rotate, sat, so3_exp, so3_log,
-                                tangent_part, vee)
+from cablequad.geometry import (
+    dexpinv_left,
+    dexpinv_right,
+    hat,
+    is_rotation,
+    rotate,
+    sat,
+    so3_exp,
+    so3_log,
+    tangent_part,
+    vee,
+)
 
 finite = st.floats(-10.0, 10.0, allow_nan=False)
 vec3 = st.tuples(finite, finite, finite).map(np.array)

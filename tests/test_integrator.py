@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
-from conftest import curved_cable, paper_params, random_params, random_state
 
 from cablequad.control import OpenLoop
 from cablequad.dynamics import energies, external_power
 from cablequad.params import Params
 from cablequad.simulation import run, simulate_open_loop
 from cablequad.state import State
+from conftest import curved_cable, paper_params, random_params, random_state
 
 
 def _paper_start(spin=True):

@@ -1,16 +1,31 @@
 """cablequad: a quadrotor UAV with a payload on a flexible cable (Goodarzi, Lee & Lee).
 
-The public API is re-exported here; everything else lives in its own module.
+The public API is re-exported here; everything else lives in its own module::
+
+    import cablequad
+    scenario = cablequad.load_scenario("scenarios/paper_5link_open_loop.toml")
+    traj = cablequad.simulate(scenario)
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
+from .control import OpenLoop
+from .dynamics import accelerations, accelerations_dense, energies
+from .errors import CablequadInputError, ScenarioError
 from .params import Params
+from .scenario import Scenario, load_scenario, scenario_from_dict
+from .simulation import run, simulate, simulate_open_loop
 from .state import State
+from .trajectory import TerminationReason, Trajectory
 
 try:
     __version__ = _version("cablequad")
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+local"
 
-__all__ = ["Params", "State", "__version__"]
+__all__ = [
+    "CablequadInputError", "OpenLoop", "Params", "Scenario", "ScenarioError", "State", "TerminationReason",
+    "Trajectory", "__version__", "accelerations", "accelerations_dense", "energies", "load_scenario", "run",
+    "scenario_from_dict", "simulate", "simulate_open_loop",
+]

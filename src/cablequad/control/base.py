@@ -3,8 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Base of the controller configurations; ``kind`` names the controller (the scenario's ``kind``)."""
+
+    kind: ClassVar[str]
 
 
 @dataclass(frozen=True)

@@ -3,20 +3,21 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
-from .base import CompiledController, register
+from .base import CompiledController, ControllerConfig, register
 from .compiled import OPEN_LOOP
 
 
 @dataclass(frozen=True)
-class OpenLoop:
+class OpenLoop(ControllerConfig):
     """Constant inputs; ``thrust=None`` means the hover thrust ``M00 g`` of the model it is compiled for."""
 
+    kind: ClassVar[str] = "open_loop"
     thrust: float | None = None  # N
     moment: np.ndarray = field(default_factory=lambda: np.zeros(3))  # N m, body frame
-    kind: str = "open_loop"
 
 
 @register("open_loop")

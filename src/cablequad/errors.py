@@ -1,0 +1,31 @@
+"""The error type for bad user input.
+
+Every problem with what a user gives cablequad (a scenario file, a value on the command line) is reported as a
+:class:`CablequadInputError` whose ``str()`` is one complete line, ``<where>: <what is wrong>``, for example::
+
+    scenario.cable.link_masses[2]: must be > 0, got -0.1
+
+The command-line interface prints it after a ``cablequad: `` prefix; library callers can catch it and show it
+as is. Anything else that escapes cablequad is a bug, not an input error.
+"""
+
+from __future__ import annotations
+
+
+class CablequadInputError(Exception):
+    """Bad user input; ``str(e)`` is the complete one-line message (without the ``cablequad: `` prefix)."""
+
+
+class ScenarioError(CablequadInputError):
+    """A scenario that cannot be read or does not validate.
+
+    Attributes:
+        field: where the problem is: ``scenario`` for the file as a whole, otherwise the dotted path of the
+            field from ``scenario`` with list indices in brackets, e.g. ``scenario.initial.link_directions[0]``.
+        reason: what is wrong, e.g. ``must be > 0, got -0.1``.
+    """
+
+    def __init__(self, field: str, reason: str):
+        self.field = field
+        self.reason = " ".join(reason.splitlines())  # one line, whatever the underlying library wrote
+        super().__init__(f"{field}: {self.reason}")
