@@ -60,6 +60,9 @@ def test_log_at_exactly_pi_and_identity():
         assert np.allclose(so3_exp(so3_log(R)), R, atol=1e-12)
         assert abs(np.linalg.norm(so3_log(R)) - np.pi) < 1e-12
     assert np.array_equal(so3_log(np.eye(3)), np.zeros(3))
+    # Just below pi about a skewed axis: the skew part must not tilt the axis (found by hypothesis).
+    w = (np.pi - 1e-6) * np.array([0.0, 1.0, 1.0]) / np.sqrt(2.0)
+    assert np.allclose(so3_log(so3_exp(w)), w, atol=1e-9)
 
 
 @given(ball, vec3)

@@ -100,14 +100,15 @@ def so3_log(R):
         return (0.5 + t2 / 12.0 + 7.0 * t2 * t2 / 720.0) * skew
     if theta < np.pi - 1e-4:
         return (theta / (2.0 * np.sin(theta))) * skew
-    # Near pi: R ~ 2 a a^T - I. Take the best-conditioned column of (R + I)/2 = a a^T.
-    B = 0.5 * (R + np.eye(3))
+    # Near pi the axis comes from the symmetric part, (R + R^T)/2 - cos(theta) I = (1 - cos(theta)) a a^T, read off
+    # its best-conditioned column (the skew part, 2 sin(theta) hat(a), would tilt the axis by O(sin theta)).
+    S = 0.5 * (R + R.T) - c * np.eye(3)
     k = 0
-    if B[1, 1] > B[k, k]:
+    if S[1, 1] > S[k, k]:
         k = 1
-    if B[2, 2] > B[k, k]:
+    if S[2, 2] > S[k, k]:
         k = 2
-    axis = B[:, k] / np.sqrt(max(B[k, k], 1e-300))
+    axis = S[:, k] / np.sqrt(max(S[k, k] * (1.0 - c), 1e-300))
     axis = axis / np.sqrt(dot3(axis, axis))
     # Fix the sign of the axis with the (small) skew part, which is 2 sin(theta) a.
     if dot3(axis, skew) < 0.0:
