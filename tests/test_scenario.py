@@ -293,9 +293,9 @@ BAD = [
     ("unknown-controller-kind", "controller.kind", "pid", "scenario.controller.kind",
      "unknown controller kind 'pid'; known kinds: 'open_loop'"),
     ("misspelt-controller-kind", "controller.kind", "open-loop", "scenario.controller.kind",
-     "known kinds: 'open_loop'; did you mean 'open_loop'?"),
+     "did you mean 'open_loop'?"),
     ("missing-controller-kind", "controller.kind", DELETE, "scenario.controller.kind",
-     "missing required key; known kinds: 'open_loop'"),
+     "missing required key; known kinds: 'open_loop', 'geometric'"),
 ]
 
 

@@ -10,6 +10,7 @@ The public API is re-exported here; everything else lives in its own module::
 from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
+from . import _numba_cache  # noqa: F401, I001  (first: keys the compiled-code cache before anything compiles)
 from .control import OpenLoop
 from .dynamics import accelerations, accelerations_dense, energies
 from .errors import CablequadInputError, ScenarioError

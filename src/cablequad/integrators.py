@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from .control.compiled import control_law
+from .control.kinds import DIAG_SIZE
 from .dynamics.fast import P_DR, P_DX, accelerations_ws
 from .geometry import _dexpinv_coefficient, _rodrigues_coefficients, reorthonormalize, so3_exp
 from .state import LINKS_START
@@ -146,7 +147,7 @@ def make_workspace(n, nz):
     ny = LINKS_START + 6 * n
     na = 13 + 6 * n + nz
     return (np.empty(ny), np.empty(max(nz, 1)), np.empty(na), np.empty((4, na)), np.empty(6 + 3 * n),
-            np.empty(max(nz, 1)), np.empty(4 * n), np.empty(3), np.empty(3))
+            np.empty(max(nz, 1)), np.empty(4 * n), np.empty(3), np.empty(3), np.empty(DIAG_SIZE))
 
 
 @njit(cache=True)
@@ -157,7 +158,7 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
     control law is evaluated at every stage and ``z`` integrated with the plant. Returns the control status
     (``0`` = ok); on a non-zero status ``y`` and ``z`` are unchanged.
     """
-    ys, zs, th, K, acc, zdot, tws, Fth, M = ws
+    ys, zs, th, K, acc, zdot, tws, Fth, M, diag = ws
     c_stage = (0.0, 0.5, 0.5, 1.0)
     na = 13 + 6 * n + nz
     for s in range(4):
@@ -174,7 +175,7 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
             for k in range(nz):
                 zdot[k] = 0.0
         else:
-            status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M)
+            status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M, diag)
             if status != 0:
                 return status
         accelerations_ws(ys, Fth, M, P, n, acc, tws)

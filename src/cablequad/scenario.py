@@ -16,9 +16,11 @@ The tables and keys (``*`` = required; every other key has the default shown)::
                          angular_velocity   Omega(0), rad/s, body frame                        [0, 0, 0]
                          link_directions    q_i(0), n unit vectors                             all e3
                          link_angular_velocities  omega_i(0), rad/s, inertial, each _|_ q_i    all 0
-    [controller]         kind               "open_loop" (the only kind so far)                 "open_loop"
+    [controller]         kind               "open_loop", "geometric", "linear_simplified"      "open_loop"
       kind = "open_loop" thrust             f, N, constant                                     M00 g (hover)
                          moment             M, N m, body frame, constant                       [0, 0, 0]
+      kind = "geometric" / "linear_simplified": the keys of cablequad.control.Geometric (gains, integral terms,
+                         rate in Hz for zero-order hold, domain bounds); k_q and k_omega have one entry per link
     [simulation]         duration*          s, > 0, an integer multiple of output_interval
                          step               s, > 0                                             1e-3
                          output_interval    s, an integer multiple of step  10 step if it divides duration, else step
@@ -57,9 +59,10 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
 
-from .control import ControllerConfig, OpenLoop
+from .control import ControllerConfig, Geometric, LinearSimplified, OpenLoop
 from .errors import ScenarioError
 from .geometry import is_rotation
+from .linear import PAPER_KOMEGA, PAPER_KQ
 from .params import Params
 from .state import State
 
@@ -323,7 +326,86 @@ class OpenLoopModel(_Table):
         return OpenLoop(thrust=thrust, moment=np.asarray(self.moment, dtype=float))
 
 
-_CONTROLLER_MODELS = (OpenLoopModel,)
+def _check_heading(b: list[float]) -> list[float]:
+    norm = math.sqrt(sum(c * c for c in b))
+    if norm < 1e-9:
+        raise _fail("must be a nonzero vector (the desired direction of the first body axis)")
+    # b1d parallel to e3 leaves the heading undefined at hover, where b3c = e3 (Sec. 4.1).
+    if math.hypot(b[0], b[1]) < 1e-6 * norm:
+        raise _fail(f"must not be parallel to e3 (the thrust axis at hover), got {b!r}")
+    return b
+
+
+Heading = Annotated[Vec3, AfterValidator(_check_heading)]
+Gains = Annotated[list[NonNegative], AfterValidator(_check_not_empty)]
+Weights4 = Annotated[list[Positive], _exactly(4)]
+
+
+class GeometricModel(_Table):
+    """``[controller]`` with ``kind = "geometric"``: the controller of Sec. 4 (:class:`~cablequad.control.Geometric`
+    documents every key, its unit and why its default was chosen)."""
+
+    kind: Literal["geometric"]
+    position_desired: Vec3 = Field(default_factory=_zeros)
+    b1_desired: Heading = Field(default_factory=lambda: [1.0, 0.0, 0.0])
+    gains: Literal["paper", "lqr"] = "paper"
+    gain_structure: Literal["consistent", "printed"] = "consistent"
+    k_x: Positive = 12.8
+    k_v: Positive = 4.22
+    k_q: Gains | None = None
+    k_omega: Gains | None = None
+    k_R: Positive | None = None
+    k_Omega: Positive | None = None
+    k_I: NonNegative = 1.5
+    c_2: Positive = 0.7
+    k_z: NonNegative = 0.2
+    sigma: Positive = 0.3
+    lyapunov_Q: Weights4 = Field(default_factory=lambda: [1000.0, 1.0, 1.0, 1.0])
+    integral: bool = True
+    anti_windup: bool = True
+    integral_R_max: Positive = 0.1
+    max_link_angle: Annotated[Number, Field(gt=0, le=180)] = 170.0
+    psi_max: Annotated[Number, Field(gt=0, lt=2)] | None = None
+    rate: Positive | None = None
+    derivative_model: Literal["plant", "nominal"] = "plant"
+    lqr_position: Positive = 0.1
+    lqr_link_angle: Positive = 0.1
+    lqr_velocity: Positive = 0.5
+    lqr_link_rate: Positive = 1.0
+    lqr_force: Positive | None = None
+
+    def check_links(self, n: int) -> None:
+        """Per-link gains: one per link with ``gains = "paper"`` (the paper's five values are the default for n = 5)."""
+        if self.gains != "paper":
+            return
+        for name, paper in (("k_q", PAPER_KQ), ("k_omega", PAPER_KOMEGA)):
+            given = getattr(self, name)
+            if given is None and n != len(paper):
+                raise _fail(f"required with gains = 'paper' for n = {n} links (one per link; the paper's "
+                            f"defaults are for n = 5), or set gains = 'lqr'", at=("controller", name))
+            if given is not None and len(given) != n:
+                raise _fail(_per_link(n, len(given)), at=("controller", name))
+
+    def to_config(self, params: Params):
+        d = self.model_dump(exclude={"kind", "rate"})
+        for name, paper in (("k_q", PAPER_KQ), ("k_omega", PAPER_KOMEGA)):
+            d[name] = tuple(d[name]) if d[name] is not None else tuple(paper)
+        if self.gains == "paper":  # the paper's attitude gains unless given (LQR: derived, see the config)
+            d["k_R"] = 0.65 if self.k_R is None else self.k_R
+            d["k_Omega"] = 0.11 if self.k_Omega is None else self.k_Omega
+        d["lyapunov_Q"] = tuple(d["lyapunov_Q"])
+        cls = LinearSimplified if self.kind == "linear_simplified" else Geometric
+        return cls(**{k: (np.asarray(v, float) if k in ("position_desired", "b1_desired") else v)
+                      for k, v in d.items()}, rate=self.rate)
+
+
+class LinearSimplifiedModel(GeometricModel):
+    """``[controller]`` with ``kind = "linear_simplified"``: Sec. 3, the force ``u`` acting directly."""
+
+    kind: Literal["linear_simplified"]
+
+
+_CONTROLLER_MODELS = (OpenLoopModel, GeometricModel, LinearSimplifiedModel)
 CONTROLLER_KINDS: dict[str, type[_Table]] = {get_args(m.model_fields["kind"].annotation)[0]: m
                                              for m in _CONTROLLER_MODELS}
 ControllerModel = Annotated[Union[_CONTROLLER_MODELS], Field(discriminator="kind")]
@@ -373,6 +455,12 @@ class ScenarioModel(_Table):
             given = getattr(self.initial, name)
             if given is not None and len(given) != n:
                 raise _fail(_per_link(n, len(given)), at=("initial", name))
+        if hasattr(self.controller, "check_links"):
+            self.controller.check_links(n)
+        rate = getattr(self.controller, "rate", None)
+        if rate is not None and not _multiple(1.0 / rate, self.simulation.step):
+            raise _fail(f"the control period 1/rate = {1.0 / rate!r} s must be an integer multiple of "
+                        f"simulation.step = {self.simulation.step!r} s", at=("controller", "rate"))
         for i, (q, w) in enumerate(zip(*self.initial.links(n))):
             along = float(np.dot(q, w))
             if abs(along) > PERPENDICULAR_TOL * max(1.0, float(np.linalg.norm(w))):
@@ -552,4 +640,5 @@ def _build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
 
 
 def _plain(d: dict) -> dict:
-    return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in d.items()}
+    return {k: v.tolist() if isinstance(v, np.ndarray) else list(v) if isinstance(v, tuple) else v
+            for k, v in d.items()}

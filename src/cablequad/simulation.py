@@ -14,6 +14,7 @@ from numba import njit
 
 from .control import OpenLoop, compile_controller
 from .control.compiled import control_law
+from .control.kinds import DIAG_SIZE
 from .dynamics.fast import accelerations_into, pack_params
 from .integrators import input_power, make_workspace, rkmk4_step
 from .params import Params
@@ -24,8 +25,9 @@ NONFINITE = 1  # status code of run_steps: NaN/inf in the state
 
 
 @njit(cache=True)
-def _record(i, y, z, work, f, Fth, M, out_y, out_z, out_w, out_f, out_u, out_M):
+def _record(i, y, z, work, f, Fth, M, diag, out_y, out_z, out_w, out_f, out_u, out_M, out_d):
     out_y[i, :] = y
+    out_d[i, :] = diag
     out_w[i] = work
     for k in range(z.shape[0]):
         out_z[i, k] = z[k]
@@ -36,8 +38,8 @@ def _record(i, y, z, work, f, Fth, M, out_y, out_z, out_w, out_f, out_u, out_M):
 
 
 @njit(cache=True)
-def run_steps(k0, k1, k_final, h, y, z, work, P, n, kind, cp, ctrl_every, spo, hold, ws,
-              out_y, out_z, out_w, out_f, out_u, out_M):
+def run_steps(k0, k1, k_final, h, y, z, work, P, n, kind, cp, ctrl_every, spo, hold, hold_diag, ws,
+              out_y, out_z, out_w, out_f, out_u, out_M, out_d):
     """Run steps ``k0 .. k1-1`` (time ``k h``), recording every ``spo``-th step (and ``k_final`` when reached).
 
     ``ctrl_every > 0`` samples the controller every ``ctrl_every`` steps with zero-order hold (``hold`` keeps
@@ -49,6 +51,7 @@ def run_steps(k0, k1, k_final, h, y, z, work, P, n, kind, cp, ctrl_every, spo, h
     zdot = np.empty(max(nz, 1))
     Fth = np.empty(3)
     M = np.empty(3)
+    diag = np.full(hold_diag.shape[0], np.nan)
     Fh = hold[1:4]
     Mh = hold[4:7]
     last = min(k1, k_final)
@@ -56,7 +59,7 @@ def run_steps(k0, k1, k_final, h, y, z, work, P, n, kind, cp, ctrl_every, spo, h
         t = k * h
         if ctrl_every > 0:
             if k % ctrl_every == 0:
-                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M)
+                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag)
                 if status != 0:
                     return status, k
                 hold[0] = f
@@ -66,12 +69,13 @@ def run_steps(k0, k1, k_final, h, y, z, work, P, n, kind, cp, ctrl_every, spo, h
                     z[j] += ctrl_every * h * zdot[j]
         if k % spo == 0:
             if ctrl_every > 0:
-                _record(k // spo, y, z, work[0], hold[0], Fh, Mh, out_y, out_z, out_w, out_f, out_u, out_M)
+                _record(k // spo, y, z, work[0], hold[0], Fh, Mh, hold_diag, out_y, out_z, out_w, out_f, out_u, out_M,
+                        out_d)
             else:
-                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M)
+                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag)
                 if status != 0:
                     return status, k
-                _record(k // spo, y, z, work[0], f, Fth, M, out_y, out_z, out_w, out_f, out_u, out_M)
+                _record(k // spo, y, z, work[0], f, Fth, M, diag, out_y, out_z, out_w, out_f, out_u, out_M, out_d)
         if k == k1 or k == k_final:
             break
         status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
@@ -95,7 +99,7 @@ def _timing(duration, step, output_interval):
     return n_steps, spo
 
 
-def _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, count, n, output_interval, **meta) -> Trajectory:
+def _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, out_d, count, n, output_interval, **meta) -> Trajectory:
     Y = out_y[:count]
     return Trajectory(
         t=np.arange(count) * output_interval, x=Y[:, 0:3].copy(), v=Y[:, 3:6].copy(),
@@ -103,7 +107,7 @@ def _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, count, n, output_inter
         q=Y[:, LINKS_START:LINKS_START + 3 * n].reshape(-1, n, 3).copy(),
         omega=Y[:, LINKS_START + 3 * n:].reshape(-1, n, 3).copy(),
         f=out_f[:count].copy(), M=out_M[:count].copy(), u=out_u[:count].copy(), z=out_z[:count].copy(),
-        work=out_w[:count].copy(), **meta)
+        work=out_w[:count].copy(), diag=out_d[:count].copy(), **meta)
 
 
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
@@ -127,11 +131,14 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
             raise ValueError("the control period must be a multiple of the integrator step")
     else:
         ctrl_every = 0
+    if ctrl.simplified:  # the simplified model has no attitude dynamics to disturb (eqn:xddot_sim)
+        params = params.with_(moment_disturbance=np.zeros(3))
     n, nz = params.n, ctrl.nz
     N = n_steps // spo + 1
     out_y = np.full((N, LINKS_START + 6 * n), np.nan)
     out_z = np.zeros((N, nz))
     out_w = np.full(N, np.nan)
+    out_d = np.full((N, DIAG_SIZE), np.nan)
     out_f, out_u, out_M = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3))
     y = initial.pack()
     z = np.array(ctrl.z0, dtype=float)
@@ -139,12 +146,12 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     t0 = time.perf_counter()
     if integrator == "rkmk4":
         status, k_stop = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress,
-                                    out_y, out_z, out_w, out_f, out_u, out_M)
+                                    out_y, out_z, out_w, out_f, out_u, out_M, out_d)
     elif integrator == "dop853":
         if ctrl_every:
             raise ValueError("the dop853 reference integrates continuous-time controllers only")
         status, k_stop = _run_dop853(y, z, P, n, ctrl, step, n_steps, spo, rtol, atol,
-                                     out_y, out_z, out_w, out_f, out_u, out_M)
+                                     out_y, out_z, out_w, out_f, out_u, out_M, out_d)
     else:
         raise ValueError(f"unknown integrator {integrator!r}; known: 'rkmk4', 'dop853'")
     wall = time.perf_counter() - t0
@@ -161,13 +168,14 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         else:
             why = ctrl.status_messages.get(int(status), f"control law status {status}")
             reason, msg = TerminationReason.CONTROLLER_DOMAIN, f"{why} at t = {t_stop:.6g} s"
-    return _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, count, n, output_interval, termination=reason,
+    return _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, out_d, count, n, output_interval, termination=reason,
                        message=msg, t_end=t_stop if status else duration, wall_time=wall)
 
 
 def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, *outs):
     ws = make_workspace(n, ctrl.nz)
     hold = np.zeros(7)
+    hold_diag = np.full(DIAG_SIZE, np.nan)
     work = np.zeros(1)
     # Chunks of whole output intervals: about 1 % of the run each, for the progress bar and Ctrl-C.
     chunk = max(spo, (n_steps // 100) // spo * spo)
@@ -177,7 +185,7 @@ def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, *outs):
         while True:
             k1 = min(k + chunk, n_steps)
             status, k_stop = run_steps(k, k1, n_steps, h, y, z, work, P, n, ctrl.kind, ctrl.cp, ctrl_every, spo,
-                                       hold, ws, *outs)
+                                       hold, hold_diag, ws, *outs)
             if bar is not None:
                 bar.update(k_stop - k)
             if status != 0:
@@ -205,11 +213,12 @@ def _embedded_field(P, n, ctrl):
     acc = np.empty(6 + 3 * n)
     zdot = np.empty(max(nz, 1))
     Fth, M = np.empty(3), np.empty(3)
+    diag = np.empty(DIAG_SIZE)
     wb = LINKS_START + 3 * n
 
     def field(t, yz):
         y, z = yz[:LINKS_START + 6 * n], yz[LINKS_START + 6 * n:-1]
-        status, _ = control_law(ctrl.kind, ctrl.cp, t, y, z, P, n, zdot, Fth, M)
+        status, _ = control_law(ctrl.kind, ctrl.cp, t, y, z, P, n, zdot, Fth, M, diag)
         if status != 0:
             raise _ControlStop(status, t)
         accelerations_into(y, Fth, M, P, n, acc)
@@ -229,7 +238,7 @@ class _ControlStop(Exception):
         self.status, self.t = status, t
 
 
-def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out_w, out_f, out_u, out_M):
+def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out_w, out_f, out_u, out_M, out_d):
     from scipy.integrate import solve_ivp
     N = n_steps // spo + 1
     t_eval = np.arange(N) * spo * h
@@ -238,16 +247,17 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out
     try:
         sol = solve_ivp(field, (0.0, t_eval[-1]), np.concatenate([y, z, [0.0]]), method="DOP853", t_eval=t_eval,
                         rtol=rtol, atol=atol)
-        Y = sol.y.T
+        Y = np.ascontiguousarray(sol.y.T)
         status, k_stop = (0, n_steps) if sol.status == 0 else (NONFINITE, int(sol.t[-1] / h) if sol.t.size else 0)
     except _ControlStop as stop:
         return stop.status, int(stop.t / h)
     zdot = np.empty(max(ctrl.nz, 1))
     Fth, M = np.empty(3), np.empty(3)
+    diag = np.full(DIAG_SIZE, np.nan)
     for i, row in enumerate(Y):
         yi, zi = row[:ny], row[ny:-1]
-        _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M)
-        _record(i, yi, zi, row[-1], f, Fth, M, out_y, out_z, out_w, out_f, out_u, out_M)
+        _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M, diag)
+        _record(i, yi, zi, row[-1], f, Fth, M, diag, out_y, out_z, out_w, out_f, out_u, out_M, out_d)
     return status, k_stop
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .control.kinds import DIAG_LAYOUT, DIAG_SIZE
 from .state import State
 
 
@@ -46,6 +47,7 @@ class Trajectory:
     u: np.ndarray
     z: np.ndarray
     work: np.ndarray  # (N,) J, work done by inputs and disturbances since t = 0 (integrated with the state)
+    diag: np.ndarray  # (N, DIAG_SIZE) controller diagnostics, see ``diagnostics``
     termination: TerminationReason = TerminationReason.COMPLETED
     message: str = ""
     t_end: float = 0.0  # s, time reached by the integrator (the time of the failure if it stopped early)
@@ -59,6 +61,17 @@ class Trajectory:
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
+    @property
+    def diagnostics(self) -> dict:
+        """The controller's quantities by name (``Psi``, ``e_R``, ``e_Omega``, ``Omega_c``, ``dOmega_c``, ``A``),
+        NaN where the controller has none (open loop)."""
+        out, k = {}, 0
+        for name, width in DIAG_LAYOUT:
+            block = self.diag[:, k:k + width]
+            out[name] = block[:, 0] if width == 1 else block
+            k += width
+        return out
+
     def state(self, i: int) -> State:
         """The state at sample ``i``."""
         return State(x=self.x[i], v=self.v[i], R=self.R[i], Omega=self.Omega[i], q=self.q[i], omega=self.omega[i])
@@ -68,6 +81,7 @@ class Trajectory:
         d = {k: getattr(self, k) for k in ARRAY_FIELDS}
         d["z"] = self.z
         d["work"] = self.work
+        d.update(self.diagnostics)
         return d
 
     def save_npz(self, path) -> None:
@@ -82,6 +96,8 @@ class Trajectory:
             N = len(arrays["t"])
             z = d["z"] if "z" in d else np.zeros((N, 0))
             work = d["work"] if "work" in d else np.full(N, np.nan)
+            diag = (np.column_stack([d[name].reshape(N, -1) for name, _ in DIAG_LAYOUT])
+                    if all(name in d for name, _ in DIAG_LAYOUT) else np.full((N, DIAG_SIZE), np.nan))
             term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
             t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
-        return cls(**arrays, z=z, work=work, termination=TerminationReason(term), message=msg, t_end=t_end)
+        return cls(**arrays, z=z, work=work, diag=diag, termination=TerminationReason(term), message=msg, t_end=t_end)

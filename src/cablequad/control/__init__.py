@@ -1,6 +1,7 @@
 """Controllers: each kind turns its configuration into a :class:`CompiledController` for the simulator."""
 
 from .base import CompiledController, ControllerConfig, compile_controller
+from .geometric import Geometric, LinearSimplified
 from .open_loop import OpenLoop
 
-__all__ = ["CompiledController", "ControllerConfig", "compile_controller", "OpenLoop"]
+__all__ = ["CompiledController", "ControllerConfig", "Geometric", "LinearSimplified", "OpenLoop", "compile_controller"]

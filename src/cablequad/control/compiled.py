@@ -14,9 +14,8 @@ from __future__ import annotations
 
 from numba import njit
 
-OPEN_LOOP = 0
-
-STATUS_OK = 0
+from .geometric import geometric_law
+from .kinds import GEOMETRIC, LINEAR_SIMPLIFIED, OPEN_LOOP, STATUS_OK
 
 
 @njit(cache=True)
@@ -32,11 +31,16 @@ def open_loop_law(cp, y, Fth, M):
 
 
 @njit(cache=True)
-def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M):
+def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag):
     """Evaluate controller ``kind`` at time ``t`` (s), plant state ``y`` and controller state ``z``.
 
-    Writes ``Fth``, ``M`` and ``zdot`` in place; returns ``(status, f)``.
+    Writes ``Fth``, ``M``, ``zdot`` and the diagnostics ``diag`` (layout :data:`kinds.DIAG_LAYOUT`, NaN where a
+    law has no such quantity) in place; returns ``(status, f)``.
     """
     if kind == OPEN_LOOP:
         return open_loop_law(cp, y, Fth, M)
+    if kind == GEOMETRIC:
+        return geometric_law(cp, t, y, z, n, zdot, Fth, M, False, diag)
+    if kind == LINEAR_SIMPLIFIED:
+        return geometric_law(cp, t, y, z, n, zdot, Fth, M, True, diag)
     return -1, 0.0

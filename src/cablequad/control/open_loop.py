@@ -8,7 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from .base import CompiledController, ControllerConfig, register
-from .compiled import OPEN_LOOP
+from .kinds import OPEN_LOOP
 
 
 @dataclass(frozen=True)

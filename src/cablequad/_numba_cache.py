@@ -1,0 +1,43 @@
+"""Point Numba's on-disk cache at a folder keyed by the package's own source.
+
+Numba invalidates a cached function only when *its own* file changes, not when a compiled function it calls
+(in another module) does, so a cache could keep stale machine code across an upgrade or an edit. Keying the cache
+folder by a hash of every source file of the package makes any change start a fresh cache.
+
+The folder is ``$CABLEQUAD_CACHE_DIR`` (default ``~/.cache/cablequad``) ``/numba-<hash>``; this module must be
+imported before any compiled function is defined (``cablequad/__init__.py`` imports it first).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def configure() -> str:
+    base = os.environ.get("CABLEQUAD_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "cablequad")
+    folder = os.path.join(base, f"numba-{_source_hash()}")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:  # read-only home: a per-user temporary folder still caches across processes
+        folder = os.path.join(tempfile.gettempdir(), f"cablequad-numba-{os.getuid()}-{_source_hash()}")
+        os.makedirs(folder, exist_ok=True)
+    os.environ["NUMBA_CACHE_DIR"] = folder
+    from numba.core import config
+
+    config.CACHE_DIR = folder
+    return folder
+
+
+CACHE_DIR = configure()
