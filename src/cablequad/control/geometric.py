@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from ..dynamics.fast import accelerations_ws, pack_params
+from ..errors import CablequadInputError
 from ..state import LINKS_START
 from .attitude import STATUS_MESSAGES, attitude_errors, attitude_moment, commanded_attitude
 from .base import CompiledController, ControllerConfig, register
@@ -358,9 +359,17 @@ def _pack(config: Geometric, params, simplified: bool):
 
     n = params.n
     Kx, Kxd = translational_gains(config, params)
-    model = linear.linearize(params)
-    cert = linear.lyapunov(model, Kx, Kxd, Q=lyapunov_weight_matrix(config.lyapunov_Q, n))
-    PBt = cert.PB.T[:3]  # (P BB)^T, first three rows (K_z = [k_z I3, 0])
+    if config.integral:
+        model = linear.linearize(params)
+        try:
+            cert = linear.lyapunov(model, Kx, Kxd, Q=lyapunov_weight_matrix(config.lyapunov_Q, n))
+        except ValueError as exc:
+            raise CablequadInputError(f"scenario.controller.integral: the integral term e_x needs the Lyapunov "
+                                      f"matrix P of a Hurwitz closed loop, but {exc}; set integral = false to "
+                                      f"simulate these gains") from None
+        PBt = cert.PB.T[:3]  # (P BB)^T, first three rows (K_z = [k_z I3, 0])
+    else:
+        PBt = np.zeros((3, 2 * (2 * n + 3)))
     kR, kW = attitude_gains(config, params, Kx)
     if config.derivative_model == "plant":
         model_params = params
