@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .control.kinds import DIAG_LAYOUT, DIAG_SIZE
+from .params import Params
 from .state import State
 
 
@@ -52,6 +53,7 @@ class Trajectory:
     message: str = ""
     t_end: float = 0.0  # s, time reached by the integrator (the time of the failure if it stopped early)
     wall_time: float = 0.0  # s
+    params: Params | None = None  # the model that was simulated (saved with the arrays)
     extra: dict = field(default_factory=dict)
 
     @property
@@ -82,6 +84,8 @@ class Trajectory:
         d["z"] = self.z
         d["work"] = self.work
         d.update(self.diagnostics)
+        if self.params is not None:
+            d.update(params_arrays(self.params))
         return d
 
     def save_npz(self, path) -> None:
@@ -100,4 +104,19 @@ class Trajectory:
                     if all(name in d for name, _ in DIAG_LAYOUT) else np.full((N, DIAG_SIZE), np.nan))
             term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
             t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
-        return cls(**arrays, z=z, work=work, diag=diag, termination=TerminationReason(term), message=msg, t_end=t_end)
+            params = params_from_arrays(d) if "param_mass" in d else None
+        return cls(**arrays, z=z, work=work, diag=diag, params=params, termination=TerminationReason(term), message=msg, t_end=t_end)
+
+
+_PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
+                 "moment_disturbance")
+
+
+def params_arrays(params: Params) -> dict:
+    """The model as ``param_<field>`` arrays, stored next to a trajectory's samples."""
+    return {f"param_{k}": np.asarray(getattr(params, k), dtype=float) for k in _PARAM_FIELDS}
+
+
+def params_from_arrays(d) -> Params:
+    return Params(**{k: (float(d[f"param_{k}"]) if np.ndim(d[f"param_{k}"]) == 0 else np.array(d[f"param_{k}"]))
+                     for k in _PARAM_FIELDS})
