@@ -45,6 +45,7 @@ from math import factorial
 import numpy as np
 import scipy.linalg as sla
 
+from .arrays import readonly
 from .dynamics.fast import accelerations_into, pack_params
 from .geometry import hat
 from .params import Params
@@ -66,12 +67,6 @@ PAPER_KX = 12.8
 PAPER_KV = 4.22
 PAPER_KQ = (11.01, 6.67, 1.97, 0.41, 0.069)
 PAPER_KOMEGA = (0.93, 0.24, 0.032, 0.030, 0.025)
-
-
-def _ro(a) -> np.ndarray:
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -152,7 +147,8 @@ def linearize(params: Params) -> LinearModel:
     Z = np.zeros((N, N))
     A_ol = np.block([[Z, np.eye(N)], [-MinvG, Z]])
     B_ol = np.vstack([np.zeros((N, 3)), MinvB])
-    return LinearModel(n=params.n, M=_ro(M), G=_ro(G), B=_ro(B), A_ol=_ro(A_ol), B_ol=_ro(B_ol), C=_ro(C))
+    return LinearModel(n=params.n, M=readonly(M), G=readonly(G), B=readonly(B), A_ol=readonly(A_ol),
+                       B_ol=readonly(B_ol), C=readonly(C))
 
 
 def hover_input(params: Params) -> np.ndarray:
@@ -562,5 +558,5 @@ def lyapunov(model: LinearModel, Kx, Kxd, Q=None) -> LyapunovCertificate:
     ev = np.linalg.eigvalsh(P)
     if ev[0] <= 0.0:
         raise ValueError(f"Lyapunov solution is not positive definite (lambda_min(P) = {ev[0]:.3g})")
-    return LyapunovCertificate(A=_ro(A), Q=_ro(Q), P=_ro(P), condition_number=float(ev[-1] / ev[0]),
-                               lambda_min_Q=lq, BB=_ro(disturbance_input_matrix(model)))
+    return LyapunovCertificate(A=readonly(A), Q=readonly(Q), P=readonly(P), condition_number=float(ev[-1] / ev[0]),
+                               lambda_min_Q=lq, BB=readonly(disturbance_input_matrix(model)))

@@ -11,13 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
-def _frozen_array(a, shape=None) -> np.ndarray:
-    out = np.array(a, dtype=float)
-    if shape is not None:
-        out = out.reshape(shape)
-    out.setflags(write=False)
-    return out
+from .arrays import readonly
 
 
 @dataclass(frozen=True)
@@ -48,11 +42,11 @@ class Params:
             J = np.diag(J)
         object.__setattr__(self, "mass", float(self.mass))
         object.__setattr__(self, "gravity", float(self.gravity))
-        object.__setattr__(self, "inertia", _frozen_array(J, (3, 3)))
-        object.__setattr__(self, "link_masses", _frozen_array(self.link_masses).ravel())
-        object.__setattr__(self, "link_lengths", _frozen_array(self.link_lengths).ravel())
-        object.__setattr__(self, "force_disturbance", _frozen_array(self.force_disturbance, (3,)))
-        object.__setattr__(self, "moment_disturbance", _frozen_array(self.moment_disturbance, (3,)))
+        object.__setattr__(self, "inertia", readonly(J, (3, 3)))
+        object.__setattr__(self, "link_masses", readonly(self.link_masses).ravel())
+        object.__setattr__(self, "link_lengths", readonly(self.link_lengths).ravel())
+        object.__setattr__(self, "force_disturbance", readonly(self.force_disturbance, (3,)))
+        object.__setattr__(self, "moment_disturbance", readonly(self.moment_disturbance, (3,)))
         if self.link_masses.shape != self.link_lengths.shape or self.link_masses.size < 1:
             raise ValueError("link_masses and link_lengths must be non-empty and of equal length")
 

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import readonly
+
 X, V, R_, OMEGA = slice(0, 3), slice(3, 6), slice(6, 15), slice(15, 18)
 LINKS_START = 18
 
@@ -33,12 +35,6 @@ def omega_slice(n: int) -> slice:
     return slice(LINKS_START + 3 * n, LINKS_START + 6 * n)
 
 
-def _ro(a, shape):
-    out = np.array(a, dtype=float).reshape(shape)
-    out.setflags(write=False)
-    return out
-
-
 @dataclass(frozen=True)
 class State:
     """One state of the system; fields are read-only arrays."""
@@ -54,7 +50,7 @@ class State:
         q = np.array(self.q, dtype=float)
         n = q.reshape(-1, 3).shape[0]
         for name, shape in (("x", 3), ("v", 3), ("R", (3, 3)), ("Omega", 3), ("q", (n, 3)), ("omega", (n, 3))):
-            object.__setattr__(self, name, _ro(getattr(self, name), shape))
+            object.__setattr__(self, name, readonly(getattr(self, name), shape))
 
     @property
     def n(self) -> int:

@@ -105,7 +105,8 @@ class Trajectory:
             term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
             t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
             params = params_from_arrays(d) if "param_mass" in d else None
-        return cls(**arrays, z=z, work=work, diag=diag, params=params, termination=TerminationReason(term), message=msg, t_end=t_end)
+        return cls(**arrays, z=z, work=work, diag=diag, params=params, termination=TerminationReason(term),
+                   message=msg, t_end=t_end)
 
 
 _PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
