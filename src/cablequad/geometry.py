@@ -177,6 +177,23 @@ def reorthonormalize(R):
 
 
 @njit(cache=True)
+def reorthonormalize_flat(y, o):
+    """:func:`reorthonormalize` in place on the row-major 3x3 block ``y[o:o + 9]`` (no allocation)."""
+    # S = R^T R, then R <- R (3I - S) / 2
+    s00 = y[o] * y[o] + y[o + 3] * y[o + 3] + y[o + 6] * y[o + 6]
+    s11 = y[o + 1] * y[o + 1] + y[o + 4] * y[o + 4] + y[o + 7] * y[o + 7]
+    s22 = y[o + 2] * y[o + 2] + y[o + 5] * y[o + 5] + y[o + 8] * y[o + 8]
+    s01 = y[o] * y[o + 1] + y[o + 3] * y[o + 4] + y[o + 6] * y[o + 7]
+    s02 = y[o] * y[o + 2] + y[o + 3] * y[o + 5] + y[o + 6] * y[o + 8]
+    s12 = y[o + 1] * y[o + 2] + y[o + 4] * y[o + 5] + y[o + 7] * y[o + 8]
+    for a in range(3):
+        r0, r1, r2 = y[o + 3 * a], y[o + 3 * a + 1], y[o + 3 * a + 2]
+        y[o + 3 * a] = 0.5 * (r0 * (3.0 - s00) - r1 * s01 - r2 * s02)
+        y[o + 3 * a + 1] = 0.5 * (-r0 * s01 + r1 * (3.0 - s11) - r2 * s12)
+        y[o + 3 * a + 2] = 0.5 * (-r0 * s02 - r1 * s12 + r2 * (3.0 - s22))
+
+
+@njit(cache=True)
 def sat(sigma, y):
     """Element-wise saturation ``sat_sigma`` of the paper (Sec. 4.1) onto [-sigma, sigma]."""
     out = np.empty_like(y)

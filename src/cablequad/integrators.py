@@ -29,7 +29,7 @@ from numba import njit
 from .control.compiled import control_law
 from .control.kinds import DIAG_SIZE
 from .dynamics.fast import P_DR, P_DX, accelerations_ws
-from .geometry import _dexpinv_coefficient, _rodrigues_coefficients, reorthonormalize, so3_exp
+from .geometry import _dexpinv_coefficient, _rodrigues_coefficients, reorthonormalize_flat
 from .state import LINKS_START
 
 
@@ -42,11 +42,23 @@ def retract(y0, z0, th, n, nz, ys, zs):
     """Stage point ``y0 (+) th``: translate the Euclidean parts, rotate R and every q_i by exponentials."""
     for k in range(6):
         ys[k] = y0[k] + th[k]
-    R0 = y0[6:15].reshape(3, 3)
-    Rs = R0 @ so3_exp(th[6:9])
+    # R = R0 exp(hat(theta)), exp by Rodrigues: E = I + a W + b W^2 (scalar arithmetic, no allocation)
+    tx, ty, tz = th[6], th[7], th[8]
+    sa, sb = _rodrigues_coefficients(np.sqrt(tx * tx + ty * ty + tz * tz))
+    e00 = 1.0 - sb * (ty * ty + tz * tz)
+    e11 = 1.0 - sb * (tx * tx + tz * tz)
+    e22 = 1.0 - sb * (tx * tx + ty * ty)
+    e01 = -sa * tz + sb * tx * ty
+    e10 = sa * tz + sb * tx * ty
+    e02 = sa * ty + sb * tx * tz
+    e20 = -sa * ty + sb * tx * tz
+    e12 = -sa * tx + sb * ty * tz
+    e21 = sa * tx + sb * ty * tz
     for a in range(3):
-        for b in range(3):
-            ys[6 + 3 * a + b] = Rs[a, b]
+        r0, r1, r2 = y0[6 + 3 * a], y0[7 + 3 * a], y0[8 + 3 * a]
+        ys[6 + 3 * a] = r0 * e00 + r1 * e10 + r2 * e20
+        ys[7 + 3 * a] = r0 * e01 + r1 * e11 + r2 * e21
+        ys[8 + 3 * a] = r0 * e02 + r1 * e12 + r2 * e22
     for k in range(3):
         ys[15 + k] = y0[15 + k] + th[9 + k]
     qb = LINKS_START
@@ -123,10 +135,7 @@ def input_power(y, Fth, M, P):
 @njit(cache=True)
 def project(y, n):
     """Remove round-off from R and |q_i|, and the normal component of omega_i (see the module docstring)."""
-    R = reorthonormalize(y[6:15].reshape(3, 3))
-    for a in range(3):
-        for b in range(3):
-            y[6 + 3 * a + b] = R[a, b]
+    reorthonormalize_flat(y, 6)
     qb = LINKS_START
     wb = LINKS_START + 3 * n
     for i in range(n):

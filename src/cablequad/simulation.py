@@ -169,7 +169,14 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
             why = ctrl.status_messages.get(int(status), f"control law status {status}")
             reason, msg = TerminationReason.CONTROLLER_DOMAIN, f"{why} at t = {t_stop:.6g} s"
     return _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, out_d, count, n, output_interval, termination=reason,
-                       message=msg, t_end=t_stop if status else duration, wall_time=wall, params=params)
+                       message=msg, t_end=t_stop if status else duration, wall_time=wall, params=params,
+                       extra=_extra(controller))
+
+
+def _extra(controller) -> dict:
+    """What the trajectory records of the controller: its set point, where it has one."""
+    xd = getattr(controller, "position_desired", None)
+    return {} if xd is None else {"x_desired": np.asarray(xd, dtype=float).copy()}
 
 
 def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, *outs):

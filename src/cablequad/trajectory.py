@@ -86,6 +86,8 @@ class Trajectory:
         d.update(self.diagnostics)
         if self.params is not None:
             d.update(params_arrays(self.params))
+        if "x_desired" in self.extra:
+            d["x_desired"] = np.asarray(self.extra["x_desired"], dtype=float)
         return d
 
     def save_npz(self, path) -> None:
@@ -105,8 +107,9 @@ class Trajectory:
             term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
             t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
             params = params_from_arrays(d) if "param_mass" in d else None
+            extra = {"x_desired": d["x_desired"]} if "x_desired" in d else {}
         return cls(**arrays, z=z, work=work, diag=diag, params=params, termination=TerminationReason(term),
-                   message=msg, t_end=t_end)
+                   message=msg, t_end=t_end, extra=extra)
 
 
 _PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
