@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import curved_cable, paper_params
 
 from cablequad import load_scenario, simulate
 from cablequad.control import Geometric, LinearSimplified
@@ -14,6 +13,7 @@ from cablequad.params import Params
 from cablequad.simulation import run
 from cablequad.state import State
 from cablequad.trajectory import TerminationReason
+from conftest import curved_cable, paper_params
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper_5link.toml"
 

@@ -67,6 +67,16 @@ def _cmd_simulate(args) -> int:
     return EXIT_OK
 
 
+def _cmd_analyze(args) -> int:
+    from .control.stability import analyze, format_report
+    from .io import dumps_json
+    from .scenario import load_scenario
+
+    report = analyze(load_scenario(args.scenario), omega_c_max=args.omega_c_max)
+    print(dumps_json(report) if args.json else format_report(report))
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="cablequad", description="Quadrotor with a payload on a flexible cable "
                                               "(Goodarzi, Lee & Lee): simulate, analyse, control.")
@@ -80,6 +90,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="show a progress bar (default: when stderr is a terminal)")
     s.add_argument("--no-progress", dest="progress", action="store_false")
     s.set_defaults(func=_cmd_simulate)
+    a = sub.add_parser("analyze", help="linear design and the checkable sufficient conditions of Prop. 3")
+    a.add_argument("scenario", help="scenario file (TOML) with a geometric or linear_simplified controller")
+    a.add_argument("--json", action="store_true", help="print the report as JSON")
+    a.add_argument("--omega-c-max", type=float, default=None, metavar="RAD_S",
+                   help="bound on |Omega_c| for B_2 of eqn:c2 (default: measured along a run of the scenario)")
+    a.set_defaults(func=_cmd_analyze)
     return p
 
 
