@@ -21,6 +21,7 @@ The tables and keys (``*`` = required; every other key has the default shown)::
                          moment             M, N m, body frame, constant                       [0, 0, 0]
       kind = "geometric" / "linear_simplified": the keys of cablequad.control.Geometric (gains, integral terms,
                          rate in Hz for zero-order hold, domain bounds); k_q and k_omega have one entry per link
+      kind = "geometric_pid": the keys of cablequad.control.GeometricPID (the quadrotor-only PID of Sec. 6, Case I)
     [simulation]         duration*          s, > 0, an integer multiple of output_interval
                          step               s, > 0                                             1e-3
                          output_interval    s, an integer multiple of step  10 step if it divides duration, else step
@@ -59,7 +60,7 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
 
-from .control import ControllerConfig, Geometric, LinearSimplified, OpenLoop
+from .control import ControllerConfig, Geometric, GeometricPID, LinearSimplified, OpenLoop
 from .errors import ScenarioError
 from .geometry import is_rotation
 from .linear import PAPER_KOMEGA, PAPER_KQ
@@ -405,7 +406,37 @@ class LinearSimplifiedModel(GeometricModel):
     kind: Literal["linear_simplified"]
 
 
-_CONTROLLER_MODELS = (OpenLoopModel, GeometricModel, LinearSimplifiedModel)
+class GeometricPIDModel(_Table):
+    """``[controller]`` with ``kind = "geometric_pid"``: the quadrotor-only geometric PID controller (ECC 2013) of
+    Sec. 6, Case I (:class:`~cablequad.control.GeometricPID` documents every key; the defaults are its own)."""
+
+    kind: Literal["geometric_pid"]
+    position_desired: Vec3 = Field(default_factory=_zeros)
+    b1_desired: Heading = Field(default_factory=lambda: [1.0, 0.0, 0.0])
+    k_x: Positive = GeometricPID.k_x
+    k_v: Positive = GeometricPID.k_v
+    k_i: NonNegative = GeometricPID.k_i
+    c_1: Positive = GeometricPID.c_1
+    sigma: Positive = GeometricPID.sigma
+    k_R: Positive = GeometricPID.k_R
+    k_Omega: Positive = GeometricPID.k_Omega
+    k_I: NonNegative = GeometricPID.k_I
+    c_2: Positive = GeometricPID.c_2
+    mass: Positive | None = GeometricPID.mass
+    integral: bool = GeometricPID.integral
+    anti_windup: bool = GeometricPID.anti_windup
+    integral_R_max: Positive = GeometricPID.integral_R_max
+    psi_max: Annotated[Number, Field(gt=0, lt=2)] | None = GeometricPID.psi_max
+    rate: Positive | None = GeometricPID.rate
+    disturbance_estimate: bool = GeometricPID.disturbance_estimate
+
+    def to_config(self, params: Params) -> GeometricPID:
+        d = self.model_dump(exclude={"kind"})
+        return GeometricPID(**{k: (np.asarray(v, float) if k in ("position_desired", "b1_desired") else v)
+                               for k, v in d.items()})
+
+
+_CONTROLLER_MODELS = (OpenLoopModel, GeometricModel, LinearSimplifiedModel, GeometricPIDModel)
 CONTROLLER_KINDS: dict[str, type[_Table]] = {get_args(m.model_fields["kind"].annotation)[0]: m
                                              for m in _CONTROLLER_MODELS}
 ControllerModel = Annotated[Union[_CONTROLLER_MODELS], Field(discriminator="kind")]

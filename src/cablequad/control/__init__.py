@@ -2,6 +2,8 @@
 
 from .base import CompiledController, ControllerConfig, compile_controller
 from .geometric import Geometric, LinearSimplified
+from .geometric_pid import GeometricPID
 from .open_loop import OpenLoop
 
-__all__ = ["CompiledController", "ControllerConfig", "Geometric", "LinearSimplified", "OpenLoop", "compile_controller"]
+__all__ = ["CompiledController", "ControllerConfig", "Geometric", "GeometricPID", "LinearSimplified", "OpenLoop",
+           "compile_controller"]

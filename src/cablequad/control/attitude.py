@@ -18,6 +18,7 @@ from ..geometry import cross, dot3, hat, vee
 
 STATUS_THRUST_VANISHES = 10  # |A| -> 0: no thrust direction to align with
 STATUS_B1D_PARALLEL = 11  # b1d parallel to b3c: the heading is undefined
+STATUS_PSI_BOUND = 13  # Psi reached the bound psi_1 of the domain D1
 
 # Below these the normalisations are singular (relative to M00 g for A; |b3c x b1d| is a sine).
 MIN_THRUST_FRACTION = 1e-6
@@ -26,6 +27,7 @@ MIN_HEADING_SINE = 1e-6
 STATUS_MESSAGES = {
     STATUS_THRUST_VANISHES: "the ideal thrust vanishes (|A| -> 0)",
     STATUS_B1D_PARALLEL: "b1_desired is parallel to the commanded thrust axis b3c",
+    STATUS_PSI_BOUND: "the attitude error Psi reached the bound psi_max of the domain D1",
 }
 
 
@@ -103,3 +105,42 @@ def attitude_moment(R, Omega, Rc, Wc, Wcd, J, kR, kW, kI, eI, eR, eW):
     a = RtRc @ Wc
     return (-kR * eR - kW * eW - kI * eI + cross(Omega, J @ Omega)
             - J @ (hat(Omega) @ a - RtRc @ Wcd))
+
+
+@njit(cache=True)
+def stop_outward(value, rate, bound):
+    """Anti-windup by conditional integration: no integration outward once ``|value| >= bound``."""
+    if (value >= bound and rate > 0.0) or (value <= -bound and rate < 0.0):
+        return 0.0
+    return rate
+
+
+@njit(cache=True)
+def attitude_loop(A, Ad, Add, b1d, thrust_scale, R, Omega, J, kR, kW, kI, c2, z, zdot, io, use_i, antiwindup,
+                  eI_max, psi_max, diag, M):
+    """The attitude half of every geometric controller, from the ideal thrust ``A`` and its derivatives.
+
+    Commanded attitude and its exact rates, errors, the moment of ``eqn:Mi`` into ``M`` and the attitude integral
+    ``d e_I/dt = e_Omega + c2 e_R`` into ``zdot[io:io + 3]`` (``e_I = z[io:io + 3]``; bounded by ``eI_max`` with
+    ``antiwindup``); fills the attitude diagnostics (``Psi, e_R, e_Omega, Omega_c, dOmega_c``). ``psi_max > 0``
+    stops at ``Psi >= psi_max``. Returns the status (0 or a ``STATUS_*`` code).
+    """
+    status, Rc, Wc, Wcd = commanded_attitude(A, Ad, Add, b1d, thrust_scale)
+    if status != 0:
+        return status
+    eR, eW, psi = attitude_errors(R, Omega, Rc, Wc)
+    diag[0] = psi
+    for k in range(3):
+        diag[1 + k] = eR[k]
+        diag[4 + k] = eW[k]
+        diag[7 + k] = Wc[k]
+        diag[10 + k] = Wcd[k]
+    if psi_max > 0.0 and psi >= psi_max:
+        return STATUS_PSI_BOUND
+    eI = z[io:io + 3].copy() if use_i else np.zeros(3)
+    Mv = attitude_moment(R, Omega, Rc, Wc, Wcd, J, kR, kW, kI if use_i else 0.0, eI, eR, eW)
+    for k in range(3):
+        M[k] = Mv[k]
+        r = (eW[k] + c2 * eR[k]) if use_i else 0.0
+        zdot[io + k] = stop_outward(z[io + k], r, eI_max) if antiwindup else r
+    return 0

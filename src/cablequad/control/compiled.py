@@ -15,7 +15,8 @@ from __future__ import annotations
 from numba import njit
 
 from .geometric import geometric_law
-from .kinds import GEOMETRIC, LINEAR_SIMPLIFIED, OPEN_LOOP, STATUS_OK
+from .geometric_pid import geometric_pid_law
+from .kinds import GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, OPEN_LOOP, STATUS_OK
 
 
 @njit(cache=True)
@@ -43,4 +44,6 @@ def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag):
         return geometric_law(cp, t, y, z, n, zdot, Fth, M, False, diag)
     if kind == LINEAR_SIMPLIFIED:
         return geometric_law(cp, t, y, z, n, zdot, Fth, M, True, diag)
+    if kind == GEOMETRIC_PID:
+        return geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag)
     return -1, 0.0

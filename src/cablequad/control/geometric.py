@@ -37,16 +37,14 @@ from numba import njit
 from ..dynamics.fast import accelerations_ws, pack_params
 from ..errors import CablequadInputError
 from ..state import LINKS_START
-from .attitude import STATUS_MESSAGES, attitude_errors, attitude_moment, commanded_attitude
+from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
 from .base import CompiledController, ControllerConfig, register
 from .kinds import GEOMETRIC, LINEAR_SIMPLIFIED
 
 STATUS_LINK_UP = 12
-STATUS_PSI_BOUND = 13
 GEOMETRIC_STATUS = {
     **STATUS_MESSAGES,
     STATUS_LINK_UP: "a link points up beyond max_link_angle (the linear link coordinates lose meaning there)",
-    STATUS_PSI_BOUND: "the attitude error Psi reached the bound psi_max of the domain D1",
 }
 
 # Scalars at the head of the parameter array; arrays follow at the offsets of _offsets(n).
@@ -144,10 +142,7 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag):
             s[k] = min(sigma, max(-sigma, ex))
             inside[k] = 1.0 if -sigma < ex < sigma else 0.0
             # Anti-windup: stop integrating outward once sat is active (it has no effect beyond sigma).
-            if cp[H_ANTIWINDUP] > 0.5 and ((ex >= sigma and rate[k] > 0.0) or (ex <= -sigma and rate[k] < 0.0)):
-                zdot[k] = 0.0
-            else:
-                zdot[k] = rate[k]
+            zdot[k] = stop_outward(ex, rate[k], sigma) if cp[H_ANTIWINDUP] > 0.5 else rate[k]
         else:
             zdot[k] = 0.0
 
@@ -234,30 +229,10 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag):
             sdd[k] = inside[k] * rate_d[k]
     Add = -_mat3(cp, o_kx, N, xdd) - _mat3(cp, o_kxd, N, xddd) - kz * sdd
 
-    status, Rc, Wc, Wcd = commanded_attitude(A, Ad, Add, cp[H_B1D:H_B1D + 3], cp[H_THRUST])
-    if status != 0:
-        return status, f
-    eR, eW, psi = attitude_errors(R, Om, Rc, Wc)
-    diag[0] = psi
-    for k in range(3):
-        diag[1 + k] = eR[k]
-        diag[4 + k] = eW[k]
-        diag[7 + k] = Wc[k]
-        diag[10 + k] = Wcd[k]
-    if cp[H_PSI_MAX] > 0.0 and psi >= cp[H_PSI_MAX]:
-        return STATUS_PSI_BOUND, f
     J = cp[H_J:H_J + 9].reshape(3, 3).copy()
-    eI = z[3:6].copy() if use_ei else np.zeros(3)
-    Mv = attitude_moment(R, Om, Rc, Wc, Wcd, J, cp[H_KR], cp[H_KW], cp[H_KI] if use_ei else 0.0, eI, eR, eW)
-    eimax = cp[H_EI_MAX]
-    for k in range(3):
-        M[k] = Mv[k]
-        r = (eW[k] + cp[H_C2] * eR[k]) if use_ei else 0.0
-        # Anti-windup of e_I: stop integrating outward beyond integral_R_max.
-        if cp[H_ANTIWINDUP] > 0.5 and ((z[3 + k] >= eimax and r > 0.0) or (z[3 + k] <= -eimax and r < 0.0)):
-            r = 0.0
-        zdot[3 + k] = r
-    return 0, f
+    status = attitude_loop(A, Ad, Add, cp[H_B1D:H_B1D + 3], cp[H_THRUST], R, Om, J, cp[H_KR], cp[H_KW], cp[H_KI],
+                           cp[H_C2], z, zdot, 3, use_ei, cp[H_ANTIWINDUP] > 0.5, cp[H_EI_MAX], cp[H_PSI_MAX], diag, M)
+    return status, f
 
 
 # ------------------------------------------------------------------------------------------------------------

@@ -1,0 +1,189 @@
+"""The quadrotor-only geometric PID controller (Goodarzi, Lee & Lee, ECC 2013), the baseline of Sec. 6, Case I.
+
+It controls the quadrotor as if no cable were attached: the payload's pull is a disturbance for its integral
+terms. With ``e_x = x - x_d``, ``e_v = v`` (``x_d`` fixed) and the position integral
+
+    e_i = int (e_v + c_1 e_x) dt,
+
+the ideal thrust is (``e3`` points down, so the hover term enters with a minus sign)
+
+    A = -k_x e_x - k_v e_v - k_i sat_sigma(e_i) - m_c g e3,
+
+``f = -A . R e3``, ``b3c = -A/|A|``, ``R_c`` from ``b1_desired`` and the moment of ``eqn:Mi`` with
+``e_I = int (e_Omega + c_2 e_R) dt`` (both from :mod:`.attitude`). ``m_c`` is the controller's mass: the vehicle
+mass ``m`` unless set.
+
+``Omega_c`` and ``dOmega_c/dt`` are computed in closed form (no finite differences) along the controller's own
+quadrotor-only model, in which the integral term stands for a constant force disturbance:
+
+    m_c xdd  = m_c g e3 - f R e3 + k_i sat_sigma(e_i),
+    m_c xddd = -(fd R e3 + f R hat(Omega) e3) + k_i d/dt sat_sigma(e_i),   fd = -Ad . R e3 - A . R hat(Omega) e3,
+    Ad  = -k_x e_v - k_v xdd - k_i d/dt sat_sigma(e_i),
+    Add = -k_x xdd - k_v xddd - k_i d2/dt2 sat_sigma(e_i),
+
+with ``d/dt sat(e_i) = e_v + c_1 e_x`` and ``d2/dt2 sat(e_i) = xdd + c_1 e_v`` component-wise inside the
+saturation, zero where it is active. ``disturbance_estimate = False`` drops the ``k_i sat(e_i)`` terms (the bare
+model ``m_c xdd = m_c g e3 - f R e3``). Either model is exact for the plant only in special cases (the bare one:
+negligible cable and no ``Delta_x``; the default one: ``k_i sat(e_i) = Delta_x``, which is true at the
+equilibrium). The default is needed for the integral action to work: under a horizontal ``Delta_x`` the bare
+model believes ``xdd = -Delta_x / m_c`` at the goal, so ``Omega_c`` keeps a constant bias there, and the
+attitude integral of ``e_Omega`` settles at ``e_R != 0``. That leaves a steady position and attitude error
+(``docs/paper-notes.md``). Whichever model is used, the controller is wrong about its acceleration by the
+cable tension over ``m_c``.
+
+Anti-windup (default on): ``e_i`` stops integrating outward once ``|e_i,k| >= sigma`` (beyond it ``sat`` has no
+effect), and ``e_I`` stops integrating outward beyond ``integral_R_max``, as in :mod:`.geometric`.
+
+Gain defaults (SI): ``k_x = 12.8 N/m``, ``k_v = 4.22 N s/m``, ``k_R = 0.65 N m/rad``, ``k_Omega = 0.11 N m s/rad``,
+``k_I = 1.5 N m/(rad s)``, ``c_1 = c_2 = 0.7 1/s`` are the paper's Sec. 5 values (which list ``c_1`` although the
+cable controller has no use for it; presumably inherited from the ECC design). On the Sec. 6 vehicle (``m = 0.791 kg``,
+``J_xx = 0.56e-2 kg m^2``) the position loop has ``w = sqrt(k_x/m) = 4.0 rad/s``, damping 0.66; the attitude loop
+``w = 10.8 rad/s``, damping 0.91. ``k_i = 4 N/m`` and ``sigma = 0.25 m`` are ours (the IJCAS paper gives none):
+per axis ``m s^3 + k_v s^2 + (k_x + k_i) s + k_i c_1`` has roots ``-2.58 +- 3.70i`` and ``-0.17 1/s`` at
+``m = 0.791 kg``, so the integral settles with a ~6 s time constant without disturbing the PD poles much, and
+``k_i sigma = 1 N`` bounds the compensable ``|Delta_x|_inf`` (the 36 g payload weighs 0.35 N).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+from numba import njit
+
+from ..geometry import cross, dot3, sat
+from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
+from .base import CompiledController, ControllerConfig, register
+from .kinds import GEOMETRIC_PID
+
+GEOMETRIC_PID_STATUS = STATUS_MESSAGES
+
+# Layout of the parameter array cp.
+(H_KX, H_KV, H_KI, H_C1, H_SIGMA, H_KR, H_KW, H_KIR, H_C2, H_USE_I, H_ANTIWINDUP, H_EI_MAX, H_PSI_MAX, H_MASS,
+ H_G, H_ESTIMATE) = range(16)
+H_XD, H_B1D, H_J = 16, 19, 22
+SIZE = 31
+
+
+@njit(cache=True)
+def geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag):
+    """Evaluate the controller (layout of ``cp`` above); ``z = [e_i (3), e_I (3)]``.
+
+    Writes ``Fth = -f R e3``, ``M``, ``zdot`` and ``diag``; returns ``(status, f)``. The cable (``n`` links)
+    is ignored.
+    """
+    kx, kv, ki, c1, sigma = cp[H_KX], cp[H_KV], cp[H_KI], cp[H_C1], cp[H_SIGMA]
+    mc, g = cp[H_MASS], cp[H_G]
+    use_i = cp[H_USE_I] > 0.5
+    antiwindup = cp[H_ANTIWINDUP] > 0.5
+    e3 = np.array([0.0, 0.0, 1.0])
+    ex = y[0:3] - cp[H_XD:H_XD + 3]
+    ev = y[3:6].copy()
+
+    # Position integral e_i, its saturated value and which components are inside the saturation.
+    inside = np.zeros(3)
+    s = np.zeros(3)
+    if use_i:
+        s = sat(sigma, z[0:3])
+    for k in range(3):
+        rate = ev[k] + c1 * ex[k]
+        if use_i:
+            inside[k] = 1.0 if -sigma < z[k] < sigma else 0.0
+            zdot[k] = stop_outward(z[k], rate, sigma) if antiwindup else rate
+        else:
+            zdot[k] = 0.0
+
+    A = -kx * ex - kv * ev - ki * s - (mc * g) * e3
+    for k in range(3):
+        diag[13 + k] = A[k]
+
+    R = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            R[a, b] = y[6 + 3 * a + b]
+    Om = y[15:18].copy()
+    b3 = R[:, 2].copy()
+    f = -dot3(A, b3)
+    for k in range(3):
+        Fth[k] = -f * b3[k]
+
+    # dA/dt and d2A/dt2 along the controller's quadrotor-only model, with (est = 1) or without (est = 0) the
+    # integral's estimate k_i sat(e_i) of a constant force disturbance.
+    est = ki / mc if cp[H_ESTIMATE] > 0.5 else 0.0
+    xdd = g * e3 - (f / mc) * b3 + est * s
+    sd = inside * (ev + c1 * ex)
+    Ad = -kx * ev - kv * xdd - ki * sd
+    b3d = R @ cross(Om, e3)  # d(R e3)/dt = R hat(Omega) e3
+    fd = -dot3(Ad, b3) - dot3(A, b3d)
+    xddd = -(fd * b3 + f * b3d) / mc + est * sd
+    sdd = inside * (xdd + c1 * ev)
+    Add = -kx * xdd - kv * xddd - ki * sdd
+
+    J = cp[H_J:H_J + 9].reshape(3, 3).copy()
+    status = attitude_loop(A, Ad, Add, cp[H_B1D:H_B1D + 3], mc * g, R, Om, J, cp[H_KR], cp[H_KW], cp[H_KIR],
+                           cp[H_C2], z, zdot, 3, use_i, antiwindup, cp[H_EI_MAX], cp[H_PSI_MAX], diag, M)
+    return status, f
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Configuration
+# ------------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GeometricPID(ControllerConfig):
+    """The quadrotor-only geometric PID controller (ECC 2013; the paper's Sec. 6, Case I). SI units.
+
+    The module docstring gives the law and why each default was chosen. ``mass`` is the mass the controller
+    believes it carries (kg; None: the vehicle mass alone, so the cable and payload are a disturbance for
+    ``e_i``). ``integral`` switches both integral terms; ``anti_windup`` stops ``e_i`` integrating outward
+    beyond ``sigma`` and ``e_I`` beyond ``integral_R_max``. ``psi_max``: stop the run when ``Psi`` reaches it.
+    ``rate``: Hz, zero-order hold (None: evaluated at every integrator stage). ``disturbance_estimate``: the
+    model behind ``Omega_c`` and ``dOmega_c/dt`` includes the integral's force ``k_i sat(e_i)`` (False: the bare
+    quadrotor model).
+    """
+
+    kind: ClassVar[str] = "geometric_pid"
+    position_desired: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m
+    b1_desired: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    k_x: float = 12.8  # N/m
+    k_v: float = 4.22  # N s/m
+    k_i: float = 4.0  # N/m, gain of sat_sigma(e_i)
+    c_1: float = 0.7  # 1/s, e_i = int (e_v + c_1 e_x) dt
+    sigma: float = 0.25  # m, saturation of e_i; k_i sigma (N) bounds the compensable |Delta_x|_inf
+    k_R: float = 0.65  # N m/rad
+    k_Omega: float = 0.11  # N m s/rad
+    k_I: float = 1.5  # N m/(rad s)
+    c_2: float = 0.7  # 1/s, e_I = int (e_Omega + c_2 e_R) dt
+    mass: float | None = None  # kg, m_c; None: the vehicle mass m
+    integral: bool = True
+    anti_windup: bool = True
+    integral_R_max: float = 0.1  # rad s, bound on |e_I| components with anti-windup (k_I e_I <= 0.15 N m)
+    psi_max: float | None = None
+    rate: float | None = None  # Hz
+    disturbance_estimate: bool = True  # the model behind Omega_c includes k_i sat(e_i) (see the module docstring)
+
+
+def _pack(config: GeometricPID, params) -> CompiledController:
+    mc = params.mass if config.mass is None else float(config.mass)
+    if not mc > 0.0:
+        raise ValueError(f"mass must be > 0, got {mc!r}")
+    b1d = np.asarray(config.b1_desired, float)
+    cp = np.zeros(SIZE)
+    cp[H_KX], cp[H_KV], cp[H_KI], cp[H_C1], cp[H_SIGMA] = config.k_x, config.k_v, config.k_i, config.c_1, config.sigma
+    cp[H_KR], cp[H_KW], cp[H_KIR], cp[H_C2] = config.k_R, config.k_Omega, config.k_I, config.c_2
+    cp[H_USE_I] = 1.0 if config.integral else 0.0
+    cp[H_ANTIWINDUP] = 1.0 if config.anti_windup else 0.0
+    cp[H_EI_MAX] = config.integral_R_max
+    cp[H_PSI_MAX] = config.psi_max if config.psi_max is not None else -1.0
+    cp[H_MASS], cp[H_G] = mc, params.gravity
+    cp[H_ESTIMATE] = 1.0 if config.disturbance_estimate else 0.0
+    cp[H_XD:H_XD + 3] = config.position_desired
+    cp[H_B1D:H_B1D + 3] = b1d / np.linalg.norm(b1d)
+    cp[H_J:H_J + 9] = params.inertia.ravel()
+    return CompiledController(kind=GEOMETRIC_PID, cp=cp, z0=np.zeros(6), rate_hz=config.rate,
+                              status_messages=GEOMETRIC_PID_STATUS)
+
+
+@register("geometric_pid")
+def compile_geometric_pid(config, params) -> CompiledController:
+    return _pack(config, params)
