@@ -2,7 +2,8 @@
 
 Numba invalidates a cached function only when *its own* file changes, not when a compiled function it calls
 (in another module) does, so a cache could keep stale machine code across an upgrade or an edit. Keying the cache
-folder by a hash of every source file of the package makes any change start a fresh cache.
+folder by a hash of every source file of the package that defines compiled code (those that use ``njit``) makes
+any change to compiled code start a fresh cache, while edits to pure-Python modules keep it.
 
 The folder is ``$CABLEQUAD_CACHE_DIR`` (default ``~/.cache/cablequad``) ``/numba-<hash>``; this module must be
 imported before any compiled function is defined (``cablequad/__init__.py`` imports it first).
@@ -20,8 +21,10 @@ def _source_hash() -> str:
     h = hashlib.sha256()
     root = Path(__file__).resolve().parent
     for path in sorted(root.rglob("*.py")):
-        h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
+        text = path.read_bytes()
+        if b"njit" in text:
+            h.update(str(path.relative_to(root)).encode())
+            h.update(text)
     return h.hexdigest()[:16]
 
 

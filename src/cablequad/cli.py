@@ -7,6 +7,7 @@ Exit status: 0 success; 1 the run stopped early (NaN, controller domain, Ctrl-C;
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
 from pathlib import Path
@@ -38,7 +39,7 @@ def _cmd_simulate(args) -> int:
 
     scenario = load_scenario(args.scenario)
     out = _out_dir(args.out)
-    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    progress = _progress(args)
     t0 = time.perf_counter()
     traj = simulate(scenario, progress=progress)
     wall = time.perf_counter() - t0
@@ -77,6 +78,77 @@ def _cmd_analyze(args) -> int:
     return EXIT_OK
 
 
+def _load_trajectory(path: str):
+    from .trajectory import Trajectory
+
+    try:
+        return Trajectory.load_npz(path)
+    except FileNotFoundError:
+        raise CablequadInputError(f"trajectory: cannot read '{path}': No such file or directory") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise CablequadInputError(f"trajectory: '{path}' is not a cablequad trajectory.npz ({exc})") from None
+
+
+def _progress(args) -> bool:
+    return sys.stderr.isatty() if args.progress is None else args.progress
+
+
+def _cmd_paper(args) -> int:
+    from .paper import reproduce
+
+    _require_viz()
+    if args.duration is not None and not args.duration > 0:
+        raise CablequadInputError(f"--duration: must be > 0, got {args.duration}")
+    out = _out_dir(args.out)
+    t0 = time.perf_counter()
+    result = reproduce(out, scenario_path=args.scenario, duration=args.duration, progress=_progress(args),
+                       animation=not args.no_animation)
+    cases = result.summary["cases"]
+    for name, c in cases.items():
+        print(f"{name:>18}: |x - x_d| = {c['position_error_m'] * 1e3:.2f} mm, e_q = {c['e_q']:.2e}, "
+              f"e_omega = {c['e_omega_rad_s']:.2e} rad/s, Psi = {c['Psi']:.2e} at t = {c['final_time_s']:g} s")
+    print(f"wrote {len(result.files)} files to {out} in {time.perf_counter() - t0:.1f} s "
+          f"(open {out / 'viewer.html'} in a browser)")
+    stopped = [n for n, c in cases.items() if c["termination"] != "completed"]
+    return EXIT_STOPPED if stopped else EXIT_OK
+
+
+def _require_viz():
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise CablequadInputError("figures need matplotlib: pip install 'cablequad[viz]'") from None
+
+
+def _cmd_plot(args) -> int:
+    from .viz import plot_run
+
+    _require_viz()
+    traj = _load_trajectory(args.trajectory)
+    out = _out_dir(args.out or str(Path(args.trajectory).parent))
+    files = plot_run(traj, out, animation=args.animate)
+    print("wrote " + ", ".join(str(f) for f in files))
+    return EXIT_OK
+
+
+def _cmd_view(args) -> int:
+    from .viz.viewer import write_viewer
+
+    cases = {Path(p).parent.name or Path(p).stem: _load_trajectory(p) for p in args.trajectories}
+    out = Path(args.out or Path(args.trajectories[0]).parent / "viewer.html")
+    if out.exists() and out.is_dir():
+        raise CablequadInputError(f"--out: '{out}' is a folder; give the .html file to write")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    print(f"wrote {write_viewer(cases, out)} (open it in a browser)")
+    return EXIT_OK
+
+
+def _add_progress(parser) -> None:
+    parser.add_argument("--progress", dest="progress", action="store_true", default=None,
+                        help="show a progress bar (default: when stderr is a terminal)")
+    parser.add_argument("--no-progress", dest="progress", action="store_false")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="cablequad", description="Quadrotor with a payload on a flexible cable "
                                               "(Goodarzi, Lee & Lee): simulate, analyse, control.")
@@ -86,9 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", help="scenario file (TOML)")
     s.add_argument("--out", required=True, help="output folder (created if needed)")
     s.add_argument("--format", choices=("npz", "csv", "mat"), default="npz", help="trajectory format")
-    s.add_argument("--progress", dest="progress", action="store_true", default=None,
-                   help="show a progress bar (default: when stderr is a terminal)")
-    s.add_argument("--no-progress", dest="progress", action="store_false")
+    _add_progress(s)
     s.set_defaults(func=_cmd_simulate)
     a = sub.add_parser("analyze", help="linear design and the checkable sufficient conditions of Prop. 3")
     a.add_argument("scenario", help="scenario file (TOML) with a geometric or linear_simplified controller")
@@ -96,10 +166,27 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--omega-c-max", type=float, default=None, metavar="RAD_S",
                    help="bound on |Omega_c| for B_2 of eqn:c2 (default: measured along a run of the scenario)")
     a.set_defaults(func=_cmd_analyze)
+    r = sub.add_parser("paper", help="reproduce the paper's numerical example (Figs. 2-4, animation, viewer)")
+    r.add_argument("--out", default="paper-results", help="output folder (default: paper-results)")
+    r.add_argument("--duration", type=float, default=None, help="shorten the runs (s; the paper's is 10)")
+    r.add_argument("--scenario", default=None, help="scenario file (default: the shipped paper_5link.toml)")
+    r.add_argument("--no-animation", action="store_true", help="skip the animation (the slowest artefact)")
+    _add_progress(r)
+    r.set_defaults(func=_cmd_paper)
+    pl = sub.add_parser("plot", help="figures (six panels, snapshots) of a simulate run")
+    pl.add_argument("trajectory", help="trajectory.npz written by simulate")
+    pl.add_argument("--out", default=None, help="output folder (default: the trajectory's folder)")
+    pl.add_argument("--animate", action="store_true", help="also write animation.gif (and .mp4)")
+    pl.set_defaults(func=_cmd_plot)
+    v = sub.add_parser("view", help="self-contained interactive 3-D viewer (HTML) of one or more runs")
+    v.add_argument("trajectories", nargs="+", help="trajectory.npz files (each becomes a selectable case)")
+    v.add_argument("--out", default=None, help="HTML file to write (default: viewer.html beside the first run)")
+    v.set_defaults(func=_cmd_view)
     return p
 
 
 def main(argv=None) -> int:
+    logging.basicConfig(level=logging.INFO, format="cablequad: %(message)s")
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):

@@ -1,0 +1,146 @@
+"""Reproduce the paper's numerical example (Sec. 5, Figs. 2-4) with one call: :func:`reproduce`.
+
+The 5-link example is flown twice under the geometric controller — without the integral terms (Fig. 2) and with
+them (Fig. 3) — from the scenario shipped in ``cablequad/data/paper_5link.toml`` (or a user's file). Written to
+``out_dir``: both trajectories in the simulate format, the two six-panel figures, the snapshots (Fig. 4), an
+animation, the interactive viewer with both cases, and ``summary.json`` / ``summary.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from . import __version__, metrics
+from .io import write_json, write_trajectory
+from .scenario import Scenario, load_scenario
+from .simulation import simulate
+
+#: The paper's snapshot times (Fig. 4), s.
+SNAPSHOT_TIMES = (0.0, 0.2, 0.35, 0.40, 0.42, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9, 1.3, 1.5, 2.0, 10.0)
+CASES = {"without_integral": False, "with_integral": True}
+POSITION_SETTLED_M = 0.01  # |x - x_d| band for the settling time, m
+DEFLECTION_SETTLED_DEG = 1.0  # largest link deflection band for the settling time, deg
+
+
+def paper_scenario_path() -> Path:
+    """The shipped scenario of the paper's example."""
+    return Path(str(resources.files("cablequad") / "data" / "paper_5link.toml"))
+
+
+@dataclass(frozen=True)
+class PaperResult:
+    out_dir: Path
+    summary: dict
+    files: list
+
+
+def case_summary(traj, scenario: Scenario) -> dict:
+    """Errors at the end, settling times and peak link deflection of one run."""
+    xd = scenario.controller.position_desired
+    defl = metrics.deflection_deg(traj)
+    return {
+        "termination": traj.termination.value,
+        "message": traj.message,
+        "final_time_s": float(traj.t[-1]) if len(traj) else 0.0,
+        **metrics.final_errors(traj, xd),
+        "position_settling_time_s": metrics.settling_time(traj.t, metrics.position_error(traj, xd),
+                                                          POSITION_SETTLED_M),
+        "deflection_settling_time_s": metrics.settling_time(traj.t, defl.max(axis=1), DEFLECTION_SETTLED_DEG),
+        "peak_link_deflection_deg": float(defl.max()),
+        "wall_time_s": traj.wall_time,
+    }
+
+
+def _markdown(summary: dict) -> str:
+    rows = [("\\|x - x_d\\| at the end (m)", "position_error_m", "{:.3e}"), ("e_q at the end", "e_q", "{:.3e}"),
+            ("e_omega at the end (rad/s)", "e_omega_rad_s", "{:.3e}"), ("Psi at the end", "Psi", "{:.3e}"),
+            (f"settling time, \\|x - x_d\\| <= {POSITION_SETTLED_M} m (s)", "position_settling_time_s", "{:.2f}"),
+            (f"settling time, deflection <= {DEFLECTION_SETTLED_DEG} deg (s)", "deflection_settling_time_s",
+             "{:.2f}"),
+            ("peak link deflection (deg)", "peak_link_deflection_deg", "{:.1f}")]
+    cases = summary["cases"]
+    out = [f"# The paper's numerical example (Sec. 5), reproduced by cablequad {summary['cablequad_version']}", "",
+           f"Scenario: `{summary['scenario_file']}`, {summary['duration_s']:g} s.", "",
+           "| | " + " | ".join(cases) + " |", "| --- |" + " --- |" * len(cases)]
+    for label, key, fmt in rows:
+        out.append(f"| {label} | " + " | ".join(fmt.format(cases[c][key]) for c in cases) + " |")
+    out += ["", "Departures from the printed paper: docs/paper-notes.md.", ""]
+    return "\n".join(out)
+
+
+def reproduce(out_dir="paper-results", scenario_path=None, duration: float | None = None, progress: bool = False,
+              animation: bool = True) -> PaperResult:
+    """Run both cases and write every artefact under ``out_dir`` (see the module docstring).
+
+    ``duration`` (s) shortens the runs (for a quick look or tests); the figures, snapshots (those within the
+    horizon) and viewer are made all the same.
+    """
+    from .viz import animation as anim
+    from .viz import plots, snapshots, viewer
+
+    scenario_path = Path(scenario_path) if scenario_path else paper_scenario_path()
+    base = load_scenario(scenario_path)
+    if duration is not None:
+        base = base.with_overrides(**{"simulation.duration": float(duration)})
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stages = ["simulate"] * len(CASES) + ["figures", "snapshots", "animation", "viewer"]
+    bar = _bar(len(stages), progress)
+    t0 = time.perf_counter()
+    trajs, files = {}, []
+    for name, integral in CASES.items():
+        sc = base.with_overrides(**{"controller.integral": integral})
+        traj = simulate(sc)
+        trajs[name] = traj
+        (out / name).mkdir(exist_ok=True)
+        files.append(write_trajectory(traj, out / name / "trajectory.npz"))
+        _step(bar, f"simulated {name}")
+    xd = base.controller.position_desired
+    files += plots.paper_figure(trajs["without_integral"], out / "fig2_without_integral",
+                                title="Fig. 2: without integral terms", x_desired=xd)
+    files += plots.paper_figure(trajs["with_integral"], out / "fig3_with_integral",
+                                title="Fig. 3: with integral terms", x_desired=xd)
+    _step(bar, "figures")
+    files += snapshots.snapshot_figure(trajs["with_integral"], SNAPSHOT_TIMES, out / "fig4_snapshots")
+    _step(bar, "snapshots")
+    if animation:
+        files += anim.animate(trajs["with_integral"], out / "animation.gif")
+    _step(bar, "animation")
+    files.append(viewer.write_viewer({"with integral terms": trajs["with_integral"],
+                                      "without integral terms": trajs["without_integral"]}, out / "viewer.html",
+                                     title="cablequad: the paper's 5-link example"))
+    _step(bar, "viewer")
+    summary = {
+        "cablequad_version": __version__,
+        "scenario_file": str(scenario_path),
+        "duration_s": base.simulation.duration,
+        "cases": {name: case_summary(trajs[name], base) for name in CASES},
+        "scenario": base.data,
+        "wall_time_s": time.perf_counter() - t0,
+    }
+    files.append(write_json(summary, out / "summary.json"))
+    md = out / "summary.md"
+    md.write_text(_markdown(summary))
+    files.append(md)
+    if bar is not None:
+        bar.close()
+    return PaperResult(out_dir=out, summary=summary, files=[Path(f) for f in files])
+
+
+def _bar(total, enabled):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, unit="stage", leave=False, desc="paper")
+
+
+def _step(bar, what):
+    if bar is not None:
+        bar.set_postfix_str(what)
+        bar.update(1)
+
+
+__all__ = ["SNAPSHOT_TIMES", "PaperResult", "case_summary", "paper_scenario_path", "reproduce"]
