@@ -172,3 +172,47 @@ def test_command_line_usage_errors_exit_2_in_one_line(tmp_path):
         assert r.returncode == 2, args
         assert r.stderr.startswith("cablequad: ") or r.stdout.startswith("usage")
         assert "Traceback" not in r.stderr
+
+
+GEOMETRIC = BASE.replace('''[controller]
+kind = "open_loop"
+thrust = 6.867
+moment = [0.0, 0.0, 0.0]''', '''[controller]
+kind = "geometric"
+gains = "paper"
+k_q = [11.01, 6.67]
+k_omega = [0.93, 0.24]''')
+
+BAD_CONTROLLER = {
+    "unknown_kind": (GEOMETRIC.replace('kind = "geometric"', 'kind = "geometrik"'),
+                     ["scenario.controller.kind", "unknown controller kind", "did you mean 'geometric'"]),
+    "gain_list_wrong_length": (GEOMETRIC.replace("k_q = [11.01, 6.67]", "k_q = [11.01, 6.67, 1.97]"),
+                               ["scenario.controller.k_q", "one entry per link"]),
+    "negative_gain": (GEOMETRIC.replace('gains = "paper"', 'gains = "paper"\nk_x = -12.8'),
+                      ["scenario.controller.k_x", "> 0", "-12.8"]),
+    "negative_link_gain": (GEOMETRIC.replace("k_omega = [0.93, 0.24]", "k_omega = [0.93, -0.24]"),
+                           ["scenario.controller.k_omega[1]", ">= 0"]),
+    "b1d_parallel_e3": (GEOMETRIC.replace('gains = "paper"', 'gains = "paper"\nb1_desired = [0.0, 0.0, 1.0]'),
+                        ["scenario.controller.b1_desired", "parallel to e3"]),
+    "rate_not_multiple_of_step": (GEOMETRIC.replace('gains = "paper"', 'gains = "paper"\nrate = 120'),
+                                  ["scenario.controller.rate", "multiple"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CONTROLLER))
+def test_bad_controller_input_exits_2_naming_the_field(case, tmp_path):
+    text, expected = BAD_CONTROLLER[case]
+    out = tmp_path / "out"
+    r = cablequad("simulate", scenario_file(tmp_path, text), "--out", out)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    line = r.stderr.strip()
+    assert "\n" not in line and line.startswith("cablequad: ")
+    for word in expected:
+        assert word in line, (word, line)
+    assert not out.exists()
+
+
+def test_geometric_scenario_with_per_link_gains_runs(tmp_path):
+    r = cablequad("simulate", scenario_file(tmp_path, GEOMETRIC), "--out", tmp_path / "g")
+    assert r.returncode == 0, r.stderr
+    assert np.isfinite(np.load(tmp_path / "g" / "trajectory.npz")["Psi"]).all()
