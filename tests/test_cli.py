@@ -216,3 +216,26 @@ def test_geometric_scenario_with_per_link_gains_runs(tmp_path):
     r = cablequad("simulate", scenario_file(tmp_path, GEOMETRIC), "--out", tmp_path / "g")
     assert r.returncode == 0, r.stderr
     assert np.isfinite(np.load(tmp_path / "g" / "trajectory.npz")["Psi"]).all()
+
+
+def test_ctrl_c_stops_the_run_cleanly_and_keeps_the_samples(tmp_path):
+    import signal
+    import time
+
+    text = BASE.replace("duration = 0.5", "duration = 3000.0").replace("output_interval = 1e-2", "output_interval = 1.0")
+    out = tmp_path / "int"
+    proc = subprocess.Popen([sys.executable, "-m", "cablequad.cli", "simulate", str(scenario_file(tmp_path, text)),
+                             "--out", str(out), "--progress"], cwd=ROOT, stderr=subprocess.PIPE, text=True,
+                            stdout=subprocess.PIPE, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    deadline = time.time() + 120
+    seen = ""
+    while "simulating" not in seen and time.time() < deadline:  # the progress bar shows the loop is running
+        seen += proc.stderr.read(1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    s = json.loads((out / "summary.json").read_text())
+    d = np.load(out / "trajectory.npz")
+    assert s["termination"] == "interrupted" and 0 < d["t"].size < 3001
+    assert np.all(np.isfinite(d["x"])) and "Traceback" not in err

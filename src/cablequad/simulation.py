@@ -22,6 +22,7 @@ from .state import LINKS_START, State
 from .trajectory import TerminationReason, Trajectory
 
 NONFINITE = 1  # status code of run_steps: NaN/inf in the state
+INTERRUPTED = -2  # status of a run stopped by Ctrl-C between chunks
 
 
 @njit(cache=True)
@@ -161,7 +162,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     else:
         count = k_stop // spo + 1 if k_stop % spo else k_stop // spo
         count = min(count, N)
-        if status == "interrupted":
+        if status == INTERRUPTED:
             reason, msg = TerminationReason.INTERRUPTED, f"interrupted at t = {t_stop:.6g} s"
         elif status == NONFINITE:
             reason, msg = TerminationReason.NONFINITE_STATE, f"non-finite state at t = {t_stop:.6g} s"
@@ -201,7 +202,7 @@ def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, *outs):
                 return 0, n_steps
             k = k1
     except KeyboardInterrupt:
-        return "interrupted", k
+        return INTERRUPTED, k
     finally:
         if bar is not None:
             bar.close()
