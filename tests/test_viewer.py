@@ -81,10 +81,11 @@ def test_downsampling_keeps_the_ends_and_psi_is_left_out_without_a_controller(ca
     data = json.loads(viewer_data({"a": traj}, max_frames=40))
     c = data["cases"][0]
     assert len(c["t"]) == 40 and c["t"][0] == 0.0 and c["t"][-1] == pytest.approx(traj.t[-1])
-    assert c["xd_assumed"] is True  # no x_desired given, none in traj.extra
+    assert c["xd_assumed"] is False  # the run recorded its set point in traj.extra
     open_loop = run(paper_params(), _start(), None, duration=0.05, step=1e-3)
     c = json.loads(viewer_data({"open loop": open_loop}))["cases"][0]
     assert "psi" not in c["series"] and set(c["series"]) == {"pos_err", "e_q"}
+    assert c["xd_assumed"] is True  # open loop has no set point: the origin is assumed, and the page says so
     with pytest.raises(ValueError, match="non-empty"):
         viewer_data({})
     # A name that would close the <script> element early is escaped, and still reads back.
