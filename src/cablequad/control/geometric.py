@@ -10,7 +10,14 @@ with the linear state ``x = [x - x_d; C^T xi_1; ...; C^T xi_n]``, ``xi_i = e3 x 
 (``eqn:integralterm``). ``Omega_c`` and ``dOmega_c/dt`` are exact: ``dA/dt`` and ``d2A/dt2`` use the model's
 accelerations at the current thrust and their time derivative (the jerk), evaluated by complex-step
 differentiation of the compiled O(n) accelerations, which is forward-mode differentiation to round-off
-(``d/ds f(y + i s dy) / s`` at ``s = 1e-30``), not a finite difference.
+(``Im f(y + i s dy) / s`` at ``s = 1e-30``), not a finite difference. ``derivative_model = "plant"`` (default)
+takes the plant's own parameters, so ``Omega_c`` is the exact rate of ``R_c`` along the motion; ``"nominal"``
+drops the disturbances, as a controller blind to ``Delta_x`` would, and then leaves a standing ``Omega_c`` at
+rest (``docs/paper-notes.md``, item 14).
+
+Integral terms: ``anti_windup`` (default) stops integrating ``e_x`` outward beyond ``sigma`` and ``e_I`` beyond
+``integral_R_max``; defaults of ``k_z``, ``sigma`` and ``lyapunov_Q`` were chosen from evidence on the paper's
+example (item 12 of the notes).
 
 ``LinearSimplified`` (Sec. 3): the same ``A`` applied directly as the fictitious force ``u`` on the simplified
 model ``eqn:xddot_sim`` (attitude assumed instantaneous).
