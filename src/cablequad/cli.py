@@ -143,6 +143,28 @@ def _cmd_view(args) -> int:
     return EXIT_OK
 
 
+def _cmd_montecarlo(args) -> int:
+    from .campaigns import run_campaign
+    from .scenario import load_scenario
+
+    if args.scheduler and args.local_dask:
+        raise CablequadInputError("command line: --scheduler and --local-dask exclude each other")
+    scenario = load_scenario(args.scenario)
+    out = _out_dir(args.out)
+    engine = "dask" if (args.scheduler or args.local_dask) else "local"
+    result = run_campaign(scenario, args.samples, args.seed, workers=args.workers, engine=engine,
+                          scheduler=args.scheduler, chunk_size=args.chunk_size, out_dir=out,
+                          progress=_progress(args))
+    s = result.summary
+    rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
+    print(f"{s['samples_finished']}/{s['samples_requested']} samples, {s['converged']} converged ({rate}), "
+          f"{s['wall_time_s']:.1f} s on {s['workers']} workers ({s['engine']}); wrote {out}")
+    if result.interrupted:
+        print(f"cablequad: interrupted; {s['samples_finished']} finished samples kept in {out}", file=sys.stderr)
+        return EXIT_STOPPED
+    return EXIT_OK
+
+
 def _add_progress(parser) -> None:
     parser.add_argument("--progress", dest="progress", action="store_true", default=None,
                         help="show a progress bar (default: when stderr is a terminal)")
@@ -182,6 +204,17 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("trajectories", nargs="+", help="trajectory.npz files (each becomes a selectable case)")
     v.add_argument("--out", default=None, help="HTML file to write (default: viewer.html beside the first run)")
     v.set_defaults(func=_cmd_view)
+    mc = sub.add_parser("montecarlo", help="Monte Carlo campaign over the scenario's [montecarlo] distributions")
+    mc.add_argument("scenario", help="scenario file (TOML) with a [montecarlo] table")
+    mc.add_argument("--samples", type=int, required=True, help="number of samples")
+    mc.add_argument("--seed", type=int, required=True, help="seed of numpy.random.default_rng (reproducible)")
+    mc.add_argument("--workers", type=int, default=None, help="worker processes (default: the number of CPUs)")
+    mc.add_argument("--chunk-size", type=int, default=None, help="samples per task (default: ~4 tasks per worker)")
+    mc.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run on this Dask scheduler")
+    mc.add_argument("--local-dask", action="store_true", help="start a Dask LocalCluster of --workers processes")
+    mc.add_argument("--out", required=True, help="output folder (created if needed)")
+    _add_progress(mc)
+    mc.set_defaults(func=_cmd_montecarlo)
     return p
 
 

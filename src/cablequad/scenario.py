@@ -16,7 +16,8 @@ The tables and keys (``*`` = required; every other key has the default shown)::
                          angular_velocity   Omega(0), rad/s, body frame                        [0, 0, 0]
                          link_directions    q_i(0), n unit vectors                             all e3
                          link_angular_velocities  omega_i(0), rad/s, inertial, each _|_ q_i    all 0
-    [controller]         kind               "open_loop", "geometric", "linear_simplified"      "open_loop"
+    [controller]         kind               "open_loop", "geometric", "linear_simplified",    "open_loop"
+                                            "geometric_pid"
       kind = "open_loop" thrust             f, N, constant                                     M00 g (hover)
                          moment             M, N m, body frame, constant                       [0, 0, 0]
       kind = "geometric" / "linear_simplified": the keys of cablequad.control.Geometric (gains, integral terms,
@@ -27,6 +28,8 @@ The tables and keys (``*`` = required; every other key has the default shown)::
                          output_interval    s, an integer multiple of step  10 step if it divides duration, else step
                          integrator         "rkmk4" (fixed-step Lie-group RK4) or "dop853" (reference)   "rkmk4"
                          rtol, atol         tolerances of "dop853" (unused by "rkmk4")         1e-12, 1e-12
+    [montecarlo]         parameters, convergence: distributions for ``cablequad montecarlo``; ignored by a single
+                         run (schema and checks in cablequad.campaigns)
 
 Whole tables may be left out except ``[vehicle]``, ``[cable]`` and ``[simulation]``; without ``[initial]`` the
 run starts at the hanging equilibrium, without ``[controller]`` in open loop at hover thrust. When a
@@ -469,6 +472,14 @@ class SimulationModel(_Table):
         return self
 
 
+class MonteCarloModel(_Table):
+    """``[montecarlo]``: read only by ``cablequad montecarlo`` (:mod:`cablequad.campaigns` validates the
+    distributions and the convergence criterion); a single run ignores it."""
+
+    parameters: dict[str, dict[str, Any]] = Field(default_factory=dict)
+    convergence: dict[str, Any] = Field(default_factory=dict)
+
+
 class ScenarioModel(_Table):
     """The whole file."""
 
@@ -478,6 +489,7 @@ class ScenarioModel(_Table):
     initial: InitialModel = Field(default_factory=InitialModel)
     controller: ControllerModel = Field(default_factory=lambda: OpenLoopModel(kind="open_loop"))
     simulation: SimulationModel
+    montecarlo: MonteCarloModel = Field(default_factory=MonteCarloModel)
 
     @model_validator(mode="after")
     def _initial_links_fit_cable(self) -> "ScenarioModel":
