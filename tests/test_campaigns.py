@@ -275,3 +275,14 @@ def test_sigint_stops_a_cli_campaign_and_keeps_finished_samples(tmp_path):
     assert summary["interrupted"] is True and 2 <= summary["samples_finished"] < 400
     with open(out / "samples.csv") as fh:
         assert len(list(csv.DictReader(fh))) == summary["samples_finished"]
+
+
+def test_shipped_campaign_scenario_draws_valid_samples():
+    from cablequad.scenario import load_scenario
+
+    base = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "montecarlo_swing.toml")
+    spec = parse_montecarlo(base)
+    samples = draw_samples(spec, base, 50, seed=1)
+    validate_samples(spec, base, samples)  # every sampled scenario is valid input
+    angles = np.array([v["initial.swing_angle_deg"] for v in samples.values])
+    assert angles.min() >= 0.0 and angles.max() <= 150.0
