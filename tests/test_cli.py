@@ -222,7 +222,8 @@ def test_ctrl_c_stops_the_run_cleanly_and_keeps_the_samples(tmp_path):
     import signal
     import time
 
-    text = BASE.replace("duration = 0.5", "duration = 3000.0").replace("output_interval = 1e-2", "output_interval = 1.0")
+    text = BASE.replace("duration = 0.5", "duration = 3000.0")
+    text = text.replace("output_interval = 1e-2", "output_interval = 1.0")
     out = tmp_path / "int"
     proc = subprocess.Popen([sys.executable, "-m", "cablequad.cli", "simulate", str(scenario_file(tmp_path, text)),
                              "--out", str(out), "--progress"], cwd=ROOT, stderr=subprocess.PIPE, text=True,

@@ -113,6 +113,27 @@ def _cmd_paper(args) -> int:
     return EXIT_STOPPED if stopped else EXIT_OK
 
 
+def _cmd_experiment(args) -> int:
+    from .experiment import load_experiment, run_cases, write_results
+
+    _require_viz()
+    config = load_experiment(args.scenario, duration=args.duration, seed=args.seed)
+    out = _out_dir(args.out)
+    t0 = time.perf_counter()
+    runs = run_cases(config)
+    s = write_results(config, runs, out)
+    for name in ("case_I", "case_II"):
+        c = s[name]
+        st = c["swing_settling_time_s"]
+        print(f"{name:>8}: RMS deflection {c['rms_deflection_deg']:.2f} deg (max {c['max_deflection_deg']:.1f}), "
+              f"RMS |x - x_d| = {c['rms_position_error_m'] * 1e3:.1f} mm, swing "
+              + ("still above the threshold at the end" if st is None else f"settles at {st:.2f} s"))
+    print(f"RMS deflection ratio II/I = {s['rms_deflection_ratio_II_over_I']:.3f}; wrote {len(s['files'])} files "
+          f"to {out} in {time.perf_counter() - t0:.1f} s")
+    stopped = [n for n in ("case_I", "case_II") if s[n]["termination"] != "completed"]
+    return EXIT_STOPPED if stopped else EXIT_OK
+
+
 def _require_viz():
     try:
         import matplotlib  # noqa: F401
@@ -215,6 +236,12 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--out", required=True, help="output folder (created if needed)")
     _add_progress(mc)
     mc.set_defaults(func=_cmd_montecarlo)
+    ex = sub.add_parser("experiment", help="the paper's Sec. 6 experiment in software: Case I vs Case II")
+    ex.add_argument("--out", default="experiment-results", help="output folder (default: experiment-results)")
+    ex.add_argument("--scenario", default=None, help="experiment file (default: the shipped experiment.toml)")
+    ex.add_argument("--duration", type=float, default=None, help="run length (s; default from the file, 12)")
+    ex.add_argument("--seed", type=int, default=None, help="sensor-noise seed (default from the file)")
+    ex.set_defaults(func=_cmd_experiment)
     return p
 
 

@@ -14,9 +14,10 @@ from __future__ import annotations
 
 from numba import njit
 
+from ..vehicle.rotors import rotor_input_law
 from .geometric import geometric_law
 from .geometric_pid import geometric_pid_law
-from .kinds import GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, OPEN_LOOP, STATUS_OK
+from .kinds import GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, OPEN_LOOP, ROTOR_INPUT, STATUS_OK
 
 
 @njit(cache=True)
@@ -46,4 +47,6 @@ def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag):
         return geometric_law(cp, t, y, z, n, zdot, Fth, M, True, diag)
     if kind == GEOMETRIC_PID:
         return geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag)
+    if kind == ROTOR_INPUT:
+        return rotor_input_law(cp, t, y, Fth, M)
     return -1, 0.0

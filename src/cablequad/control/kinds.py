@@ -4,6 +4,7 @@ OPEN_LOOP = 0
 GEOMETRIC = 1
 LINEAR_SIMPLIFIED = 2
 GEOMETRIC_PID = 3
+ROTOR_INPUT = 4  # the plant driven by produced rotor thrusts (cablequad.vehicle.rotors)
 
 STATUS_OK = 0
 

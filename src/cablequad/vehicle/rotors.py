@@ -1,0 +1,163 @@
+"""The rotors of the Sec. 6 quadrotor: layout, allocation ``[f; M] = B T``, thrust limits, motor lag.
+
+Layout ("+" configuration, body frame b1 forward, b2 right, b3 down, as the model's e3):
+
+    rotor 1 at +d b1,  rotor 2 at +d b2,  rotor 3 at -d b1,  rotor 4 at -d b2.
+
+Each rotor i produces a thrust ``T_i >= 0`` along ``-b3`` (up) at ``r_i``; its moment about the centre of mass
+is ``r_i x (-T_i b3)``. With ``b1 x b3 = -b2`` and ``b2 x b3 = b1``:
+
+    rotor 1: d b1 x (-T b3) = +d T b2       rotor 2: d b2 x (-T b3) = -d T b1
+    rotor 3: -d b1 x (-T b3) = -d T b2      rotor 4: -d b2 x (-T b3) = +d T b1
+
+so ``M_1 = d (T_4 - T_2)`` (a roll to the right, +b1, lifts the left rotor 4) and ``M_2 = d (T_1 - T_3)``
+(pitch nose-up, +b2, lifts the front rotor 1). The rotors' reaction (drag) torques are ``c_tf T_i`` along
+``b3``: rotors 1 and 3 spin one way (reaction ``-c_tf T_i b3``), rotors 2 and 4 the other (``+c_tf T_i b3``), so
+``M_3 = c_tf (-T_1 + T_2 - T_3 + T_4)``. Altogether (Lee, Leok & McClamroch 2010, the same convention):
+
+    [f  ]   [  1     1     1     1  ] [T_1]
+    [M_1] = [  0    -d     0     d  ] [T_2]
+    [M_2]   [  d     0    -d     0  ] [T_3]
+    [M_3]   [-c_tf  c_tf -c_tf  c_tf] [T_4]
+
+and ``B`` is invertible for ``d, c_tf > 0`` (:func:`allocation_inverse`, closed form).
+
+Limits: each rotor is bounded to ``[T_min, T_max]`` (defaults ``0`` and ``6 N``). Hover of the 0.791 kg vehicle
+with its 36 g payload needs ``0.827 x 9.81 / 4 = 2.03 N`` per rotor; a Roxxy 2827-35 on a 10" propeller at 11.1 V
+gives about 6-7 N static thrust, so ``T_max = 6 N`` is a thrust-to-weight ratio of about 2.9, and the rotors do
+not reverse (``T_min = 0``). Saturation is per rotor (the allocated vector is clipped component-wise; no
+priority between thrust and moments).
+
+Motor lag: a first-order lag ``tau dT/dt = T_cmd - T`` between the commanded and the produced thrust (default
+``tau = 0.02 s``; ``0``: none). Under a command held since ``t_0`` it has the exact solution
+``T(t) = T_cmd + (T_0 - T_cmd) exp(-(t - t_0)/tau)``; the compiled law :func:`rotor_input_law` (controller kind
+``ROTOR_INPUT``) evaluates it at every integrator stage, so the plant is driven by the thrusts actually produced
+and the lag is integrated exactly whatever ``tau`` (no stiffness for RKMK4).
+
+``cp`` of ``ROTOR_INPUT`` (length :data:`CP_SIZE`): ``[tau, t_0, T_cmd (4), T_0 (4), B (16, row-major)]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+PAPER_ARM = 0.169  # m, d
+PAPER_C_TF = 0.1056  # m, thrust-to-torque coefficient c_tau_f
+
+# Layout of cp for ROTOR_INPUT.
+C_TAU, C_T0TIME, C_TCMD, C_TSTART, C_B = 0, 1, 2, 6, 10
+CP_SIZE = 26
+
+
+def allocation_matrix(d: float = PAPER_ARM, c_tf: float = PAPER_C_TF) -> np.ndarray:
+    """``B`` with ``[f; M] = B T`` (layout and signs in the module docstring)."""
+    return np.array([[1.0, 1.0, 1.0, 1.0],
+                     [0.0, -d, 0.0, d],
+                     [d, 0.0, -d, 0.0],
+                     [-c_tf, c_tf, -c_tf, c_tf]])
+
+
+def allocation_inverse(d: float = PAPER_ARM, c_tf: float = PAPER_C_TF) -> np.ndarray:
+    """``B^-1`` in closed form: ``T_1 = f/4 + M_2/(2d) - M_3/(4c)``, ``T_2 = f/4 - M_1/(2d) + M_3/(4c)``, ..."""
+    a, b, c = 0.25, 0.5 / d, 0.25 / c_tf
+    return np.array([[a, 0.0, b, -c],
+                     [a, -b, 0.0, c],
+                     [a, 0.0, -b, -c],
+                     [a, b, 0.0, c]])
+
+
+@dataclass(frozen=True)
+class Rotors:
+    """The rotor set: arm ``d`` (m), ``c_tf`` (m), per-rotor limits (N) and the motor time constant ``tau`` (s)."""
+
+    arm: float = PAPER_ARM
+    c_tf: float = PAPER_C_TF
+    thrust_min: float = 0.0
+    thrust_max: float = 6.0
+    tau: float = 0.02
+
+    def __post_init__(self):
+        if not self.arm > 0 or not self.c_tf > 0:
+            raise ValueError("arm and c_tf must be > 0")
+        if not self.thrust_max > self.thrust_min:
+            raise ValueError("thrust_max must be > thrust_min")
+        if not self.tau >= 0:
+            raise ValueError("tau must be >= 0")
+
+    @property
+    def B(self) -> np.ndarray:
+        return allocation_matrix(self.arm, self.c_tf)
+
+    @property
+    def B_inv(self) -> np.ndarray:
+        return allocation_inverse(self.arm, self.c_tf)
+
+    def wrench(self, T) -> np.ndarray:
+        """``[f, M_1, M_2, M_3]`` of rotor thrusts ``T`` (N)."""
+        return self.B @ np.asarray(T, dtype=float)
+
+    def allocate(self, f: float, M) -> np.ndarray:
+        """Unsaturated rotor thrusts ``B^-1 [f; M]`` (N)."""
+        return self.B_inv @ np.concatenate([[f], np.asarray(M, dtype=float)])
+
+    def saturate(self, T) -> np.ndarray:
+        return np.clip(np.asarray(T, dtype=float), self.thrust_min, self.thrust_max)
+
+    def command(self, f: float, M) -> np.ndarray:
+        """Saturated rotor commands for the wrench ``(f, M)``."""
+        return self.saturate(self.allocate(f, M))
+
+    def produced(self, T_cmd, T_0, dt: float) -> np.ndarray:
+        """Rotor thrusts ``dt`` after a command ``T_cmd`` (saturated) started from ``T_0`` (exact lag)."""
+        T_cmd = self.saturate(T_cmd)
+        if self.tau == 0.0:
+            return T_cmd
+        return T_cmd + (np.asarray(T_0, float) - T_cmd) * np.exp(-dt / self.tau)
+
+    def make_cp(self, T_cmd=None, T_0=None, t_0: float = 0.0) -> np.ndarray:
+        """The ``cp`` array of ``ROTOR_INPUT`` (see the module docstring)."""
+        cp = np.zeros(CP_SIZE)
+        cp[C_TAU] = self.tau
+        cp[C_T0TIME] = t_0
+        cp[C_TCMD:C_TCMD + 4] = 0.0 if T_cmd is None else self.saturate(T_cmd)
+        cp[C_TSTART:C_TSTART + 4] = cp[C_TCMD:C_TCMD + 4] if T_0 is None else T_0
+        cp[C_B:C_B + 16] = self.B.ravel()
+        return cp
+
+
+def set_command(cp, T_cmd_saturated, t_0: float) -> None:
+    """Start a new held command at ``t_0``: the produced thrust at ``t_0`` becomes the lag's initial value."""
+    cp[C_TSTART:C_TSTART + 4] = rotor_thrusts(cp, t_0)
+    cp[C_TCMD:C_TCMD + 4] = T_cmd_saturated
+    cp[C_T0TIME] = t_0
+
+
+@njit(cache=True)
+def rotor_thrusts(cp, t):
+    """Thrusts produced at time ``t`` (N): ``T_cmd + (T_0 - T_cmd) exp(-(t - t_0)/tau)`` (``T_cmd`` if tau = 0)."""
+    T = np.empty(4)
+    tau = cp[C_TAU]
+    e = np.exp(-(t - cp[C_T0TIME]) / tau) if tau > 0.0 else 0.0
+    for i in range(4):
+        Tc = cp[C_TCMD + i]
+        T[i] = Tc + (cp[C_TSTART + i] - Tc) * e
+    return T
+
+
+@njit(cache=True)
+def rotor_input_law(cp, t, y, Fth, M):
+    """Kind ``ROTOR_INPUT``: ``[f; M] = B T(t)`` with the produced thrusts ``T(t)``; ``Fth = -f R e3``."""
+    T = rotor_thrusts(cp, t)
+    w = np.zeros(4)
+    for a in range(4):
+        for b in range(4):
+            w[a] += cp[C_B + 4 * a + b] * T[b]
+    f = w[0]
+    Fth[0] = -f * y[8]
+    Fth[1] = -f * y[11]
+    Fth[2] = -f * y[14]
+    M[0], M[1], M[2] = w[1], w[2], w[3]
+    return 0, f
