@@ -101,14 +101,13 @@ def _timing(duration, step, output_interval):
 
 
 def _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, out_d, count, n, output_interval, **meta) -> Trajectory:
+    """The trajectory as views into the output buffers (no copy: a long run's samples are held once)."""
     Y = out_y[:count]
     return Trajectory(
-        t=np.arange(count) * output_interval, x=Y[:, 0:3].copy(), v=Y[:, 3:6].copy(),
-        R=Y[:, 6:15].reshape(-1, 3, 3).copy(), Omega=Y[:, 15:18].copy(),
-        q=Y[:, LINKS_START:LINKS_START + 3 * n].reshape(-1, n, 3).copy(),
-        omega=Y[:, LINKS_START + 3 * n:].reshape(-1, n, 3).copy(),
-        f=out_f[:count].copy(), M=out_M[:count].copy(), u=out_u[:count].copy(), z=out_z[:count].copy(),
-        work=out_w[:count].copy(), diag=out_d[:count].copy(), **meta)
+        t=np.arange(count) * output_interval, x=Y[:, 0:3], v=Y[:, 3:6], R=Y[:, 6:15].reshape(-1, 3, 3),
+        Omega=Y[:, 15:18], q=Y[:, LINKS_START:LINKS_START + 3 * n].reshape(-1, n, 3),
+        omega=Y[:, LINKS_START + 3 * n:].reshape(-1, n, 3), f=out_f[:count], M=out_M[:count], u=out_u[:count],
+        z=out_z[:count], work=out_w[:count], diag=out_d[:count], **meta)
 
 
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,

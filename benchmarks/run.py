@@ -1,0 +1,99 @@
+"""All performance targets in one table, each measured in this process (ratios against a reference run here).
+
+Run:  python benchmarks/run.py [--quick]
+
+Rows (targets of the performance issue):
+1. steps/s against MuJoCo's RK4 on the same chain (free body, ball joints, point masses), open loop, h = 1e-3,
+   n = 5 and n = 50 (targets: >= 1x and >= 10x);
+2. cost per step from n = 20 to n = 200 (target: grows <= 13x; the fitted exponent is printed);
+3. the paper's 10 s example under the full geometric controller: simulated / wall time (target >= 500x) and the
+   first-call compilation in a fresh process with an empty cache, and with the cache (target <= 10 s);
+4. peak memory of a 10-minute flight at 1 kHz with output every 10 ms (target < 200 MB), in a fresh process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+from steps_per_second import chain, ours, theirs  # noqa: E402
+
+
+def _fresh_process(code: str, cache_dir: str) -> float:
+    env = {**os.environ, "CABLEQUAD_CACHE_DIR": cache_dir}
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer steps and repeats")
+    args = ap.parse_args(argv)
+    steps, repeat = (5000, 2) if args.quick else (20000, 3)
+    rows = []
+
+    for n, target in ((5, 1.0), (50, 10.0)):
+        p, s0 = chain(n)
+        a, b = ours(p, s0, steps, 1e-3, repeat), theirs(p, s0, steps, 1e-3, repeat)
+        ratio = a / b if b else float("nan")
+        rows.append((f"steps/s vs MuJoCo, n = {n}", f"{a:,.0f} vs {b:,.0f}" if b else f"{a:,.0f}",
+                     f"{ratio:.1f}x", f">= {target:g}x", ratio >= target))
+
+    ns = np.array([20, 50, 100, 200])
+    cost = np.array([1.0 / ours(*chain(int(n)), max(2000, steps // 4), 1e-3, repeat) for n in ns])
+    growth = cost[-1] / cost[0]
+    expo = np.polyfit(np.log(ns), np.log(cost), 1)[0]
+    rows.append(("cost/step growth n = 20 -> 200", f"exponent {expo:.2f}", f"{growth:.1f}x", "<= 13x",
+                 growth <= 13))
+
+    from cablequad import load_scenario, simulate
+    from cablequad.paper import paper_scenario_path
+
+    sc = load_scenario(paper_scenario_path())
+    simulate(sc)
+    t0 = time.perf_counter()
+    for _ in range(repeat):
+        simulate(sc)
+    rt = sc.simulation.duration / ((time.perf_counter() - t0) / repeat)
+    rows.append(("paper example, geometric controller", "10 s simulated", f"{rt:.0f}x real time", ">= 500x",
+                 rt >= 500))
+    code = textwrap.dedent(f"""
+        from cablequad import load_scenario, simulate
+        sc = load_scenario({str(paper_scenario_path())!r}).with_overrides(**{{"simulation.duration": 0.01}})
+        simulate(sc)""")
+    with tempfile.TemporaryDirectory() as cache:
+        cold = _fresh_process(code, cache)
+        warm = _fresh_process(code, cache)
+    rows.append(("first call, fresh process, empty cache", "import + compile + 0.01 s run", f"{cold:.1f} s",
+                 "<= 10 s", cold <= 10))
+    rows.append(("first call, fresh process, cached", "import + load + 0.01 s run", f"{warm:.1f} s", "", True))
+
+    code = textwrap.dedent(f"""
+        import resource
+        from cablequad import load_scenario, simulate
+        sc = load_scenario({str(paper_scenario_path())!r}).with_overrides(
+            **{{"simulation.duration": 600.0, "simulation.output_interval": 0.01}})
+        tr = simulate(sc)
+        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)""")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    mem = float(out.stdout.strip().splitlines()[-1])
+    rows.append(("10 min at 1 kHz, output 10 ms", "peak RSS of the process", f"{mem:.0f} MB", "< 200 MB",
+                 mem < 200))
+
+    w = [max(len(str(r[i])) for r in rows) for i in range(4)]
+    print(f"{'measure':<{w[0]}}  {'detail':<{w[1]}}  {'value':>{w[2]}}  {'target':<{w[3]}}  met")
+    for r in rows:
+        print(f"{r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:>{w[2]}}  {r[3]:<{w[3]}}  {'yes' if r[4] else 'NO'}")
+
+
+if __name__ == "__main__":
+    main()
