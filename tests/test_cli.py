@@ -144,9 +144,8 @@ BAD = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(BAD))
-def test_bad_scenario_exits_2_naming_the_field_and_writes_nothing(case, tmp_path):
-    text, expected = BAD[case]
+def _refused(text, expected, tmp_path):
+    """simulate exits 2 with one ``cablequad: `` line holding every expected word, and writes nothing."""
     out = tmp_path / "out"
     r = cablequad("simulate", scenario_file(tmp_path, text), "--out", out)
     assert r.returncode == 2, (r.stdout, r.stderr)
@@ -155,6 +154,11 @@ def test_bad_scenario_exits_2_naming_the_field_and_writes_nothing(case, tmp_path
     for word in expected:
         assert word in lines[0], (word, lines[0])
     assert not out.exists()
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_scenario_exits_2_naming_the_field_and_writes_nothing(case, tmp_path):
+    _refused(*BAD[case], tmp_path)
 
 
 @pytest.mark.parametrize("target", ["missing", "folder"])
@@ -201,15 +205,7 @@ BAD_CONTROLLER = {
 
 @pytest.mark.parametrize("case", sorted(BAD_CONTROLLER))
 def test_bad_controller_input_exits_2_naming_the_field(case, tmp_path):
-    text, expected = BAD_CONTROLLER[case]
-    out = tmp_path / "out"
-    r = cablequad("simulate", scenario_file(tmp_path, text), "--out", out)
-    assert r.returncode == 2, (r.stdout, r.stderr)
-    line = r.stderr.strip()
-    assert "\n" not in line and line.startswith("cablequad: ")
-    for word in expected:
-        assert word in line, (word, line)
-    assert not out.exists()
+    _refused(*BAD_CONTROLLER[case], tmp_path)
 
 
 def test_geometric_scenario_with_per_link_gains_runs(tmp_path):
