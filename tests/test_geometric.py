@@ -148,3 +148,35 @@ def test_leaving_the_controller_domain_stops_with_a_reason_and_no_nan(case):
     assert tr.termination is TerminationReason.CONTROLLER_DOMAIN
     assert want in tr.message and "at t = 0 s" in tr.message
     assert len(tr) == 0 or np.all(np.isfinite(tr.x))
+
+
+def test_tangent_jerk_matches_complex_step():
+    """The forward-mode jerk of the accelerations equals the complex-step derivative to round-off."""
+    from cablequad.dynamics.fast import accelerations_tangent, accelerations_ws
+    from cablequad.state import LINKS_START
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 5, 13):
+        P = rng.uniform(0.05, 0.5, 26 + 2 * n)
+        P[1] = 9.81
+        P[20:26] = rng.normal(size=6) * 0.1
+        y = rng.normal(size=LINKS_START + 6 * n)
+        q = y[LINKS_START:LINKS_START + 3 * n].reshape(n, 3)
+        q /= np.linalg.norm(q, axis=1)[:, None]
+        Fth = rng.normal(size=3) * 5.0
+        dF = rng.normal(size=3)
+        acc, ws = np.empty(6 + 3 * n), np.empty(8 * n)
+        accelerations_ws(y, Fth, np.zeros(3), P, n, acc, ws)
+        jerk = np.empty(6 + 3 * n)
+        accelerations_tangent(y, Fth, (dF[0], dF[1], dF[2]), acc, P, n, jerk, ws)
+        hstep = 1e-30
+        yc = y.astype(complex)
+        w = y[LINKS_START + 3 * n:].reshape(n, 3)
+        yc[LINKS_START:LINKS_START + 3 * n] += 1j * hstep * np.cross(w, q).ravel()
+        yc[LINKS_START + 3 * n:] += 1j * hstep * acc[6:]
+        accc = np.empty(6 + 3 * n, complex)
+        accelerations_ws(yc, Fth + 1j * hstep * dF, np.zeros(3, complex), P, n, accc, np.empty(4 * n, complex))
+        ref = accc.imag / hstep
+        sel = np.r_[0:3, 6:6 + 3 * n]
+        scale = np.max(np.abs(ref[sel]))
+        assert np.max(np.abs(jerk[sel] - ref[sel])) <= 1e-14 * scale

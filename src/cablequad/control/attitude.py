@@ -6,15 +6,14 @@ and acceleration ``Omega_c = (R_c^T dR_c/dt)^v`` and ``dOmega_c/dt`` follow from
 differentiating the normalisations in closed form (no finite differences). The tracking errors ``e_R``,
 ``e_Omega``, ``Psi`` and the moment of ``eqn:Mi`` are computed here too.
 
-All functions are compiled; vectors are NumPy arrays of length 3, matrices 3x3.
+All functions are compiled. The public ones take NumPy arrays (vectors of length 3, matrices 3x3); the hot
+path (:func:`attitude_loop` and the ``_*_s`` kernels) works on tuples of floats and allocates nothing.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
-
-from ..geometry import cross, dot3, hat, vee
 
 STATUS_THRUST_VANISHES = 10  # |A| -> 0: no thrust direction to align with
 STATUS_B1D_PARALLEL = 11  # b1d parallel to b3c: the heading is undefined
@@ -31,17 +30,87 @@ STATUS_MESSAGES = {
 }
 
 
+# Scalar kernels: 3-vectors are tuples of floats, so the hot path allocates nothing.
+@njit(cache=True)
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True)
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True)
+def _unit_s(u, ud, udd):
+    """:func:`unit_derivatives` on tuples."""
+    nu = np.sqrt(_dot(u, u))
+    r1 = 1.0 / nu
+    uud = _dot(u, ud)
+    c1 = uud * r1 ** 3
+    c2 = (_dot(ud, ud) + _dot(u, udd)) * r1 ** 3
+    c3 = 3.0 * uud * uud * r1 ** 5
+    n = (u[0] * r1, u[1] * r1, u[2] * r1)
+    nd = (ud[0] * r1 - u[0] * c1, ud[1] * r1 - u[1] * c1, ud[2] * r1 - u[2] * c1)
+    ndd = (udd[0] * r1 - 2.0 * ud[0] * c1 - u[0] * c2 + u[0] * c3,
+           udd[1] * r1 - 2.0 * ud[1] * c1 - u[1] * c2 + u[1] * c3,
+           udd[2] * r1 - 2.0 * ud[2] * c1 - u[2] * c2 + u[2] * c3)
+    return n, nd, ndd
+
+
+@njit(cache=True)
+def _vee_skew(a0, a1, a2, b0, b1, b2):
+    """``vee`` of the 3x3 matrix ``X[i, j] = a_i . b_j`` (its skew part)."""
+    return (0.5 * (_dot(a2, b1) - _dot(a1, b2)), 0.5 * (_dot(a0, b2) - _dot(a2, b0)),
+            0.5 * (_dot(a1, b0) - _dot(a0, b1)))
+
+
+@njit(cache=True)
+def _commanded_s(A, Ad, Add, b1d, thrust_scale):
+    """:func:`commanded_attitude` on tuples: ``(status, b1, b2, b3, Omega_c, dOmega_c)`` (``R_c = [b1 b2 b3]``)."""
+    z3 = (0.0, 0.0, 0.0)
+    if np.sqrt(_dot(A, A)) < MIN_THRUST_FRACTION * thrust_scale:
+        return STATUS_THRUST_VANISHES, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), z3, z3
+    n3, n3d, n3dd = _unit_s(A, Ad, Add)
+    b3 = (-n3[0], -n3[1], -n3[2])
+    b3d = (-n3d[0], -n3d[1], -n3d[2])
+    b3dd = (-n3dd[0], -n3dd[1], -n3dd[2])
+    c = _cross(b3, b1d)
+    if np.sqrt(_dot(c, c)) < MIN_HEADING_SINE:
+        return STATUS_B1D_PARALLEL, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), z3, z3
+    b2, b2d, b2dd = _unit_s(c, _cross(b3d, b1d), _cross(b3dd, b1d))
+    b1 = _cross(b2, b3)
+    u1, u2 = _cross(b2d, b3), _cross(b2, b3d)
+    b1d_ = (u1[0] + u2[0], u1[1] + u2[1], u1[2] + u2[2])
+    v1, v2, v3 = _cross(b2dd, b3), _cross(b2d, b3d), _cross(b2, b3dd)
+    b1dd = (v1[0] + 2.0 * v2[0] + v3[0], v1[1] + 2.0 * v2[1] + v3[1], v1[2] + 2.0 * v2[2] + v3[2])
+    # What = R_c^T dR_c/dt, entries b_i . db_j/dt; Omega_c = vee(What), dOmega_c = vee(R_c^T d2R_c - What^2).
+    Wc = _vee_skew(b1, b2, b3, b1d_, b2d, b3d)
+    W00, W01, W02 = _dot(b1, b1d_), _dot(b1, b2d), _dot(b1, b3d)
+    W10, W11, W12 = _dot(b2, b1d_), _dot(b2, b2d), _dot(b2, b3d)
+    W20, W21, W22 = _dot(b3, b1d_), _dot(b3, b2d), _dot(b3, b3d)
+    S = _vee_skew(b1, b2, b3, b1dd, b2dd, b3dd)
+    # vee(What^2): (What^2)[i, j] = sum_k W[i, k] W[k, j]
+    q21 = W20 * W01 + W21 * W11 + W22 * W21
+    q12 = W10 * W02 + W11 * W12 + W12 * W22
+    q02 = W00 * W02 + W01 * W12 + W02 * W22
+    q20 = W20 * W00 + W21 * W10 + W22 * W20
+    q10 = W10 * W00 + W11 * W10 + W12 * W20
+    q01 = W00 * W01 + W01 * W11 + W02 * W21
+    Wcd = (S[0] - 0.5 * (q21 - q12), S[1] - 0.5 * (q02 - q20), S[2] - 0.5 * (q10 - q01))
+    return 0, b1, b2, b3, Wc, Wcd
+
+
+@njit(cache=True)
+def _t3(v):
+    return (v[0], v[1], v[2])
+
+
 @njit(cache=True)
 def unit_derivatives(u, ud, udd):
     """``n = u / |u|`` and its first two time derivatives from those of ``u``."""
-    nu = np.sqrt(dot3(u, u))
-    r1 = 1.0 / nu
-    uud = dot3(u, ud)
-    n = u * r1
-    nd = ud * r1 - u * (uud * r1 ** 3)
-    ndd = (udd * r1 - 2.0 * ud * (uud * r1 ** 3) - u * ((dot3(ud, ud) + dot3(u, udd)) * r1 ** 3)
-           + u * (3.0 * uud * uud * r1 ** 5))
-    return n, nd, ndd
+    n, nd, ndd = _unit_s(_t3(u), _t3(ud), _t3(udd))
+    return np.array(n), np.array(nd), np.array(ndd)
 
 
 @njit(cache=True)
@@ -62,38 +131,60 @@ def commanded_attitude(A, Ad, Add, b1d, thrust_scale):
     ``R_c`` of Sec. 4.1, whose first column ``-hat(b3c)^2 b1d / |.|`` equals ``b2c x b3c``). ``thrust_scale`` (N)
     sets the threshold below which ``|A|`` counts as vanished.
     """
-    Rc = np.eye(3)
-    Wc = np.zeros(3)
-    Wcd = np.zeros(3)
-    if np.sqrt(dot3(A, A)) < MIN_THRUST_FRACTION * thrust_scale:
-        return STATUS_THRUST_VANISHES, Rc, Wc, Wcd
-    n3, n3d, n3dd = unit_derivatives(A, Ad, Add)
-    b3, b3d, b3dd = -n3, -n3d, -n3dd
-    c = cross(b3, b1d)
-    if np.sqrt(dot3(c, c)) < MIN_HEADING_SINE:
-        return STATUS_B1D_PARALLEL, Rc, Wc, Wcd
-    b2, b2d, b2dd = unit_derivatives(c, cross(b3d, b1d), cross(b3dd, b1d))
-    b1 = cross(b2, b3)
-    b1d_ = cross(b2d, b3) + cross(b2, b3d)
-    b1dd = cross(b2dd, b3) + 2.0 * cross(b2d, b3d) + cross(b2, b3dd)
-    Rc = _columns(b1, b2, b3)
-    Rcd = _columns(b1d_, b2d, b3d)
-    Rcdd = _columns(b1dd, b2dd, b3dd)
-    What = Rc.T @ Rcd
-    Wc = vee(What)
-    Wcd = vee(Rc.T @ Rcdd - What @ What)
-    return 0, Rc, Wc, Wcd
+    status, b1, b2, b3, Wc, Wcd = _commanded_s(_t3(A), _t3(Ad), _t3(Add), _t3(b1d), thrust_scale)
+    return status, _columns(b1, b2, b3), np.array(Wc), np.array(Wcd)
+
+
+@njit(cache=True)
+def _errors_s(R, Om, b1, b2, b3, Wc):
+    """``(e_R, e_Omega, Psi, R^T R_c Omega_c)`` on tuples; ``R`` is a 9-tuple (row-major)."""
+    r0 = (R[0], R[3], R[6])  # columns of R
+    r1 = (R[1], R[4], R[7])
+    r2 = (R[2], R[5], R[8])
+    # X = R_c^T R, X[i, j] = b_i . r_j; e_R = vee(X - X^T) / 2
+    eR = (0.5 * (_dot(b3, r1) - _dot(b2, r2)), 0.5 * (_dot(b1, r2) - _dot(b3, r0)),
+          0.5 * (_dot(b2, r0) - _dot(b1, r1)))
+    psi = 0.5 * (3.0 - (_dot(b1, r0) + _dot(b2, r1) + _dot(b3, r2)))
+    a = (b1[0] * Wc[0] + b2[0] * Wc[1] + b3[0] * Wc[2], b1[1] * Wc[0] + b2[1] * Wc[1] + b3[1] * Wc[2],
+         b1[2] * Wc[0] + b2[2] * Wc[1] + b3[2] * Wc[2])  # R_c Omega_c
+    ab = (_dot(r0, a), _dot(r1, a), _dot(r2, a))  # R^T R_c Omega_c
+    eW = (Om[0] - ab[0], Om[1] - ab[1], Om[2] - ab[2])
+    return eR, eW, psi, ab
+
+
+@njit(cache=True)
+def _moment_s(R, Om, b1, b2, b3, ab, Wcd, J, kR, kW, kI, eI, eR, eW):
+    """The moment of ``eqn:Mi`` on tuples (``ab = R^T R_c Omega_c``; ``J`` a 9-tuple, row-major)."""
+    r0 = (R[0], R[3], R[6])
+    r1 = (R[1], R[4], R[7])
+    r2 = (R[2], R[5], R[8])
+    c = (b1[0] * Wcd[0] + b2[0] * Wcd[1] + b3[0] * Wcd[2], b1[1] * Wcd[0] + b2[1] * Wcd[1] + b3[1] * Wcd[2],
+         b1[2] * Wcd[0] + b2[2] * Wcd[1] + b3[2] * Wcd[2])  # R_c dOmega_c
+    cb = (_dot(r0, c), _dot(r1, c), _dot(r2, c))
+    JO = (J[0] * Om[0] + J[1] * Om[1] + J[2] * Om[2], J[3] * Om[0] + J[4] * Om[1] + J[5] * Om[2],
+          J[6] * Om[0] + J[7] * Om[1] + J[8] * Om[2])
+    g = _cross(Om, JO)
+    h = _cross(Om, ab)
+    u = (h[0] - cb[0], h[1] - cb[1], h[2] - cb[2])
+    Ju = (J[0] * u[0] + J[1] * u[1] + J[2] * u[2], J[3] * u[0] + J[4] * u[1] + J[5] * u[2],
+          J[6] * u[0] + J[7] * u[1] + J[8] * u[2])
+    return (-kR * eR[0] - kW * eW[0] - kI * eI[0] + g[0] - Ju[0],
+            -kR * eR[1] - kW * eW[1] - kI * eI[1] + g[1] - Ju[1],
+            -kR * eR[2] - kW * eW[2] - kI * eI[2] + g[2] - Ju[2])
+
+
+@njit(cache=True)
+def _t9(M):
+    return (M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], M[2, 0], M[2, 1], M[2, 2])
 
 
 @njit(cache=True)
 def attitude_errors(R, Omega, Rc, Wc):
     """``(e_R, e_Omega, Psi)``: ``e_R = (R_c^T R - R^T R_c)^v / 2``, ``e_Omega = Omega - R^T R_c Omega_c``,
     ``Psi = tr(I - R_c^T R) / 2`` (Sec. 4.1 and the proof of Prop. 3)."""
-    RcR = Rc.T @ R
-    eR = 0.5 * vee(RcR - RcR.T)
-    eW = Omega - R.T @ (Rc @ Wc)
-    psi = 0.5 * (3.0 - (RcR[0, 0] + RcR[1, 1] + RcR[2, 2]))
-    return eR, eW, psi
+    b1, b2, b3 = (Rc[0, 0], Rc[1, 0], Rc[2, 0]), (Rc[0, 1], Rc[1, 1], Rc[2, 1]), (Rc[0, 2], Rc[1, 2], Rc[2, 2])
+    eR, eW, psi, _ = _errors_s(_t9(R), _t3(Omega), b1, b2, b3, _t3(Wc))
+    return np.array(eR), np.array(eW), psi
 
 
 @njit(cache=True)
@@ -101,10 +192,11 @@ def attitude_moment(R, Omega, Rc, Wc, Wcd, J, kR, kW, kI, eI, eR, eW):
     """The moment of ``eqn:Mi``:
     ``M = -k_R e_R - k_Omega e_Omega - k_I e_I + Omega x J Omega - J (hat(Omega) R^T R_c Omega_c - R^T R_c dOmega_c)``.
     """
-    RtRc = R.T @ Rc
-    a = RtRc @ Wc
-    return (-kR * eR - kW * eW - kI * eI + cross(Omega, J @ Omega)
-            - J @ (hat(Omega) @ a - RtRc @ Wcd))
+    b1, b2, b3 = (Rc[0, 0], Rc[1, 0], Rc[2, 0]), (Rc[0, 1], Rc[1, 1], Rc[2, 1]), (Rc[0, 2], Rc[1, 2], Rc[2, 2])
+    R9 = _t9(R)
+    _, _, _, ab = _errors_s(R9, _t3(Omega), b1, b2, b3, _t3(Wc))
+    return np.array(_moment_s(R9, _t3(Omega), b1, b2, b3, ab, _t3(Wcd), _t9(J), kR, kW, kI, _t3(eI), _t3(eR),
+                              _t3(eW)))
 
 
 @njit(cache=True)
@@ -116,19 +208,23 @@ def stop_outward(value, rate, bound):
 
 
 @njit(cache=True)
-def attitude_loop(A, Ad, Add, b1d, thrust_scale, R, Omega, J, kR, kW, kI, c2, z, zdot, io, use_i, antiwindup,
+def attitude_loop(A, Ad, Add, b1d, thrust_scale, y, J, kR, kW, kI, c2, z, zdot, io, use_i, antiwindup,
                   eI_max, psi_max, diag, M):
     """The attitude half of every geometric controller, from the ideal thrust ``A`` and its derivatives.
 
-    Commanded attitude and its exact rates, errors, the moment of ``eqn:Mi`` into ``M`` and the attitude integral
-    ``d e_I/dt = e_Omega + c2 e_R`` into ``zdot[io:io + 3]`` (``e_I = z[io:io + 3]``; bounded by ``eI_max`` with
-    ``antiwindup``); fills the attitude diagnostics (``Psi, e_R, e_Omega, Omega_c, dOmega_c``). ``psi_max > 0``
-    stops at ``Psi >= psi_max``. Returns the status (0 or a ``STATUS_*`` code).
+    Vectors are tuples of floats (``J`` a row-major 9-tuple); ``R`` and ``Omega`` are read from the flat state
+    ``y`` (``y[6:15]``, ``y[15:18]``). Commanded attitude and its exact rates, errors, the moment of ``eqn:Mi``
+    into ``M`` and the attitude integral ``d e_I/dt = e_Omega + c2 e_R`` into ``zdot[io:io + 3]``
+    (``e_I = z[io:io + 3]``; bounded by ``eI_max`` with ``antiwindup``); fills the attitude diagnostics
+    (``Psi, e_R, e_Omega, Omega_c, dOmega_c``). ``psi_max > 0`` stops at ``Psi >= psi_max``. Returns the status
+    (0 or a ``STATUS_*`` code).
     """
-    status, Rc, Wc, Wcd = commanded_attitude(A, Ad, Add, b1d, thrust_scale)
+    status, b1, b2, b3, Wc, Wcd = _commanded_s(A, Ad, Add, b1d, thrust_scale)
     if status != 0:
         return status
-    eR, eW, psi = attitude_errors(R, Omega, Rc, Wc)
+    R = (y[6], y[7], y[8], y[9], y[10], y[11], y[12], y[13], y[14])
+    Om = (y[15], y[16], y[17])
+    eR, eW, psi, ab = _errors_s(R, Om, b1, b2, b3, Wc)
     diag[0] = psi
     for k in range(3):
         diag[1 + k] = eR[k]
@@ -137,8 +233,8 @@ def attitude_loop(A, Ad, Add, b1d, thrust_scale, R, Omega, J, kR, kW, kI, c2, z,
         diag[10 + k] = Wcd[k]
     if psi_max > 0.0 and psi >= psi_max:
         return STATUS_PSI_BOUND
-    eI = z[io:io + 3].copy() if use_i else np.zeros(3)
-    Mv = attitude_moment(R, Omega, Rc, Wc, Wcd, J, kR, kW, kI if use_i else 0.0, eI, eR, eW)
+    eI = (z[io], z[io + 1], z[io + 2]) if use_i else (0.0, 0.0, 0.0)
+    Mv = _moment_s(R, Om, b1, b2, b3, ab, Wcd, J, kR, kW, kI if use_i else 0.0, eI, eR, eW)
     for k in range(3):
         M[k] = Mv[k]
         r = (eW[k] + c2 * eR[k]) if use_i else 0.0

@@ -8,12 +8,13 @@ with the linear state ``x = [x - x_d; C^T xi_1; ...; C^T xi_n]``, ``xi_i = e3 x 
 ``e_x = int (P BB)^T z1 dt`` (``eqn:exterm``), ``b3c = -A/|A|`` (``eqn:b3c``), ``R_c`` from ``b1d``, the thrust
 ``f = -A . R e3`` (``eqn:fi``) and the moment of ``eqn:Mi`` with ``e_I = int (e_Omega + c2 e_R) dt``
 (``eqn:integralterm``). ``Omega_c`` and ``dOmega_c/dt`` are exact: ``dA/dt`` and ``d2A/dt2`` use the model's
-accelerations at the current thrust and their time derivative (the jerk), evaluated by complex-step
-differentiation of the compiled O(n) accelerations, which is forward-mode differentiation to round-off
-(``Im f(y + i s dy) / s`` at ``s = 1e-30``), not a finite difference. ``derivative_model = "plant"`` (default)
-takes the plant's own parameters, so ``Omega_c`` is the exact rate of ``R_c`` along the motion; ``"nominal"``
-drops the disturbances, as a controller blind to ``Delta_x`` would, and then leaves a standing ``Omega_c`` at
-rest (``docs/paper-notes.md``, item 14).
+accelerations at the current thrust and their time derivative (the jerk), evaluated by exact forward-mode
+(tangent) differentiation of the compiled O(n) accelerations
+(:func:`~cablequad.dynamics.fast.accelerations_tangent`), not a finite difference; it equals the complex-step
+derivative ``Im f(y + i s dy) / s`` (``s = 1e-30``) to round-off (tested).
+``derivative_model = "plant"`` (default) takes the plant's own parameters, so ``Omega_c`` is the exact rate
+of ``R_c`` along the motion; ``"nominal"`` drops the disturbances, as a controller blind to ``Delta_x`` would,
+and then leaves a standing ``Omega_c`` at rest (``docs/paper-notes.md``, item 14).
 
 Integral terms: ``anti_windup`` (default) stops integrating ``e_x`` outward beyond ``sigma`` and ``e_I`` beyond
 ``integral_R_max``; defaults of ``k_z``, ``sigma`` and ``lyapunov_Q`` were chosen from evidence on the paper's
@@ -41,7 +42,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from ..dynamics.fast import accelerations_ws, pack_params
+from ..dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
 from ..errors import CablequadInputError
 from ..state import LINKS_START
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
@@ -60,7 +61,6 @@ GEOMETRIC_STATUS = {
 H_XD, H_B1D, H_J = 13, 16, 19
 H_EI_MAX = 28
 HEADER = 29
-COMPLEX_STEP = 1e-30
 
 
 @njit(cache=True)
@@ -74,7 +74,7 @@ def _offsets(n):
 
 
 @njit(cache=True)
-def _link_coordinates(y, n, N, xs, xd):
+def _link_coordinates(y, n, xs, xd):
     """``x`` and ``dx/dt`` of the linear state: ``[dx; C^T(e3 x q_i)]`` and ``[v; C^T(e3 x dq_i/dt)]``."""
     qb = LINKS_START
     wb = LINKS_START + 3 * n
@@ -91,77 +91,98 @@ def _link_coordinates(y, n, N, xs, xd):
 
 
 @njit(cache=True)
-def _mat3(M, off, N, v):
-    """``M v`` for the 3 x N row-major block of ``M`` at ``off``."""
-    out = np.zeros(3)
+def _gain_terms(cp, o_kx, o_kxd, N, u, v, kz, s):
+    """``-K_x u - K_xd v - k_z s`` (a tuple) for the 3 x N row-major blocks of ``cp`` at ``o_kx``, ``o_kxd``."""
+    r0 = r1 = r2 = 0.0
     for a in range(3):
-        s = 0.0
+        s1 = 0.0
         for b in range(N):
-            s += M[off + a * N + b] * v[b]
-        out[a] = s
-    return out
+            s1 += cp[o_kx + a * N + b] * u[b]
+        s2 = 0.0
+        for b in range(N):
+            s2 += cp[o_kxd + a * N + b] * v[b]
+        val = -s1 - s2 - kz * s[a]
+        if a == 0:
+            r0 = val
+        elif a == 1:
+            r1 = val
+        else:
+            r2 = val
+    return (r0, r1, r2)
 
 
 @njit(cache=True)
 def _rate_pb(cp, o_pb, N, xs, xd):
-    """First three components of ``(P BB)^T z1`` with ``z1 = [x; xdot]``."""
-    out = np.zeros(3)
+    """First three components of ``(P BB)^T z1`` with ``z1 = [x; xdot]`` (a tuple)."""
+    r0 = r1 = r2 = 0.0
     for a in range(3):
         s = 0.0
         base = o_pb + a * 2 * N
         for b in range(N):
             s += cp[base + b] * xs[b] + cp[base + N + b] * xd[b]
-        out[a] = s
-    return out
+        if a == 0:
+            r0 = s
+        elif a == 1:
+            r1 = s
+        else:
+            r2 = s
+    return (r0, r1, r2)
 
 
 @njit(cache=True)
 def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag):
     """Evaluate the controller (layout of ``cp`` in :func:`_pack`); ``z = [e_x (3), e_I (3)]``.
 
-    Writes ``Fth``, ``M``, ``zdot`` and ``diag``; returns ``(status, f)``.
+    Writes ``Fth``, ``M``, ``zdot`` and ``diag``; returns ``(status, f)``. 3-vectors are tuples of floats; the
+    length-N and length-n quantities live in one scratch array allocated once per call.
     """
     N, o_kx, o_kxd, o_pb, o_p = _offsets(n)
     Pm = cp[o_p:]
     kz, sigma = cp[H_KZ], cp[H_SIGMA]
     use_ex, use_ei = cp[H_USE_EX] > 0.5, cp[H_USE_EI] > 0.5
+    antiwindup = cp[H_ANTIWINDUP] > 0.5
     qb = LINKS_START
     wb = LINKS_START + 3 * n
     for i in range(n):
         if y[qb + 3 * i + 2] < cp[H_COS_LINK]:
             return STATUS_LINK_UP, 0.0
 
+    na = 6 + 3 * n
+    buf = np.empty(4 * N + 2 * na + 8 * n)
+    xs = buf[0:N]
+    xd = buf[N:2 * N]
+    xdd = buf[2 * N:3 * N]
+    xddd = buf[3 * N:4 * N]
+    acc = buf[4 * N:4 * N + na]
+    jerk = buf[4 * N + na:4 * N + 2 * na]
+    ws = buf[4 * N + 2 * na:]
+
     # Linear state and its rate.
-    xs = np.empty(N)
-    xd = np.empty(N)
     for k in range(3):
         xs[k] = y[k] - cp[H_XD + k]
         xd[k] = y[3 + k]
-    _link_coordinates(y, n, N, xs, xd)
+    _link_coordinates(y, n, xs, xd)
 
     # Integral e_x (first three components) and its saturated value.
     rate = _rate_pb(cp, o_pb, N, xs, xd)
-    s = np.zeros(3)
-    inside = np.zeros(3)
-    for k in range(3):
-        ex = z[k]
-        if use_ex:
-            s[k] = min(sigma, max(-sigma, ex))
-            inside[k] = 1.0 if -sigma < ex < sigma else 0.0
+    if use_ex:
+        s = (min(sigma, max(-sigma, z[0])), min(sigma, max(-sigma, z[1])), min(sigma, max(-sigma, z[2])))
+        inside = (1.0 if -sigma < z[0] < sigma else 0.0, 1.0 if -sigma < z[1] < sigma else 0.0,
+                  1.0 if -sigma < z[2] < sigma else 0.0)
+        for k in range(3):
             # Anti-windup: stop integrating outward once sat is active (it has no effect beyond sigma).
-            zdot[k] = stop_outward(ex, rate[k], sigma) if cp[H_ANTIWINDUP] > 0.5 else rate[k]
-        else:
+            zdot[k] = stop_outward(z[k], rate[k], sigma) if antiwindup else rate[k]
+    else:
+        s = (0.0, 0.0, 0.0)
+        inside = (0.0, 0.0, 0.0)
+        for k in range(3):
             zdot[k] = 0.0
 
     # Ideal thrust A (eqn:A with the hover term's sign fixed).
-    A = -_mat3(cp, o_kx, N, xs) - _mat3(cp, o_kxd, N, xd) - kz * s
-    A[2] -= cp[H_M00G]
+    A0 = _gain_terms(cp, o_kx, o_kxd, N, xs, xd, kz, s)
+    A = (A0[0], A0[1], A0[2] - cp[H_M00G])
 
-    R = np.empty((3, 3))
-    for a in range(3):
-        for b in range(3):
-            R[a, b] = y[6 + 3 * a + b]
-    b3 = R[:, 2].copy()
+    b3 = (y[8], y[11], y[14])  # R e3
     for k in range(3):
         diag[13 + k] = A[k]
     if simplified:
@@ -176,69 +197,66 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag):
         Fth[k] = -f * b3[k]
 
     # The model's accelerations at this thrust (``derivative_model``: the plant's, or the disturbance-free one).
-    ws = np.empty(4 * n)
-    acc = np.empty(6 + 3 * n)
-    zero3 = np.zeros(3)
+    zero3 = jerk[0:3]  # zeros for the moment (jerk is written only later)
+    zero3[:] = 0.0
     accelerations_ws(y, Fth, zero3, Pm, n, acc, ws)
-    xdd = np.empty(N)
     for k in range(3):
         xdd[k] = acc[k]
-    qdd = np.empty((n, 3))
     for i in range(n):
-        q = y[qb + 3 * i:qb + 3 * i + 3]
-        w = y[wb + 3 * i:wb + 3 * i + 3]
-        wd = acc[6 + 3 * i:9 + 3 * i]
-        dq = np.cross(w, q)
-        qdd[i] = np.cross(wd, q) + np.cross(w, dq)
-        xdd[3 + 2 * i] = -qdd[i, 1]
-        xdd[4 + 2 * i] = qdd[i, 0]
-    sd = np.zeros(3)
-    for k in range(3):
-        sd[k] = inside[k] * zdot[k]
-    Ad = -_mat3(cp, o_kx, N, xd) - _mat3(cp, o_kxd, N, xdd) - kz * sd
+        j = qb + 3 * i
+        k = wb + 3 * i
+        qx, qy, qz = y[j], y[j + 1], y[j + 2]
+        wx, wy, wz = y[k], y[k + 1], y[k + 2]
+        vx, vy, vz = acc[6 + 3 * i], acc[7 + 3 * i], acc[8 + 3 * i]
+        dqx = wy * qz - wz * qy
+        dqy = wz * qx - wx * qz
+        dqz = wx * qy - wy * qx
+        # d2q/dt2 = domega x q + omega x dq (x and y components)
+        qddx = (vy * qz - vz * qy) + (wy * dqz - wz * dqy)
+        qddy = (vz * qx - vx * qz) + (wz * dqx - wx * dqz)
+        xdd[3 + 2 * i] = -qddy
+        xdd[4 + 2 * i] = qddx
+    sd = (inside[0] * zdot[0], inside[1] * zdot[1], inside[2] * zdot[2])
+    Ad = _gain_terms(cp, o_kx, o_kxd, N, xd, xdd, kz, sd)
 
-    # Jerk of the model: complex-step derivative of the accelerations along (dq/dt, domega/dt, dFth/dt).
-    Om = y[15:18]
-    b3d = R @ np.cross(Om, np.array([0.0, 0.0, 1.0]))  # d(R e3)/dt = R hat(Omega) e3
+    # Jerk of the model: forward-mode derivative of the accelerations along (dq/dt, domega/dt, dFth/dt).
+    Ox, Oy = y[15], y[16]
+    b3d = (y[6] * Oy - y[7] * Ox, y[9] * Oy - y[10] * Ox, y[12] * Oy - y[13] * Ox)  # R hat(Omega) e3
     fd = -(Ad[0] * b3[0] + Ad[1] * b3[1] + Ad[2] * b3[2]) - (A[0] * b3d[0] + A[1] * b3d[1] + A[2] * b3d[2])
-    yc = y.astype(np.complex128)
-    for i in range(n):
-        q = y[qb + 3 * i:qb + 3 * i + 3]
-        w = y[wb + 3 * i:wb + 3 * i + 3]
-        dq = np.cross(w, q)
-        for k in range(3):
-            yc[qb + 3 * i + k] += 1j * COMPLEX_STEP * dq[k]
-            yc[wb + 3 * i + k] += 1j * COMPLEX_STEP * acc[6 + 3 * i + k]
-    Fc = np.empty(3, dtype=np.complex128)
-    for k in range(3):
-        Fc[k] = Fth[k] + 1j * COMPLEX_STEP * (-fd * b3[k] - f * b3d[k])
-    accc = np.empty(6 + 3 * n, dtype=np.complex128)
-    wsc = np.empty(4 * n, dtype=np.complex128)
-    accelerations_ws(yc, Fc, zero3, Pm, n, accc, wsc)
-    jerk = accc.imag / COMPLEX_STEP
-    xddd = np.empty(N)
+    dF = (-fd * b3[0] - f * b3d[0], -fd * b3[1] - f * b3d[1], -fd * b3[2] - f * b3d[2])
+    accelerations_tangent(y, Fth, dF, acc, Pm, n, jerk, ws)
     for k in range(3):
         xddd[k] = jerk[k]
     for i in range(n):
-        q = y[qb + 3 * i:qb + 3 * i + 3]
-        w = y[wb + 3 * i:wb + 3 * i + 3]
-        wd = acc[6 + 3 * i:9 + 3 * i]
-        wdd = jerk[6 + 3 * i:9 + 3 * i]
-        dq = np.cross(w, q)
-        # d3q/dt3 = domega2 x q + 2 domega x dq + omega x d2q
-        qddd = np.cross(wdd, q) + 2.0 * np.cross(wd, dq) + np.cross(w, qdd[i])
-        xddd[3 + 2 * i] = -qddd[1]
-        xddd[4 + 2 * i] = qddd[0]
-    sdd = np.zeros(3)
+        j = qb + 3 * i
+        k = wb + 3 * i
+        qx, qy, qz = y[j], y[j + 1], y[j + 2]
+        wx, wy, wz = y[k], y[k + 1], y[k + 2]
+        vx, vy, vz = acc[6 + 3 * i], acc[7 + 3 * i], acc[8 + 3 * i]
+        ax, ay, az = jerk[6 + 3 * i], jerk[7 + 3 * i], jerk[8 + 3 * i]
+        dqx = wy * qz - wz * qy
+        dqy = wz * qx - wx * qz
+        dqz = wx * qy - wy * qx
+        qddx = (vy * qz - vz * qy) + (wy * dqz - wz * dqy)
+        qddy = (vz * qx - vx * qz) + (wz * dqx - wx * dqz)
+        qddz = (vx * qy - vy * qx) + (wx * dqy - wy * dqx)
+        # d3q/dt3 = domega2 x q + 2 domega x dq + omega x d2q (x and y components)
+        qdddx = (ay * qz - az * qy) + 2.0 * (vy * dqz - vz * dqy) + (wy * qddz - wz * qddy)
+        qdddy = (az * qx - ax * qz) + 2.0 * (vz * dqx - vx * dqz) + (wz * qddx - wx * qddz)
+        xddd[3 + 2 * i] = -qdddy
+        xddd[4 + 2 * i] = qdddx
     if use_ex:
         rate_d = _rate_pb(cp, o_pb, N, xd, xdd)
-        for k in range(3):
-            sdd[k] = inside[k] * rate_d[k]
-    Add = -_mat3(cp, o_kx, N, xdd) - _mat3(cp, o_kxd, N, xddd) - kz * sdd
+        sdd = (inside[0] * rate_d[0], inside[1] * rate_d[1], inside[2] * rate_d[2])
+    else:
+        sdd = (0.0, 0.0, 0.0)
+    Add = _gain_terms(cp, o_kx, o_kxd, N, xdd, xddd, kz, sdd)
 
-    J = cp[H_J:H_J + 9].reshape(3, 3).copy()
-    status = attitude_loop(A, Ad, Add, cp[H_B1D:H_B1D + 3], cp[H_THRUST], R, Om, J, cp[H_KR], cp[H_KW], cp[H_KI],
-                           cp[H_C2], z, zdot, 3, use_ei, cp[H_ANTIWINDUP] > 0.5, cp[H_EI_MAX], cp[H_PSI_MAX], diag, M)
+    J = (cp[H_J], cp[H_J + 1], cp[H_J + 2], cp[H_J + 3], cp[H_J + 4], cp[H_J + 5], cp[H_J + 6], cp[H_J + 7],
+         cp[H_J + 8])
+    b1d = (cp[H_B1D], cp[H_B1D + 1], cp[H_B1D + 2])
+    status = attitude_loop(A, Ad, Add, b1d, cp[H_THRUST], y, J, cp[H_KR], cp[H_KW], cp[H_KI], cp[H_C2], z, zdot, 3,
+                           use_ei, antiwindup, cp[H_EI_MAX], cp[H_PSI_MAX], diag, M)
     return status, f
 
 

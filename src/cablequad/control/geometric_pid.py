@@ -52,7 +52,6 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from ..geometry import cross, dot3, sat
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
 from .base import CompiledController, ControllerConfig, register
 from .kinds import GEOMETRIC_PID
@@ -77,52 +76,59 @@ def geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag):
     mc, g = cp[H_MASS], cp[H_G]
     use_i = cp[H_USE_I] > 0.5
     antiwindup = cp[H_ANTIWINDUP] > 0.5
-    e3 = np.array([0.0, 0.0, 1.0])
-    ex = y[0:3] - cp[H_XD:H_XD + 3]
-    ev = y[3:6].copy()
+    # Scalar arithmetic on 3-vectors (tuples): nothing is allocated.
+    ex = (y[0] - cp[H_XD], y[1] - cp[H_XD + 1], y[2] - cp[H_XD + 2])
+    ev = (y[3], y[4], y[5])
 
     # Position integral e_i, its saturated value and which components are inside the saturation.
-    inside = np.zeros(3)
-    s = np.zeros(3)
     if use_i:
-        s = sat(sigma, z[0:3])
+        s = (min(sigma, max(-sigma, z[0])), min(sigma, max(-sigma, z[1])), min(sigma, max(-sigma, z[2])))
+        inside = (1.0 if -sigma < z[0] < sigma else 0.0, 1.0 if -sigma < z[1] < sigma else 0.0,
+                  1.0 if -sigma < z[2] < sigma else 0.0)
+    else:
+        s = (0.0, 0.0, 0.0)
+        inside = (0.0, 0.0, 0.0)
     for k in range(3):
         rate = ev[k] + c1 * ex[k]
         if use_i:
-            inside[k] = 1.0 if -sigma < z[k] < sigma else 0.0
             zdot[k] = stop_outward(z[k], rate, sigma) if antiwindup else rate
         else:
             zdot[k] = 0.0
 
-    A = -kx * ex - kv * ev - ki * s - (mc * g) * e3
+    mg = mc * g
+    A = (-kx * ex[0] - kv * ev[0] - ki * s[0], -kx * ex[1] - kv * ev[1] - ki * s[1],
+         -kx * ex[2] - kv * ev[2] - ki * s[2] - mg)
     for k in range(3):
         diag[13 + k] = A[k]
 
-    R = np.empty((3, 3))
-    for a in range(3):
-        for b in range(3):
-            R[a, b] = y[6 + 3 * a + b]
-    Om = y[15:18].copy()
-    b3 = R[:, 2].copy()
-    f = -dot3(A, b3)
+    Ox, Oy = y[15], y[16]
+    b3 = (y[8], y[11], y[14])  # R e3
+    f = -(A[0] * b3[0] + A[1] * b3[1] + A[2] * b3[2])
     for k in range(3):
         Fth[k] = -f * b3[k]
 
     # dA/dt and d2A/dt2 along the controller's quadrotor-only model, with (est = 1) or without (est = 0) the
     # integral's estimate k_i sat(e_i) of a constant force disturbance.
     est = ki / mc if cp[H_ESTIMATE] > 0.5 else 0.0
-    xdd = g * e3 - (f / mc) * b3 + est * s
-    sd = inside * (ev + c1 * ex)
-    Ad = -kx * ev - kv * xdd - ki * sd
-    b3d = R @ cross(Om, e3)  # d(R e3)/dt = R hat(Omega) e3
-    fd = -dot3(Ad, b3) - dot3(A, b3d)
-    xddd = -(fd * b3 + f * b3d) / mc + est * sd
-    sdd = inside * (xdd + c1 * ev)
-    Add = -kx * xdd - kv * xddd - ki * sdd
+    fm = f / mc
+    xdd = (-fm * b3[0] + est * s[0], -fm * b3[1] + est * s[1], g - fm * b3[2] + est * s[2])
+    sd = (inside[0] * (ev[0] + c1 * ex[0]), inside[1] * (ev[1] + c1 * ex[1]), inside[2] * (ev[2] + c1 * ex[2]))
+    Ad = (-kx * ev[0] - kv * xdd[0] - ki * sd[0], -kx * ev[1] - kv * xdd[1] - ki * sd[1],
+          -kx * ev[2] - kv * xdd[2] - ki * sd[2])
+    # d(R e3)/dt = R hat(Omega) e3 = R (Omega_y, -Omega_x, 0)
+    b3d = (y[6] * Oy - y[7] * Ox, y[9] * Oy - y[10] * Ox, y[12] * Oy - y[13] * Ox)
+    fd = -(Ad[0] * b3[0] + Ad[1] * b3[1] + Ad[2] * b3[2]) - (A[0] * b3d[0] + A[1] * b3d[1] + A[2] * b3d[2])
+    xddd = (-(fd * b3[0] + f * b3d[0]) / mc + est * sd[0], -(fd * b3[1] + f * b3d[1]) / mc + est * sd[1],
+            -(fd * b3[2] + f * b3d[2]) / mc + est * sd[2])
+    sdd = (inside[0] * (xdd[0] + c1 * ev[0]), inside[1] * (xdd[1] + c1 * ev[1]), inside[2] * (xdd[2] + c1 * ev[2]))
+    Add = (-kx * xdd[0] - kv * xddd[0] - ki * sdd[0], -kx * xdd[1] - kv * xddd[1] - ki * sdd[1],
+           -kx * xdd[2] - kv * xddd[2] - ki * sdd[2])
 
-    J = cp[H_J:H_J + 9].reshape(3, 3).copy()
-    status = attitude_loop(A, Ad, Add, cp[H_B1D:H_B1D + 3], mc * g, R, Om, J, cp[H_KR], cp[H_KW], cp[H_KIR],
-                           cp[H_C2], z, zdot, 3, use_i, antiwindup, cp[H_EI_MAX], cp[H_PSI_MAX], diag, M)
+    J = (cp[H_J], cp[H_J + 1], cp[H_J + 2], cp[H_J + 3], cp[H_J + 4], cp[H_J + 5], cp[H_J + 6], cp[H_J + 7],
+         cp[H_J + 8])
+    b1d = (cp[H_B1D], cp[H_B1D + 1], cp[H_B1D + 2])
+    status = attitude_loop(A, Ad, Add, b1d, mg, y, J, cp[H_KR], cp[H_KW], cp[H_KIR], cp[H_C2], z, zdot, 3, use_i,
+                           antiwindup, cp[H_EI_MAX], cp[H_PSI_MAX], diag, M)
     return status, f
 
 

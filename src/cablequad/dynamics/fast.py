@@ -147,6 +147,143 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
         out[3 + a] = P[P_JINV + 3 * a] * tx + P[P_JINV + 3 * a + 1] * ty + P[P_JINV + 3 * a + 2] * tz
 
 
+@njit(cache=True)
+def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
+    """Forward-mode (tangent) derivative of :func:`~cablequad.dynamics.fast.accelerations_ws` with ``M = 0``.
+
+    The tangent direction is the motion's own: ``dq_i/dt = omega_i x q_i``, ``domega_i/dt = acc[6 + 3 i:]`` (the
+    accelerations at ``y`` under ``Fth``) and ``dFth/dt = dF`` (a 3-tuple). Writes the derivative of the
+    accelerations (the jerk: ``dddx`` into ``dout[0:3]``, ``d2omega_i/dt2`` into ``dout[6 + 3 i:]``; ``dout[3:6]``
+    is zeroed, unused) by differentiating the tension solve (Thomas algorithm) exactly, step by step; the result
+    is the complex-step derivative's, to round-off. Workspace ``ws``: at least ``8 n`` floats.
+    """
+    m = P[P_MASS]
+    g = P[P_G]
+    lm0 = P_LINKS
+    ll0 = P_LINKS + n
+    qb = LINKS_START
+    wb = LINKS_START + 3 * n
+    F0x = Fth[0] + P[P_DX]
+    F0y = Fth[1] + P[P_DX + 1]
+    F0z = Fth[2] + P[P_DX + 2] + m * g
+    dF0x, dF0y, dF0z = dF[0], dF[1], dF[2]
+    d = ws[0:n]
+    e = ws[n:2 * n]
+    r = ws[2 * n:3 * n]
+    T = ws[3 * n:4 * n]
+    de = ws[4 * n:5 * n]
+    dr = ws[5 * n:6 * n]
+    dT = ws[6 * n:7 * n]
+    im = ws[7 * n:8 * n]
+    inv_m = 1.0 / m
+    for i in range(n):
+        j = qb + 3 * i
+        k = wb + 3 * i
+        qx, qy, qz = y[j], y[j + 1], y[j + 2]
+        wx, wy, wz = y[k], y[k + 1], y[k + 2]
+        vx, vy, vz = acc[6 + 3 * i], acc[7 + 3 * i], acc[8 + 3 * i]  # d omega / dt
+        # c = dq/dt = omega x q; dc = domega x q + omega x dq
+        cx = wy * qz - wz * qy
+        cy = wz * qx - wx * qz
+        cz = wx * qy - wy * qx
+        dcx = vy * qz - vz * qy + wy * cz - wz * cy
+        dcy = vz * qx - vx * qz + wz * cx - wx * cz
+        dcz = vx * qy - vy * qx + wx * cy - wy * cx
+        inv_mi = 1.0 / P[lm0 + i]
+        im[i] = inv_mi
+        d[i] = inv_mi + (inv_m if i == 0 else im[i - 1])
+        r[i] = P[ll0 + i] * (cx * cx + cy * cy + cz * cz)
+        dr[i] = P[ll0 + i] * (2.0 * (cx * dcx + cy * dcy + cz * dcz))
+        if i + 1 < n:
+            px, py, pz = y[j + 3], y[j + 4], y[j + 5]
+            ux, uy, uz = y[k + 3], y[k + 4], y[k + 5]
+            dpx = uy * pz - uz * py
+            dpy = uz * px - ux * pz
+            dpz = ux * py - uy * px
+            e[i] = (qx * px + qy * py + qz * pz) * inv_mi
+            de[i] = (cx * px + cy * py + cz * pz + qx * dpx + qy * dpy + qz * dpz) * inv_mi
+        else:
+            e[i] = 0.0
+            de[i] = 0.0
+    q1x, q1y, q1z = y[qb], y[qb + 1], y[qb + 2]
+    w1x, w1y, w1z = y[wb], y[wb + 1], y[wb + 2]
+    d1x = w1y * q1z - w1z * q1y
+    d1y = w1z * q1x - w1x * q1z
+    d1z = w1x * q1y - w1y * q1x
+    r[0] += g * q1z - (q1x * F0x + q1y * F0y + q1z * F0z) * inv_m
+    dr[0] += g * d1z - (d1x * F0x + d1y * F0y + d1z * F0z + q1x * dF0x + q1y * dF0y + q1z * dF0z) * inv_m
+    # Thomas algorithm and its tangent (d is constant along the motion).
+    iden = 1.0 / d[0]
+    T[0] = r[0] * iden
+    dT[0] = dr[0] * iden
+    e_prev = e[0]
+    de_prev = de[0]
+    e[0] = -e[0] * iden
+    de[0] = -de[0] * iden
+    for i in range(1, n):
+        iden = 1.0 / (d[i] + e_prev * e[i - 1])
+        ddenom = de_prev * e[i - 1] + e_prev * de[i - 1]
+        T[i] = (r[i] + e_prev * T[i - 1]) * iden
+        dT[i] = (dr[i] + de_prev * T[i - 1] + e_prev * dT[i - 1] - T[i] * ddenom) * iden
+        e_prev = e[i]
+        de_prev = de[i]
+        e[i] = -e_prev * iden
+        de[i] = (-de_prev - e[i] * ddenom) * iden
+    for i in range(n - 2, -1, -1):
+        dT[i] -= de[i] * T[i + 1] + e[i] * dT[i + 1]
+        T[i] -= e[i] * T[i + 1]
+
+    apx = (F0x + T[0] * q1x) * inv_m
+    apy = (F0y + T[0] * q1y) * inv_m
+    apz = (F0z + T[0] * q1z) * inv_m
+    dapx = (dF0x + dT[0] * q1x + T[0] * d1x) * inv_m
+    dapy = (dF0y + dT[0] * q1y + T[0] * d1y) * inv_m
+    dapz = (dF0z + dT[0] * q1z + T[0] * d1z) * inv_m
+    dout[0], dout[1], dout[2] = dapx, dapy, dapz
+    dout[3] = dout[4] = dout[5] = 0.0
+    for i in range(n):
+        j = qb + 3 * i
+        k = wb + 3 * i
+        inv_mi = im[i]
+        qx, qy, qz = y[j], y[j + 1], y[j + 2]
+        wx, wy, wz = y[k], y[k + 1], y[k + 2]
+        cx = wy * qz - wz * qy
+        cy = wz * qx - wx * qz
+        cz = wx * qy - wy * qx
+        aix = -T[i] * qx * inv_mi
+        aiy = -T[i] * qy * inv_mi
+        aiz = -T[i] * qz * inv_mi + g
+        daix = (-dT[i] * qx - T[i] * cx) * inv_mi
+        daiy = (-dT[i] * qy - T[i] * cy) * inv_mi
+        daiz = (-dT[i] * qz - T[i] * cz) * inv_mi
+        if i + 1 < n:
+            px, py, pz = y[j + 3], y[j + 4], y[j + 5]
+            ux, uy, uz = y[k + 3], y[k + 4], y[k + 5]
+            dpx = uy * pz - uz * py
+            dpy = uz * px - ux * pz
+            dpz = ux * py - uy * px
+            aix += T[i + 1] * px * inv_mi
+            aiy += T[i + 1] * py * inv_mi
+            aiz += T[i + 1] * pz * inv_mi
+            daix += (dT[i + 1] * px + T[i + 1] * dpx) * inv_mi
+            daiy += (dT[i + 1] * py + T[i + 1] * dpy) * inv_mi
+            daiz += (dT[i + 1] * pz + T[i + 1] * dpz) * inv_mi
+        inv_l = 1.0 / P[ll0 + i]
+        ddx = (aix - apx) * inv_l
+        ddy = (aiy - apy) * inv_l
+        ddz = (aiz - apz) * inv_l
+        dddx = (daix - dapx) * inv_l
+        dddy = (daiy - dapy) * inv_l
+        dddz = (daiz - dapz) * inv_l
+        # d/dt (q x ddq) = dq x ddq + q x dddq
+        o = 6 + 3 * i
+        dout[o] = cy * ddz - cz * ddy + qy * dddz - qz * dddy
+        dout[o + 1] = cz * ddx - cx * ddz + qz * dddx - qx * dddz
+        dout[o + 2] = cx * ddy - cy * ddx + qx * dddy - qy * dddx
+        apx, apy, apz = aix, aiy, aiz
+        dapx, dapy, dapz = daix, daiy, daiz
+
+
 def thrust_force(f: float, R) -> np.ndarray:
     """Inertial thrust force ``-f R e3`` (N) of thrust magnitude ``f`` at attitude ``R``."""
     return -float(f) * np.asarray(R, dtype=float)[:, 2]
