@@ -162,23 +162,13 @@ def tangent_part(q, w):
 
 
 @njit(cache=True)
-def normalize(q):
-    return q / np.sqrt(dot3(q, q))
-
-
-@njit(cache=True)
-def reorthonormalize(R):
-    """One Newton step of the polar decomposition, ``R (3I - R^T R) / 2``.
-
-    For ``R`` within round-off of SO(3) this removes the accumulated round-off (quadratic convergence),
-    so it changes ``R`` by O(|R^T R - I|) only: it never alters the integrator's order.
-    """
-    return 0.5 * R @ (3.0 * np.eye(3) - R.T @ R)
-
-
-@njit(cache=True)
 def reorthonormalize_flat(y, o):
-    """:func:`reorthonormalize` in place on the row-major 3x3 block ``y[o:o + 9]`` (no allocation)."""
+    """One Newton step of the polar decomposition, ``R <- R (3I - R^T R) / 2``, in place on the row-major 3x3
+    block ``y[o:o + 9]`` (no allocation).
+
+    For ``R`` within round-off of SO(3) this removes the accumulated round-off (quadratic convergence), so it
+    changes ``R`` by O(|R^T R - I|) only: it never alters the integrator's order.
+    """
     # S = R^T R, then R <- R (3I - S) / 2
     s00 = y[o] * y[o] + y[o + 3] * y[o + 3] + y[o + 6] * y[o + 6]
     s11 = y[o + 1] * y[o + 1] + y[o + 4] * y[o + 4] + y[o + 7] * y[o + 7]

@@ -6,8 +6,8 @@ and acceleration ``Omega_c = (R_c^T dR_c/dt)^v`` and ``dOmega_c/dt`` follow from
 differentiating the normalisations in closed form (no finite differences). The tracking errors ``e_R``,
 ``e_Omega``, ``Psi`` and the moment of ``eqn:Mi`` are computed here too.
 
-All functions are compiled. The public ones take NumPy arrays (vectors of length 3, matrices 3x3); the hot
-path (:func:`attitude_loop` and the ``_*_s`` kernels) works on tuples of floats and allocates nothing.
+All functions are compiled. :func:`commanded_attitude` takes NumPy arrays (for tests and callers outside the hot
+path); :func:`attitude_loop` and the ``_*_s`` kernels work on tuples of floats and allocate nothing.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def _cross(a, b):
 
 @njit(cache=True)
 def _unit_s(u, ud, udd):
-    """:func:`unit_derivatives` on tuples."""
+    """``n = u / |u|`` and its first two time derivatives from those of ``u`` (tuples)."""
     nu = np.sqrt(_dot(u, u))
     r1 = 1.0 / nu
     uud = _dot(u, ud)
@@ -107,13 +107,6 @@ def _t3(v):
 
 
 @njit(cache=True)
-def unit_derivatives(u, ud, udd):
-    """``n = u / |u|`` and its first two time derivatives from those of ``u``."""
-    n, nd, ndd = _unit_s(_t3(u), _t3(ud), _t3(udd))
-    return np.array(n), np.array(nd), np.array(ndd)
-
-
-@njit(cache=True)
 def _columns(c1, c2, c3):
     R = np.empty((3, 3))
     for k in range(3):
@@ -171,32 +164,6 @@ def _moment_s(R, Om, b1, b2, b3, ab, Wcd, J, kR, kW, kI, eI, eR, eW):
     return (-kR * eR[0] - kW * eW[0] - kI * eI[0] + g[0] - Ju[0],
             -kR * eR[1] - kW * eW[1] - kI * eI[1] + g[1] - Ju[1],
             -kR * eR[2] - kW * eW[2] - kI * eI[2] + g[2] - Ju[2])
-
-
-@njit(cache=True)
-def _t9(M):
-    return (M[0, 0], M[0, 1], M[0, 2], M[1, 0], M[1, 1], M[1, 2], M[2, 0], M[2, 1], M[2, 2])
-
-
-@njit(cache=True)
-def attitude_errors(R, Omega, Rc, Wc):
-    """``(e_R, e_Omega, Psi)``: ``e_R = (R_c^T R - R^T R_c)^v / 2``, ``e_Omega = Omega - R^T R_c Omega_c``,
-    ``Psi = tr(I - R_c^T R) / 2`` (Sec. 4.1 and the proof of Prop. 3)."""
-    b1, b2, b3 = (Rc[0, 0], Rc[1, 0], Rc[2, 0]), (Rc[0, 1], Rc[1, 1], Rc[2, 1]), (Rc[0, 2], Rc[1, 2], Rc[2, 2])
-    eR, eW, psi, _ = _errors_s(_t9(R), _t3(Omega), b1, b2, b3, _t3(Wc))
-    return np.array(eR), np.array(eW), psi
-
-
-@njit(cache=True)
-def attitude_moment(R, Omega, Rc, Wc, Wcd, J, kR, kW, kI, eI, eR, eW):
-    """The moment of ``eqn:Mi``:
-    ``M = -k_R e_R - k_Omega e_Omega - k_I e_I + Omega x J Omega - J (hat(Omega) R^T R_c Omega_c - R^T R_c dOmega_c)``.
-    """
-    b1, b2, b3 = (Rc[0, 0], Rc[1, 0], Rc[2, 0]), (Rc[0, 1], Rc[1, 1], Rc[2, 1]), (Rc[0, 2], Rc[1, 2], Rc[2, 2])
-    R9 = _t9(R)
-    _, _, _, ab = _errors_s(R9, _t3(Omega), b1, b2, b3, _t3(Wc))
-    return np.array(_moment_s(R9, _t3(Omega), b1, b2, b3, ab, _t3(Wcd), _t9(J), kR, kW, kI, _t3(eI), _t3(eR),
-                              _t3(eW)))
 
 
 @njit(cache=True)
