@@ -8,7 +8,10 @@ Rows (targets of the performance issue):
 2. cost per step from n = 20 to n = 200 (target: grows <= 13x; the fitted exponent is printed);
 3. the paper's 10 s example under the full geometric controller: simulated / wall time (target >= 500x) and the
    first-call compilation in a fresh process with an empty cache, and with the cache (target <= 10 s);
-4. peak memory of a 10-minute flight at 1 kHz with output every 10 ms (target < 200 MB), in a fresh process.
+4. peak memory of a 10-minute flight at 1 kHz with output every 10 ms (target < 200 MB), in a fresh process;
+5. Monte Carlo throughput: 10 s closed-loop trajectories of the paper's example (scenarios/montecarlo_swing.toml:
+   random swing angle, payload mass and disturbance) per minute on all local cores (target >= 2000 on 2 cores),
+   wall time of the whole campaign including the worker processes' start.
 """
 
 from __future__ import annotations
@@ -75,7 +78,7 @@ def main(argv=None):
         warm = _fresh_process(code, cache)
     rows.append(("first call, fresh process, empty cache", "import + compile + 0.01 s run", f"{cold:.1f} s",
                  "<= 10 s", cold <= 10))
-    rows.append(("first call, fresh process, cached", "import + load + 0.01 s run", f"{warm:.1f} s", "", True))
+    rows.append(("first call, fresh process, cached", "import + load + 0.01 s run", f"{warm:.1f} s", "", None))
 
     code = textwrap.dedent(f"""
         import resource
@@ -90,11 +93,30 @@ def main(argv=None):
     mem = float(out.stdout.strip().splitlines()[-1])
     rows.append(("10 min at 1 kHz, output 10 ms", "peak RSS of the process", f"{mem:.0f} MB", "< 200 MB",
                  mem < 200))
+    # The floor under that figure: any process with NumPy and Numba's compiler loaded (Numba imports SciPy too).
+    floor = textwrap.dedent("""
+        import resource
+        from numba import njit
+        njit(lambda x: x + 1.0)(1.0)
+        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)""")
+    out = subprocess.run([sys.executable, "-c", floor], check=True, capture_output=True, text=True)
+    rows.append(("  reference: numpy + numba, one jitted call", "peak RSS of the process",
+                 f"{float(out.stdout.strip()):.0f} MB", "", None))
+
+    from cablequad.campaigns import run_campaign
+
+    mc = load_scenario(os.path.join(os.path.dirname(__file__), "..", "scenarios", "montecarlo_swing.toml"))
+    workers = os.cpu_count() or 1
+    res = run_campaign(mc, 200 if args.quick else 600, 0, workers=workers)
+    per_min = res.summary["trajectories_per_minute"]
+    rows.append((f"Monte Carlo, {workers} local workers", f"{res.summary['samples_finished']} samples of 10 s",
+                 f"{per_min:.0f} per minute", ">= 2000", per_min >= 2000))
 
     w = [max(len(str(r[i])) for r in rows) for i in range(4)]
     print(f"{'measure':<{w[0]}}  {'detail':<{w[1]}}  {'value':>{w[2]}}  {'target':<{w[3]}}  met")
     for r in rows:
-        print(f"{r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:>{w[2]}}  {r[3]:<{w[3]}}  {'yes' if r[4] else 'NO'}")
+        met = "" if r[4] is None else "yes" if r[4] else "NO"
+        print(f"{r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:>{w[2]}}  {r[3]:<{w[3]}}  {met}")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ from cablequad.dynamics.fast import pack_params
 from cablequad.errors import CablequadInputError
 from cablequad.experiment import ExperimentConfig, load_experiment, paper_vehicle, run_cases, run_experiment
 from cablequad.integrators import make_workspace
-from cablequad.simulation import run_steps
+from cablequad.simulation import steps_for
 from cablequad.state import State
 from cablequad.vehicle import IMU, ConstantVelocityKF, MocapEstimator, MotionCapture, Rotors
 from cablequad.vehicle.rotors import rotor_thrusts, set_command
@@ -57,15 +57,15 @@ def _fly_rotor_input(h, tau, commands, tick=1.0 / 120):
     q0 = np.array([np.sin(0.3), 0.0, np.cos(0.3)])
     y = State(x=np.zeros(3), v=np.zeros(3), R=np.eye(3), Omega=np.zeros(3), q=q0[None], omega=np.zeros((1, 3))).pack()
     every = int(round(tick / h))
-    P, ws = pack_params(p), make_workspace(1, 0)
+    P, ws = pack_params(p), make_workspace(1, 0, 0)
     outs = (np.zeros((2, y.size)), np.zeros((2, 0)), np.zeros(2), np.zeros(2), np.zeros((2, 3)), np.zeros((2, 3)),
             np.zeros((2, DIAG_SIZE)))
     K = every * len(commands)
     for j, T in enumerate(commands):
         set_command(cp, rotors.saturate(T), j * tick)
         k = j * every
-        st, _ = run_steps(k, k + every, K, h, y, np.zeros(0), np.zeros(1), P, 1, ROTOR_INPUT, cp, 0, 10 ** 9,
-                          np.zeros(7), np.full(DIAG_SIZE, np.nan), ws, *outs)
+        st, _ = steps_for(ROTOR_INPUT)(k, k + every, K, h, y, np.zeros(0), np.zeros(1), P, 1, cp, 0, 10 ** 9,
+                                       np.zeros(7), np.full(DIAG_SIZE, np.nan), ws, outs)
         assert st == 0
     return y, cp
 

@@ -39,6 +39,26 @@ def test_paper_example_integral_terms_remove_the_offset_of_the_disturbances():
     assert without.diagnostics["Psi"][-1] > 1e-3
 
 
+def test_paper_example_result_does_not_depend_on_the_step_although_the_integral_loop_is_nonsmooth():
+    # d/dt sat_sigma(e_x) jumps when e_x reaches +-sigma (it does here, and anti-windup then slides along it), so
+    # Omega_c, dOmega_c and M jump: a fixed-step method is only O(h) accurate across those instants and the
+    # transient differs by ~1e-4 m between steps (docs/paper-notes.md, item 31). The 10 s result must not.
+    sc = load_scenario(PAPER)
+    runs = {h: simulate(sc.with_overrides(**{"simulation.step": h})) for h in (1e-3, 5e-4)}
+    final = {h: np.linalg.norm(tr.x[-1] - sc.controller.position_desired) for h, tr in runs.items()}
+    print(f"|x - x_d| at 10 s: h = 1 ms {final[1e-3] * 1e3:.4f} mm, h = 0.5 ms {final[5e-4] * 1e3:.4f} mm; "
+          f"largest difference on the way {np.max(np.abs(runs[1e-3].x - runs[5e-4].x)):.1e} m")
+    assert np.max(np.abs(runs[1e-3].z[:, :3])) >= sc.controller.sigma  # the saturation is reached
+    assert abs(final[1e-3] - final[5e-4]) < 2e-5  # 0.02 mm: the printed figure (3.42 mm) is step-independent
+    # Without the integral terms the loop is smooth and RKMK4 shows its order 4 on the closed loop.
+    smooth = {h: simulate(sc.with_overrides(**{"simulation.step": h, "controller.integral": False}))
+              for h in (2e-3, 1e-3, 5e-4)}
+    d1 = np.max(np.abs(smooth[2e-3].x - smooth[5e-4].x))
+    d2 = np.max(np.abs(smooth[1e-3].x - smooth[5e-4].x))
+    # Order 4: (16 - 1/16)/(1 - 1/16) = 17; order 3 would give 9 and order 5 33, outside the band.
+    assert 10.0 < d1 / d2 < 25.0
+
+
 def test_lqr_gains_settle_an_unequal_three_link_cable_from_a_30_degree_swing():
     p = Params(mass=0.6, inertia=[0.006, 0.006, 0.011], link_masses=[0.05, 0.1, 0.15],
                link_lengths=[0.3, 0.2, 0.1], force_disturbance=[0.02, -0.01, 0.01],
@@ -152,14 +172,16 @@ def test_leaving_the_controller_domain_stops_with_a_reason_and_no_nan(case):
 
 def test_tangent_jerk_matches_complex_step():
     """The forward-mode jerk of the accelerations equals the complex-step derivative to round-off."""
-    from cablequad.dynamics.fast import accelerations_tangent, accelerations_ws
+    from cablequad.dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
+    from cablequad.params import Params
     from cablequad.state import LINKS_START
 
     rng = np.random.default_rng(7)
     for n in (1, 2, 5, 13):
-        P = rng.uniform(0.05, 0.5, 26 + 2 * n)
-        P[1] = 9.81
-        P[20:26] = rng.normal(size=6) * 0.1
+        A = rng.normal(size=(3, 3)) * 0.01
+        P = pack_params(Params(mass=rng.uniform(0.2, 1.0), inertia=A @ A.T + 0.01 * np.eye(3),
+                               link_masses=rng.uniform(0.05, 0.5, n), link_lengths=rng.uniform(0.05, 0.5, n),
+                               force_disturbance=rng.normal(size=3) * 0.1, moment_disturbance=rng.normal(size=3) * 0.1))
         y = rng.normal(size=LINKS_START + 6 * n)
         q = y[LINKS_START:LINKS_START + 3 * n].reshape(n, 3)
         q /= np.linalg.norm(q, axis=1)[:, None]

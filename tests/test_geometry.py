@@ -115,3 +115,27 @@ def test_is_rotation_rejects_reflections_and_shears():
     assert is_rotation(so3_exp(np.array([0.3, -1.0, 2.0])))
     assert not is_rotation(np.diag([1.0, 1.0, -1.0]))
     assert not is_rotation(np.eye(3) + 1e-6)
+
+
+def test_series_coefficients_match_closed_forms_on_both_sides_of_the_switch():
+    # The exponential's coefficients switch from a polynomial in t^2 to sin/cos at t^2 = _SERIES_ANGLE_SQ; both
+    # must agree with the closed forms evaluated in extended precision (x87 long double, eps ~1e-19, so even
+    # c's cancellation of 1/t^2 against a term of the same size leaves the reference good to < 1e-16).
+    from cablequad.geometry import _SERIES_ANGLE_SQ, _dexpinv_coefficient, _rodrigues_coefficients
+
+    t_switch = np.sqrt(_SERIES_ANGLE_SQ)
+    for t in np.concatenate([np.geomspace(0.03, t_switch, 20), t_switch * (1.0 + np.array([-1e-9, 1e-9])),
+                             [0.2, 1.0, 2.5]]):
+        a, b = _rodrigues_coefficients(t * t)
+        c = _dexpinv_coefficient(t * t)
+        T = np.longdouble(t)
+        ea, eb = np.sin(T) / T, 2.0 * np.sin(T / 2) ** 2 / T ** 2
+        ec = 1.0 / T ** 2 - (1.0 + np.cos(T)) / (2.0 * T * np.sin(T))
+        # 4e-16: a few ulps of O(1) numbers. c's closed form cancels 1/t^2 against a term of the same size, so
+        # it carries an absolute error ~ eps/t^2: the reference's (long double) below the switch, the
+        # implementation's own (double) beyond it, where the integrator only goes for steps over 0.1 rad.
+        assert abs(a - ea) <= 4e-16 and abs(b - eb) <= 4e-16, t
+        eps = np.finfo(float).eps if t * t >= _SERIES_ANGLE_SQ else np.finfo(np.longdouble).eps
+        assert abs(c - ec) <= 4e-16 + 2.0 * float(eps) / (t * t), t
+    # At zero the coefficients are exactly their limits 1, 1/2 and 1/12.
+    assert _rodrigues_coefficients(0.0) == (1.0, 0.5) and _dexpinv_coefficient(0.0) == 1.0 / 12.0

@@ -46,7 +46,7 @@ from .dynamics.fast import pack_params
 from .errors import CablequadInputError
 from .integrators import make_workspace
 from .params import Params
-from .simulation import run_steps
+from .simulation import steps_for
 from .state import LINKS_START, State
 from .trajectory import TerminationReason, Trajectory
 from .vehicle.estimators import MocapEstimator
@@ -203,6 +203,7 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
     zdot = np.zeros(max(ctrl.nz, 1))
     Fth, M = np.empty(3), np.empty(3)
     cdiag = np.full(DIAG_SIZE, np.nan)
+    cws = ctrl.scratch()
     N = n_ticks + 1
     out_y = np.full((N, LINKS_START + 6 * n), np.nan)
     out_z = np.zeros((N, ctrl.nz))
@@ -212,7 +213,9 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
     E["R"] = np.full((N, 3, 3), np.nan)
     E["T_cmd"] = np.full((N, 4), np.nan)
     xd_hist = np.zeros((N, 3))
-    ws = make_workspace(n, 0)
+    ws = make_workspace(n, 0, 0)
+    plant_steps = steps_for(ROTOR_INPUT)
+    outs = (out_y, out_z, out_w, out_f, out_u, out_M, out_d)
     work = np.zeros(1)
     hold, hold_diag = np.zeros(7), np.full(DIAG_SIZE, np.nan)
     z_plant = np.zeros(0)
@@ -240,7 +243,7 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
         xh, vh, qh, wh = est.estimate(t)
         Rh, Oh = imu.last.R, imu.last.gyro
         ye = np.concatenate([xh, vh, Rh.ravel(), Oh, qh, wh])
-        status, f = control_law(ctrl.kind, ccp, t, ye, z, P_design, 1, zdot, Fth, M, cdiag)
+        status, f = control_law(ctrl.kind, ccp, t, ye, z, P_design, 1, zdot, Fth, M, cdiag, cws)
         if status != 0:
             why = ctrl.status_messages.get(int(status), f"control law status {status}")
             reason, message, count, t_end = TerminationReason.CONTROLLER_DOMAIN, f"{why} at t = {t:.6g} s", tick, t
@@ -253,8 +256,7 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
                          ("T_cmd", T_cmd)):
             E[key][tick] = val
         k1 = min(k + every, K)
-        status, k_stop = run_steps(k, k1, K, h, y, z_plant, work, P, n, ROTOR_INPUT, rcp, 0, every, hold, hold_diag,
-                                   ws, out_y, out_z, out_w, out_f, out_u, out_M, out_d)
+        status, k_stop = plant_steps(k, k1, K, h, y, z_plant, work, P, n, rcp, 0, every, hold, hold_diag, ws, outs)
         out_z[tick] = z
         out_d[tick] = cdiag
         if status != 0:

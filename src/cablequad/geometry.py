@@ -19,9 +19,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-# Below this angle (rad) the trigonometric coefficients are evaluated by their Taylor series: at 1e-3 the
-# first neglected term is ~1e-19 relative, while the closed form would lose ~1e-10 to cancellation.
+# Below this angle (rad) the logarithm's coefficient is evaluated by its Taylor series: at 1e-3 the first
+# neglected term is ~1e-19 relative, while the closed form would lose ~1e-10 to cancellation.
 _SMALL_ANGLE = 1e-3
+# Below this *squared* angle (rad^2; angle 0.1 rad) the exponential's coefficients are evaluated as polynomials in
+# t^2 (no square root, no trigonometry): five terms leave a first neglected term below 3e-18 relative, under
+# round-off. An integrator step rotates by |Omega| h, so at h = 1e-3 this covers rates up to 100 rad/s.
+_SERIES_ANGLE_SQ = 1e-2
 
 
 @njit(cache=True)
@@ -63,20 +67,21 @@ def vee(X):
 
 
 @njit(cache=True)
-def _rodrigues_coefficients(theta):
-    """Return (sin t / t, (1 - cos t) / t^2) without cancellation."""
-    if theta < _SMALL_ANGLE:
-        t2 = theta * theta
-        return 1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0
+def _rodrigues_coefficients(t2):
+    """Return ``(sin t / t, (1 - cos t) / t^2)`` of the angle ``t = sqrt(t2)``, without cancellation."""
+    if t2 < _SERIES_ANGLE_SQ:
+        a = 1.0 + t2 * (-1.0 / 6.0 + t2 * (1.0 / 120.0 + t2 * (-1.0 / 5040.0 + t2 * (1.0 / 362880.0))))
+        b = 0.5 + t2 * (-1.0 / 24.0 + t2 * (1.0 / 720.0 + t2 * (-1.0 / 40320.0 + t2 * (1.0 / 3628800.0))))
+        return a, b
+    theta = np.sqrt(t2)
     s = np.sin(0.5 * theta)
-    return np.sin(theta) / theta, 2.0 * s * s / (theta * theta)
+    return np.sin(theta) / theta, 2.0 * s * s / t2
 
 
 @njit(cache=True)
 def so3_exp(w):
     """Exponential map so(3) -> SO(3): ``exp(hat(w))`` by Rodrigues' formula."""
-    theta = np.sqrt(dot3(w, w))
-    a, b = _rodrigues_coefficients(theta)
+    a, b = _rodrigues_coefficients(dot3(w, w))
     W = hat(w)
     return np.eye(3) + a * W + b * (W @ W)
 
@@ -120,19 +125,21 @@ def so3_log(R):
 
 
 @njit(cache=True)
-def _dexpinv_coefficient(theta):
-    """``1/t^2 - (1 + cos t) / (2 t sin t)``, the hat^2 coefficient of Jr^-1 and Jl^-1."""
-    if theta < _SMALL_ANGLE:
-        t2 = theta * theta
-        return 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
-    return 1.0 / (theta * theta) - (1.0 + np.cos(theta)) / (2.0 * theta * np.sin(theta))
+def _dexpinv_coefficient(t2):
+    """``1/t^2 - (1 + cos t) / (2 t sin t)`` of ``t = sqrt(t2)``, the hat^2 coefficient of Jr^-1 and Jl^-1.
+
+    Series: ``sum_k |B_2k| t^(2k-2) / (2k)!`` (Bernoulli numbers) = 1/12 + t^2/720 + t^4/30240 + ...
+    """
+    if t2 < _SERIES_ANGLE_SQ:
+        return 1.0 / 12.0 + t2 * (1.0 / 720.0 + t2 * (1.0 / 30240.0 + t2 * (1.0 / 1209600.0 + t2 * (1.0 / 47900160.0))))
+    theta = np.sqrt(t2)
+    return 1.0 / t2 - (1.0 + np.cos(theta)) / (2.0 * theta * np.sin(theta))
 
 
 @njit(cache=True)
 def dexpinv_right(theta, v):
     """``Jr(theta)^-1 v = v + 1/2 theta x v + c(theta) theta x (theta x v)`` (valid for |theta| < pi)."""
-    t = np.sqrt(dot3(theta, theta))
-    c = _dexpinv_coefficient(t)
+    c = _dexpinv_coefficient(dot3(theta, theta))
     tv = cross(theta, v)
     return v + 0.5 * tv + c * cross(theta, tv)
 
@@ -140,8 +147,7 @@ def dexpinv_right(theta, v):
 @njit(cache=True)
 def dexpinv_left(phi, v):
     """``Jl(phi)^-1 v = v - 1/2 phi x v + c(phi) phi x (phi x v)`` (valid for |phi| < pi)."""
-    t = np.sqrt(dot3(phi, phi))
-    c = _dexpinv_coefficient(t)
+    c = _dexpinv_coefficient(dot3(phi, phi))
     pv = cross(phi, v)
     return v - 0.5 * pv + c * cross(phi, pv)
 
@@ -149,8 +155,7 @@ def dexpinv_left(phi, v):
 @njit(cache=True)
 def rotate(w, q):
     """``exp(hat(w)) q`` without forming the matrix (Rodrigues on a vector): the S^2 retraction."""
-    theta = np.sqrt(dot3(w, w))
-    a, b = _rodrigues_coefficients(theta)
+    a, b = _rodrigues_coefficients(dot3(w, w))
     wq = cross(w, q)
     return q + a * wq + b * cross(w, wq)
 

@@ -44,7 +44,7 @@ def retract(y0, z0, th, n, nz, ys, zs):
         ys[k] = y0[k] + th[k]
     # R = R0 exp(hat(theta)), exp by Rodrigues: E = I + a W + b W^2 (scalar arithmetic, no allocation)
     tx, ty, tz = th[6], th[7], th[8]
-    sa, sb = _rodrigues_coefficients(np.sqrt(tx * tx + ty * ty + tz * tz))
+    sa, sb = _rodrigues_coefficients(tx * tx + ty * ty + tz * tz)
     e00 = 1.0 - sb * (ty * ty + tz * tz)
     e11 = 1.0 - sb * (tx * tx + tz * tz)
     e22 = 1.0 - sb * (tx * tx + ty * ty)
@@ -66,8 +66,7 @@ def retract(y0, z0, th, n, nz, ys, zs):
     for i in range(n):
         a0 = 12 + 3 * i
         px, py, pz = th[a0], th[a0 + 1], th[a0 + 2]
-        ang = np.sqrt(px * px + py * py + pz * pz)
-        sa, sb = _rodrigues_coefficients(ang)
+        sa, sb = _rodrigues_coefficients(px * px + py * py + pz * pz)
         j = qb + 3 * i
         qx, qy, qz = y0[j], y0[j + 1], y0[j + 2]
         # exp(hat(phi)) q = q + a phi x q + b phi x (phi x q)
@@ -96,7 +95,7 @@ def algebra_field(th, ys, acc, n, nz, zdot, K):
     # theta: Jr(theta)^-1 Omega = Omega + 1/2 theta x Omega + c theta x (theta x Omega)
     tx, ty, tz = th[6], th[7], th[8]
     Ox, Oy, Oz = ys[15], ys[16], ys[17]
-    c = _dexpinv_coefficient(np.sqrt(tx * tx + ty * ty + tz * tz))
+    c = _dexpinv_coefficient(tx * tx + ty * ty + tz * tz)
     ux = ty * Oz - tz * Oy
     uy = tz * Ox - tx * Oz
     uz = tx * Oy - ty * Ox
@@ -109,7 +108,7 @@ def algebra_field(th, ys, acc, n, nz, zdot, K):
         px, py, pz = th[a0], th[a0 + 1], th[a0 + 2]
         j = wb + 3 * i
         wx, wy, wz = ys[j], ys[j + 1], ys[j + 2]
-        c = _dexpinv_coefficient(np.sqrt(px * px + py * py + pz * pz))
+        c = _dexpinv_coefficient(px * px + py * py + pz * pz)
         # phi: Jl(phi)^-1 omega = omega - 1/2 phi x omega + c phi x (phi x omega)
         ux = py * wz - pz * wy
         uy = pz * wx - px * wz
@@ -150,13 +149,14 @@ def project(y, n):
         y[k + 2] -= s * qz
 
 
-@njit(cache=True)
-def make_workspace(n, nz):
-    """Scratch arrays for :func:`rkmk4_step`, allocated once per run so that the step allocates nothing."""
+def make_workspace(n, nz, n_law):
+    """Scratch arrays for :func:`rkmk4_step` (the last, ``n_law`` floats, the control law's), allocated once
+    per run so that the step allocates nothing."""
     ny = LINKS_START + 6 * n
     na = 13 + 6 * n + nz
     return (np.empty(ny), np.empty(max(nz, 1)), np.empty(na), np.empty((4, na)), np.empty(6 + 3 * n),
-            np.empty(max(nz, 1)), np.empty(4 * n), np.empty(3), np.empty(3), np.empty(DIAG_SIZE))
+            np.empty(max(nz, 1)), np.empty(4 * n), np.empty(3), np.empty(3), np.empty(DIAG_SIZE),
+            np.empty(max(n_law, 1)))
 
 
 @njit(cache=True)
@@ -167,12 +167,13 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
     control law is evaluated at every stage and ``z`` integrated with the plant. Returns the control status
     (``0`` = ok); on a non-zero status ``y`` and ``z`` are unchanged.
     """
-    ys, zs, th, K, acc, zdot, tws, Fth, M, diag = ws
+    ys, zs, th, K, acc, zdot, tws, Fth, M, diag, cws = ws
     c_stage = (0.0, 0.5, 0.5, 1.0)
     na = 13 + 6 * n + nz
     for s in range(4):
         if s == 0:
-            th[:] = 0.0
+            for k in range(na):
+                th[k] = 0.0
         else:
             for k in range(na):
                 th[k] = c_stage[s] * h * K[s - 1, k]
@@ -184,7 +185,7 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
             for k in range(nz):
                 zdot[k] = 0.0
         else:
-            status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M, diag)
+            status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M, diag, cws)
             if status != 0:
                 return status
         accelerations_ws(ys, Fth, M, P, n, acc, tws)
@@ -193,7 +194,8 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
     for k in range(na):
         th[k] = h / 6.0 * (K[0, k] + 2.0 * K[1, k] + 2.0 * K[2, k] + K[3, k])
     retract(y, z, th, n, nz, ys, zs)
-    y[:] = ys
+    for k in range(y.shape[0]):
+        y[k] = ys[k]
     for k in range(nz):
         z[k] = zs[k]
     work[0] += th[na - 1]

@@ -14,7 +14,7 @@ from numba import njit
 
 from .control import OpenLoop, compile_controller
 from .control.compiled import control_law
-from .control.kinds import DIAG_SIZE
+from .control.kinds import DIAG_SIZE, GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, OPEN_LOOP, ROTOR_INPUT
 from .dynamics.fast import accelerations_into, pack_params
 from .integrators import input_power, make_workspace, rkmk4_step
 from .params import Params
@@ -26,9 +26,12 @@ INTERRUPTED = -2  # status of a run stopped by Ctrl-C between chunks
 
 
 @njit(cache=True)
-def _record(i, y, z, work, f, Fth, M, diag, out_y, out_z, out_w, out_f, out_u, out_M, out_d):
-    out_y[i, :] = y
-    out_d[i, :] = diag
+def _record(i, y, z, work, f, Fth, M, diag, outs):
+    out_y, out_z, out_w, out_f, out_u, out_M, out_d = outs
+    for k in range(y.shape[0]):
+        out_y[i, k] = y[k]
+    for k in range(diag.shape[0]):
+        out_d[i, k] = diag[k]
     out_w[i] = work
     for k in range(z.shape[0]):
         out_z[i, k] = z[k]
@@ -39,16 +42,18 @@ def _record(i, y, z, work, f, Fth, M, diag, out_y, out_z, out_w, out_f, out_u, o
 
 
 @njit(cache=True)
-def run_steps(k0, k1, k_final, h, y, z, work, P, n, kind, cp, ctrl_every, spo, hold, hold_diag, ws,
-              out_y, out_z, out_w, out_f, out_u, out_M, out_d):
-    """Run steps ``k0 .. k1-1`` (time ``k h``), recording every ``spo``-th step (and ``k_final`` when reached).
+def run_steps(kind, k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
+    """Run steps ``k0 .. k1-1`` (time ``k h``), recording every ``spo``-th step (and ``k_final`` when reached)
+    into ``outs = (out_y, out_z, out_w, out_f, out_u, out_M, out_d)``.
 
     ``ctrl_every > 0`` samples the controller every ``ctrl_every`` steps with zero-order hold (``hold`` keeps
     ``[f, Fth (3), M (3)]`` across calls, and ``z`` takes a forward-Euler step per sample); ``0`` evaluates it at
     every stage. Returns ``(status, k)``: ``status`` 0 when steps up to ``k1`` are done, otherwise the control
-    status or :data:`NONFINITE`, with ``k`` the step at whose start the run stopped.
+    status or :data:`NONFINITE`, with ``k`` the step at whose start the run stopped. ``kind`` must be a
+    compile-time constant (see :func:`steps_for`): only that kind's law is compiled in.
     """
     nz = z.shape[0]
+    cws = ws[10]
     zdot = np.empty(max(nz, 1))
     Fth = np.empty(3)
     M = np.empty(3)
@@ -60,23 +65,23 @@ def run_steps(k0, k1, k_final, h, y, z, work, P, n, kind, cp, ctrl_every, spo, h
         t = k * h
         if ctrl_every > 0:
             if k % ctrl_every == 0:
-                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag)
+                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, cws)
                 if status != 0:
                     return status, k
                 hold[0] = f
-                hold[1:4] = Fth
-                hold[4:7] = M
+                for j in range(3):
+                    hold[1 + j] = Fth[j]
+                    hold[4 + j] = M[j]
                 for j in range(nz):
                     z[j] += ctrl_every * h * zdot[j]
         if k % spo == 0:
             if ctrl_every > 0:
-                _record(k // spo, y, z, work[0], hold[0], Fh, Mh, hold_diag, out_y, out_z, out_w, out_f, out_u, out_M,
-                        out_d)
+                _record(k // spo, y, z, work[0], hold[0], Fh, Mh, hold_diag, outs)
             else:
-                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag)
+                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, cws)
                 if status != 0:
                     return status, k
-                _record(k // spo, y, z, work[0], f, Fth, M, diag, out_y, out_z, out_w, out_f, out_u, out_M, out_d)
+                _record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
         if k == k1 or k == k_final:
             break
         status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
@@ -89,6 +94,47 @@ def run_steps(k0, k1, k_final, h, y, z, work, P, n, kind, cp, ctrl_every, spo, h
             if not np.isfinite(z[j]):
                 return NONFINITE, k + 1
     return 0, last
+
+
+# One compiled entry point per controller kind, each with its kind as a constant, so that a run compiles (and
+# caches) only the law it uses. Arguments as run_steps's after ``kind``.
+@njit(cache=True)
+def _steps_open_loop(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
+    return run_steps(OPEN_LOOP, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
+
+
+@njit(cache=True)
+def _steps_geometric(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
+    return run_steps(GEOMETRIC, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
+
+
+@njit(cache=True)
+def _steps_linear(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
+    return run_steps(LINEAR_SIMPLIFIED, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws,
+                     outs)
+
+
+@njit(cache=True)
+def _steps_pid(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
+    return run_steps(GEOMETRIC_PID, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
+
+
+@njit(cache=True)
+def _steps_rotor(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
+    return run_steps(ROTOR_INPUT, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
+
+
+_STEPPERS = {OPEN_LOOP: _steps_open_loop, GEOMETRIC: _steps_geometric, LINEAR_SIMPLIFIED: _steps_linear,
+             GEOMETRIC_PID: _steps_pid, ROTOR_INPUT: _steps_rotor}
+
+
+def steps_for(kind: int):
+    """The compiled :func:`run_steps` of controller ``kind``: ``(k0, k1, k_final, h, y, z, work, P, n, cp,
+    ctrl_every, spo, hold, hold_diag, ws, outs) -> (status, k)``."""
+    try:
+        return _STEPPERS[int(kind)]
+    except KeyError:
+        raise ValueError(f"unknown controller kind code {kind}") from None
 
 
 def _timing(duration, step, output_interval):
@@ -146,7 +192,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     t0 = time.perf_counter()
     if integrator == "rkmk4":
         status, k_stop = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress,
-                                    out_y, out_z, out_w, out_f, out_u, out_M, out_d)
+                                    (out_y, out_z, out_w, out_f, out_u, out_M, out_d))
     elif integrator == "dop853":
         if ctrl_every:
             raise ValueError("the dop853 reference integrates continuous-time controllers only")
@@ -179,8 +225,9 @@ def _extra(controller) -> dict:
     return {} if xd is None else {"x_desired": np.asarray(xd, dtype=float).copy()}
 
 
-def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, *outs):
-    ws = make_workspace(n, ctrl.nz)
+def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, outs):
+    ws = make_workspace(n, ctrl.nz, ctrl.workspace)
+    steps = steps_for(ctrl.kind)
     hold = np.zeros(7)
     hold_diag = np.full(DIAG_SIZE, np.nan)
     work = np.zeros(1)
@@ -191,8 +238,8 @@ def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, *outs):
     try:
         while True:
             k1 = min(k + chunk, n_steps)
-            status, k_stop = run_steps(k, k1, n_steps, h, y, z, work, P, n, ctrl.kind, ctrl.cp, ctrl_every, spo,
-                                       hold, hold_diag, ws, *outs)
+            status, k_stop = steps(k, k1, n_steps, h, y, z, work, P, n, ctrl.cp, ctrl_every, spo, hold, hold_diag,
+                                   ws, outs)
             if bar is not None:
                 bar.update(k_stop - k)
             if status != 0:
@@ -221,11 +268,12 @@ def _embedded_field(P, n, ctrl):
     zdot = np.empty(max(nz, 1))
     Fth, M = np.empty(3), np.empty(3)
     diag = np.empty(DIAG_SIZE)
+    cws = ctrl.scratch()
     wb = LINKS_START + 3 * n
 
     def field(t, yz):
         y, z = yz[:LINKS_START + 6 * n], yz[LINKS_START + 6 * n:-1]
-        status, _ = control_law(ctrl.kind, ctrl.cp, t, y, z, P, n, zdot, Fth, M, diag)
+        status, _ = control_law(ctrl.kind, ctrl.cp, t, y, z, P, n, zdot, Fth, M, diag, cws)
         if status != 0:
             raise _ControlStop(status, t)
         accelerations_into(y, Fth, M, P, n, acc)
@@ -261,10 +309,11 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out
     zdot = np.empty(max(ctrl.nz, 1))
     Fth, M = np.empty(3), np.empty(3)
     diag = np.full(DIAG_SIZE, np.nan)
+    cws = ctrl.scratch()
     for i, row in enumerate(Y):
         yi, zi = row[:ny], row[ny:-1]
-        _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M, diag)
-        _record(i, yi, zi, row[-1], f, Fth, M, diag, out_y, out_z, out_w, out_f, out_u, out_M, out_d)
+        _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M, diag, cws)
+        _record(i, yi, zi, row[-1], f, Fth, M, diag, (out_y, out_z, out_w, out_f, out_u, out_M, out_d))
     return status, k_stop
 
 

@@ -26,6 +26,7 @@ class CompiledController:
         rate_hz: sample rate for zero-order hold, or None to evaluate at every integrator stage.
         simplified: True when the law drives the simplified model (the force ``u`` acts directly, ``eqn:xddot_sim``).
         status_messages: text for each non-zero status code the law can return.
+        workspace: floats of scratch space the law needs (allocated once per run, see :meth:`scratch`).
     """
 
     kind: int
@@ -34,10 +35,15 @@ class CompiledController:
     rate_hz: float | None = None
     simplified: bool = False
     status_messages: dict = field(default_factory=dict)
+    workspace: int = 0
 
     @property
     def nz(self) -> int:
         return int(self.z0.size)
+
+    def scratch(self) -> np.ndarray:
+        """A fresh scratch array for the law (at least one float, so that compiled code always gets an array)."""
+        return np.empty(max(self.workspace, 1))
 
 
 _COMPILERS = {}

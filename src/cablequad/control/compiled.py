@@ -7,12 +7,19 @@ forward-Euler step at each sample when it runs at a fixed rate with zero-order h
 
 Outputs: ``Fth`` (the control force on the quadrotor, N, inertial frame: ``-f R e3`` for the full model, the
 fictitious input ``u`` for the simplified model), the body moment ``M`` (N m), the thrust magnitude ``f`` (N)
-and a status code (``STATUS_OK`` or a kind-specific code >= 10 naming why the law left its domain).
+and a status code (``STATUS_OK`` or a kind-specific code >= 10 naming why the law left its domain). ``ws`` is
+the law's scratch space (``CompiledController.workspace`` floats, allocated once per run).
+
+Dispatch happens at compile time: compiled callers pass ``kind`` as a literal (the entry point, e.g.
+:func:`cablequad.simulation.run_steps`, calls ``numba.literally(kind)``), so each kind's loop is compiled, and
+cached, with only its own law in it. A run under the geometric controller never compiles the others.
 """
 
 from __future__ import annotations
 
-from numba import njit
+from numba import njit, types
+from numba.core.errors import TypingError
+from numba.extending import overload
 
 from ..vehicle.rotors import rotor_input_law
 from .geometric import geometric_law
@@ -21,7 +28,7 @@ from .kinds import GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, OPEN_LOOP, ROTOR
 
 
 @njit(cache=True)
-def open_loop_law(cp, y, Fth, M):
+def open_loop_law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
     """Constant thrust ``f = cp[0]`` along ``-R e3`` and constant body moment ``M = cp[1:4]``."""
     f = cp[0]
     # R is row-major in y[6:15]; R e3 is its third column.
@@ -33,20 +40,64 @@ def open_loop_law(cp, y, Fth, M):
 
 
 @njit(cache=True)
-def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag):
+def _geometric(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    return geometric_law(cp, t, y, z, n, zdot, Fth, M, False, diag, ws)
+
+
+@njit(cache=True)
+def _linear_simplified(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    return geometric_law(cp, t, y, z, n, zdot, Fth, M, True, diag, ws)
+
+
+@njit(cache=True)
+def _geometric_pid(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    return geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag)
+
+
+@njit(cache=True)
+def _rotor_input(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    return rotor_input_law(cp, t, y, Fth, M)
+
+
+# One compiled law per kind, all with the argument order (cp, t, y, z, P, n, zdot, Fth, M, diag, ws).
+LAWS = {OPEN_LOOP: open_loop_law, GEOMETRIC: _geometric, LINEAR_SIMPLIFIED: _linear_simplified,
+        GEOMETRIC_PID: _geometric_pid, ROTOR_INPUT: _rotor_input}
+
+
+def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
     """Evaluate controller ``kind`` at time ``t`` (s), plant state ``y`` and controller state ``z``.
 
     Writes ``Fth``, ``M``, ``zdot`` and the diagnostics ``diag`` (layout :data:`kinds.DIAG_LAYOUT`, NaN where a
-    law has no such quantity) in place; returns ``(status, f)``.
+    law has no such quantity) in place; returns ``(status, f)``. Callable from Python and, with a literal
+    ``kind``, from compiled code.
     """
-    if kind == OPEN_LOOP:
-        return open_loop_law(cp, y, Fth, M)
-    if kind == GEOMETRIC:
-        return geometric_law(cp, t, y, z, n, zdot, Fth, M, False, diag)
-    if kind == LINEAR_SIMPLIFIED:
-        return geometric_law(cp, t, y, z, n, zdot, Fth, M, True, diag)
-    if kind == GEOMETRIC_PID:
-        return geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag)
-    if kind == ROTOR_INPUT:
-        return rotor_input_law(cp, t, y, Fth, M)
-    return -1, 0.0
+    try:
+        law = LAWS[int(kind)]
+    except KeyError:
+        raise ValueError(f"unknown controller kind code {kind}") from None
+    return law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws)
+
+
+# Compiled callers get the law inlined at the call: no extra compiled function (and no extra level of machine
+# code to optimise) between the loop and the law.
+_INLINE_CALLS = {
+    GEOMETRIC: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: geometric_law(cp, t, y, z, n, zdot, Fth, M,
+                                                                                     False, diag, ws),
+    LINEAR_SIMPLIFIED: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: geometric_law(cp, t, y, z, n, zdot,
+                                                                                             Fth, M, True, diag, ws),
+    GEOMETRIC_PID: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: geometric_pid_law(cp, t, y, z, n, zdot,
+                                                                                             Fth, M, diag),
+    ROTOR_INPUT: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: rotor_input_law(cp, t, y, Fth, M),
+    OPEN_LOOP: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: open_loop_law(cp, t, y, z, P, n, zdot, Fth, M,
+                                                                                     diag, ws),
+}
+
+
+@overload(control_law, inline="always")
+def _control_law_compiled(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    if not isinstance(kind, types.IntegerLiteral):
+        raise TypingError("control_law needs a constant kind in compiled code (see simulation.steps_for)")
+    try:
+        return _INLINE_CALLS[kind.literal_value]
+    except KeyError:
+        raise TypingError(f"unknown controller kind code {kind.literal_value}") from None

@@ -129,12 +129,18 @@ def _rate_pb(cp, o_pb, N, xs, xd):
     return (r0, r1, r2)
 
 
+def workspace_size(n: int) -> int:
+    """Floats of scratch space :func:`geometric_law` needs for ``n`` links."""
+    return 4 * (2 * n + 3) + 2 * (6 + 3 * n) + 7 * n
+
+
 @njit(cache=True)
-def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag):
+def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     """Evaluate the controller (layout of ``cp`` in :func:`_pack`); ``z = [e_x (3), e_I (3)]``.
 
     Writes ``Fth``, ``M``, ``zdot`` and ``diag``; returns ``(status, f)``. 3-vectors are tuples of floats; the
-    length-N and length-n quantities live in one scratch array allocated once per call.
+    length-N and length-n quantities live in the scratch array ``buf`` (:func:`workspace_size` floats): the law
+    allocates nothing.
     """
     N, o_kx, o_kxd, o_pb, o_p = _offsets(n)
     Pm = cp[o_p:]
@@ -148,7 +154,6 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag):
             return STATUS_LINK_UP, 0.0
 
     na = 6 + 3 * n
-    buf = np.empty(4 * N + 2 * na + 8 * n)
     xs = buf[0:N]
     xd = buf[N:2 * N]
     xdd = buf[2 * N:3 * N]
@@ -198,7 +203,8 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag):
 
     # The model's accelerations at this thrust (``derivative_model``: the plant's, or the disturbance-free one).
     zero3 = jerk[0:3]  # zeros for the moment (jerk is written only later)
-    zero3[:] = 0.0
+    for k in range(3):
+        zero3[k] = 0.0
     accelerations_ws(y, Fth, zero3, Pm, n, acc, ws)
     for k in range(3):
         xdd[k] = acc[k]
@@ -391,7 +397,8 @@ def _pack(config: Geometric, params, simplified: bool):
     head[H_EI_MAX] = config.integral_R_max
     cp = np.concatenate([head, Kx.ravel(), Kxd.ravel(), PBt.ravel(), pack_params(model_params)])
     return CompiledController(kind=LINEAR_SIMPLIFIED if simplified else GEOMETRIC, cp=cp, z0=np.zeros(6),
-                              rate_hz=config.rate, simplified=simplified, status_messages=GEOMETRIC_STATUS)
+                              rate_hz=config.rate, simplified=simplified, status_messages=GEOMETRIC_STATUS,
+                              workspace=workspace_size(n))
 
 
 @register("geometric")

@@ -21,7 +21,9 @@ paper's dense (3n+3)-square matrix.
 The attitude obeys ``eqn:Wdot``: ``J dOmega/dt + Omega x J Omega = M + Delta_R``.
 
 All model parameters travel to compiled code as one flat array (:func:`pack_params`):
-``[m, g, J (9), J^-1 (9), Delta_x (3), Delta_R (3), m_1..m_n, l_1..l_n]``.
+``[m, g, J (9), J^-1 (9), Delta_x (3), Delta_R (3), 1/m, m_1..m_n, l_1..l_n, 1/m_1..1/m_n, 1/l_1..1/l_n,
+d_1..d_n]`` with the constant diagonal ``d_i = 1/m_i + 1/mu_{i-1}`` of the tension system: the reciprocals are
+computed once per run, so the hot path divides only in the elimination itself.
 """
 
 from __future__ import annotations
@@ -33,15 +35,24 @@ from ..params import Params
 from ..state import LINKS_START, State
 
 # Offsets into the packed parameter array.
-P_MASS, P_G, P_J, P_JINV, P_DX, P_DR, P_LINKS = 0, 1, 2, 11, 20, 23, 26
+P_MASS, P_G, P_J, P_JINV, P_DX, P_DR, P_INVM, P_LINKS = 0, 1, 2, 11, 20, 23, 26, 27
+
+
+@njit(cache=True)
+def _link_offsets(n):
+    """Offsets of ``m_i, l_i, 1/m_i, 1/l_i, d_i`` in the packed parameters."""
+    return P_LINKS, P_LINKS + n, P_LINKS + 2 * n, P_LINKS + 3 * n, P_LINKS + 4 * n
 
 
 def pack_params(params: Params) -> np.ndarray:
     """Flat float64 parameter array for compiled code (layout in the module docstring)."""
     J = np.asarray(params.inertia, dtype=float)
+    mi = np.asarray(params.link_masses, dtype=float)
+    mu_prev = np.concatenate([[params.mass], mi[:-1]])
     return np.concatenate([
         [params.mass, params.gravity], J.ravel(), np.linalg.inv(J).ravel(),
-        params.force_disturbance, params.moment_disturbance, params.link_masses, params.link_lengths,
+        params.force_disturbance, params.moment_disturbance, [1.0 / params.mass], mi, params.link_lengths,
+        1.0 / mi, 1.0 / np.asarray(params.link_lengths, dtype=float), 1.0 / mi + 1.0 / mu_prev,
     ]).astype(np.float64)
 
 
@@ -65,16 +76,15 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
     """
     m = P[P_MASS]
     g = P[P_G]
-    lm0 = P_LINKS
-    ll0 = P_LINKS + n
+    inv_m = P[P_INVM]
+    _, ll0, im0, il0, dd0 = _link_offsets(n)
     qb = LINKS_START
     wb = LINKS_START + 3 * n
     # Force on the quadrotor other than the rod: F0 = Fth + m g e3 + Delta_x.
     F0x = Fth[0] + P[P_DX]
     F0y = Fth[1] + P[P_DX + 1]
     F0z = Fth[2] + P[P_DX + 2] + m * g
-    # Tridiagonal system  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (workspace: d, e, r, then T).
-    d = ws[0:n]
+    # Tridiagonal system  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (d_i constant, in P; workspace: e, r, T).
     e = ws[n:2 * n]
     r = ws[2 * n:3 * n]
     T = ws[3 * n:4 * n]
@@ -87,35 +97,33 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
         cx = wy * qz - wz * qy
         cy = wz * qx - wx * qz
         cz = wx * qy - wy * qx
-        mu_prev = m if i == 0 else P[lm0 + i - 1]
-        d[i] = 1.0 / P[lm0 + i] + 1.0 / mu_prev
         r[i] = P[ll0 + i] * (cx * cx + cy * cy + cz * cz)
         if i + 1 < n:
-            e[i] = (qx * y[j + 3] + qy * y[j + 4] + qz * y[j + 5]) / P[lm0 + i]
+            e[i] = (qx * y[j + 3] + qy * y[j + 4] + qz * y[j + 5]) * P[im0 + i]
         else:
             e[i] = 0.0
-    r[0] += g * y[qb + 2] - (y[qb] * F0x + y[qb + 1] * F0y + y[qb + 2] * F0z) / m
+    r[0] += g * y[qb + 2] - (y[qb] * F0x + y[qb + 1] * F0y + y[qb + 2] * F0z) * inv_m
     # Thomas algorithm (SPD tridiagonal: no pivoting needed). e is overwritten by the modified upper diagonal.
-    denom = d[0]
-    T[0] = r[0] / denom
+    iden = 1.0 / P[dd0]
+    T[0] = r[0] * iden
     e_prev = e[0]
-    e[0] = -e[0] / denom
+    e[0] = -e[0] * iden
     for i in range(1, n):
-        denom = d[i] + e_prev * e[i - 1]
-        T[i] = (r[i] + e_prev * T[i - 1]) / denom
+        iden = 1.0 / (P[dd0 + i] + e_prev * e[i - 1])
+        T[i] = (r[i] + e_prev * T[i - 1]) * iden
         e_prev = e[i]
-        e[i] = -e[i] / denom
+        e[i] = -e[i] * iden
     for i in range(n - 2, -1, -1):
         T[i] -= e[i] * T[i + 1]
 
     # Quadrotor acceleration a_0 = (F0 + T_1 q_1) / m, then each link: ddq_i = (a_i - a_{i-1}) / l_i.
-    apx = (F0x + T[0] * y[qb]) / m
-    apy = (F0y + T[0] * y[qb + 1]) / m
-    apz = (F0z + T[0] * y[qb + 2]) / m
+    apx = (F0x + T[0] * y[qb]) * inv_m
+    apy = (F0y + T[0] * y[qb + 1]) * inv_m
+    apz = (F0z + T[0] * y[qb + 2]) * inv_m
     out[0], out[1], out[2] = apx, apy, apz
     for i in range(n):
         j = qb + 3 * i
-        inv_mi = 1.0 / P[lm0 + i]
+        inv_mi = P[im0 + i]
         qx, qy, qz = y[j], y[j + 1], y[j + 2]
         aix = -T[i] * qx * inv_mi
         aiy = -T[i] * qy * inv_mi
@@ -124,7 +132,7 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
             aix += T[i + 1] * y[j + 3] * inv_mi
             aiy += T[i + 1] * y[j + 4] * inv_mi
             aiz += T[i + 1] * y[j + 5] * inv_mi
-        inv_l = 1.0 / P[ll0 + i]
+        inv_l = P[il0 + i]
         ddx = (aix - apx) * inv_l
         ddy = (aiy - apy) * inv_l
         ddz = (aiz - apz) * inv_l
@@ -155,27 +163,24 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     accelerations at ``y`` under ``Fth``) and ``dFth/dt = dF`` (a 3-tuple). Writes the derivative of the
     accelerations (the jerk: ``dddx`` into ``dout[0:3]``, ``d2omega_i/dt2`` into ``dout[6 + 3 i:]``; ``dout[3:6]``
     is zeroed, unused) by differentiating the tension solve (Thomas algorithm) exactly, step by step; the result
-    is the complex-step derivative's, to round-off. Workspace ``ws``: at least ``8 n`` floats.
+    is the complex-step derivative's, to round-off. Workspace ``ws``: at least ``7 n`` floats.
     """
     m = P[P_MASS]
     g = P[P_G]
-    lm0 = P_LINKS
-    ll0 = P_LINKS + n
+    inv_m = P[P_INVM]
+    _, ll0, im0, il0, dd0 = _link_offsets(n)
     qb = LINKS_START
     wb = LINKS_START + 3 * n
     F0x = Fth[0] + P[P_DX]
     F0y = Fth[1] + P[P_DX + 1]
     F0z = Fth[2] + P[P_DX + 2] + m * g
     dF0x, dF0y, dF0z = dF[0], dF[1], dF[2]
-    d = ws[0:n]
     e = ws[n:2 * n]
     r = ws[2 * n:3 * n]
     T = ws[3 * n:4 * n]
     de = ws[4 * n:5 * n]
     dr = ws[5 * n:6 * n]
     dT = ws[6 * n:7 * n]
-    im = ws[7 * n:8 * n]
-    inv_m = 1.0 / m
     for i in range(n):
         j = qb + 3 * i
         k = wb + 3 * i
@@ -189,12 +194,10 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
         dcx = vy * qz - vz * qy + wy * cz - wz * cy
         dcy = vz * qx - vx * qz + wz * cx - wx * cz
         dcz = vx * qy - vy * qx + wx * cy - wy * cx
-        inv_mi = 1.0 / P[lm0 + i]
-        im[i] = inv_mi
-        d[i] = inv_mi + (inv_m if i == 0 else im[i - 1])
         r[i] = P[ll0 + i] * (cx * cx + cy * cy + cz * cz)
         dr[i] = P[ll0 + i] * (2.0 * (cx * dcx + cy * dcy + cz * dcz))
         if i + 1 < n:
+            inv_mi = P[im0 + i]
             px, py, pz = y[j + 3], y[j + 4], y[j + 5]
             ux, uy, uz = y[k + 3], y[k + 4], y[k + 5]
             dpx = uy * pz - uz * py
@@ -213,7 +216,7 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     r[0] += g * q1z - (q1x * F0x + q1y * F0y + q1z * F0z) * inv_m
     dr[0] += g * d1z - (d1x * F0x + d1y * F0y + d1z * F0z + q1x * dF0x + q1y * dF0y + q1z * dF0z) * inv_m
     # Thomas algorithm and its tangent (d is constant along the motion).
-    iden = 1.0 / d[0]
+    iden = 1.0 / P[dd0]
     T[0] = r[0] * iden
     dT[0] = dr[0] * iden
     e_prev = e[0]
@@ -221,7 +224,7 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     e[0] = -e[0] * iden
     de[0] = -de[0] * iden
     for i in range(1, n):
-        iden = 1.0 / (d[i] + e_prev * e[i - 1])
+        iden = 1.0 / (P[dd0 + i] + e_prev * e[i - 1])
         ddenom = de_prev * e[i - 1] + e_prev * de[i - 1]
         T[i] = (r[i] + e_prev * T[i - 1]) * iden
         dT[i] = (dr[i] + de_prev * T[i - 1] + e_prev * dT[i - 1] - T[i] * ddenom) * iden
@@ -244,7 +247,7 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     for i in range(n):
         j = qb + 3 * i
         k = wb + 3 * i
-        inv_mi = im[i]
+        inv_mi = P[im0 + i]
         qx, qy, qz = y[j], y[j + 1], y[j + 2]
         wx, wy, wz = y[k], y[k + 1], y[k + 2]
         cx = wy * qz - wz * qy
@@ -268,7 +271,7 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
             daix += (dT[i + 1] * px + T[i + 1] * dpx) * inv_mi
             daiy += (dT[i + 1] * py + T[i + 1] * dpy) * inv_mi
             daiz += (dT[i + 1] * pz + T[i + 1] * dpz) * inv_mi
-        inv_l = 1.0 / P[ll0 + i]
+        inv_l = P[il0 + i]
         ddx = (aix - apx) * inv_l
         ddy = (aiy - apy) * inv_l
         ddz = (aiz - apz) * inv_l

@@ -136,28 +136,45 @@ def set_command(cp, T_cmd_saturated, t_0: float) -> None:
 
 
 @njit(cache=True)
+def _lag_factor(cp, t):
+    """``exp(-(t - t_0)/tau)`` of the motor lag (0 for an instantaneous motor, tau = 0)."""
+    tau = cp[C_TAU]
+    return np.exp(-(t - cp[C_T0TIME]) / tau) if tau > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _thrust(cp, e, i):
+    """Thrust of rotor ``i`` (N) at lag factor ``e``: ``T_cmd + (T_0 - T_cmd) e``."""
+    Tc = cp[C_TCMD + i]
+    return Tc + (cp[C_TSTART + i] - Tc) * e
+
+
+@njit(cache=True)
 def rotor_thrusts(cp, t):
     """Thrusts produced at time ``t`` (N): ``T_cmd + (T_0 - T_cmd) exp(-(t - t_0)/tau)`` (``T_cmd`` if tau = 0)."""
     T = np.empty(4)
-    tau = cp[C_TAU]
-    e = np.exp(-(t - cp[C_T0TIME]) / tau) if tau > 0.0 else 0.0
+    e = _lag_factor(cp, t)
     for i in range(4):
-        Tc = cp[C_TCMD + i]
-        T[i] = Tc + (cp[C_TSTART + i] - Tc) * e
+        T[i] = _thrust(cp, e, i)
     return T
 
 
 @njit(cache=True)
 def rotor_input_law(cp, t, y, Fth, M):
-    """Kind ``ROTOR_INPUT``: ``[f; M] = B T(t)`` with the produced thrusts ``T(t)``; ``Fth = -f R e3``."""
-    T = rotor_thrusts(cp, t)
-    w = np.zeros(4)
-    for a in range(4):
-        for b in range(4):
-            w[a] += cp[C_B + 4 * a + b] * T[b]
-    f = w[0]
+    """Kind ``ROTOR_INPUT``: ``[f; M] = B T(t)`` with the produced thrusts ``T(t)``; ``Fth = -f R e3``.
+
+    Scalar arithmetic: it runs at every integrator stage and allocates nothing.
+    """
+    e = _lag_factor(cp, t)
+    f = M0 = M1 = M2 = 0.0
+    for b in range(4):
+        Tb = _thrust(cp, e, b)
+        f += cp[C_B + b] * Tb
+        M0 += cp[C_B + 4 + b] * Tb
+        M1 += cp[C_B + 8 + b] * Tb
+        M2 += cp[C_B + 12 + b] * Tb
     Fth[0] = -f * y[8]
     Fth[1] = -f * y[11]
     Fth[2] = -f * y[14]
-    M[0], M[1], M[2] = w[1], w[2], w[3]
+    M[0], M[1], M[2] = M0, M1, M2
     return 0, f
