@@ -93,14 +93,17 @@ def main(argv=None):
     mem = float(out.stdout.strip().splitlines()[-1])
     rows.append(("10 min at 1 kHz, output 10 ms", "peak RSS of the process", f"{mem:.0f} MB", "< 200 MB",
                  mem < 200))
-    # The floor under that figure: any process with NumPy and Numba's compiler loaded (Numba imports SciPy too).
-    floor = textwrap.dedent("""
-        import resource
-        from numba import njit
-        njit(lambda x: x + 1.0)(1.0)
-        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)""")
-    out = subprocess.run([sys.executable, "-c", floor], check=True, capture_output=True, text=True)
-    rows.append(("  reference: numpy + numba, one jitted call", "peak RSS of the process",
+    # The floor under that figure: a process with NumPy and Numba (which imports SciPy) that loads one cached
+    # compiled function, as the flight loads its loop from the cache. Run twice: the first call compiles.
+    with tempfile.TemporaryDirectory() as tmp:
+        with open(os.path.join(tmp, "floor_probe.py"), "w") as fh:
+            fh.write("from numba import njit\n\n@njit(cache=True)\ndef f(x):\n    return x + 1.0\n")
+        probe = ("import resource, floor_probe; floor_probe.f(1.0); "
+                 "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)")
+        env = {**os.environ, "PYTHONPATH": tmp, "NUMBA_CACHE_DIR": tmp}
+        for _ in range(2):
+            out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True, text=True, env=env)
+    rows.append(("  floor: numpy + numba, one cached function", "peak RSS of the process",
                  f"{float(out.stdout.strip()):.0f} MB", "", None))
 
     from cablequad.campaigns import run_campaign

@@ -47,18 +47,17 @@ import scipy.linalg as sla
 
 from .arrays import readonly
 from .dynamics.fast import accelerations_into, pack_params
-from .geometry import hat
 from .params import Params
 from .state import State, omega_slice, q_slice
 
 E3 = np.array([0.0, 0.0, 1.0])
 #: ``C = [e1, e2]`` (3x2): embeds the chart coordinates ``eta`` as the horizontal vector ``xi = C eta``.
 C = np.eye(3)[:, :2].copy()
+#: ``hat(e3) C = [[0, -1], [1, 0], [0, 0]]`` (3x2): the block ``I_3x2`` of ``eqn:delu`` that is consistent with
+#: the model (see :func:`paper_gains`). Written with NumPy's cross product: importing the module runs no compiled code.
+HAT_E3_C = np.cross(E3, C.T).T.copy()
 #: ``S = -hat(e3) C`` (3x2): ``S eta = (C eta) x e3``, the first-order horizontal deflection ``q - e3`` of a link.
-DEFLECTION = -hat(E3) @ C
-#: ``hat(e3) C = -S`` (3x2): the block ``I_3x2`` of ``eqn:delu`` that is consistent with the model (see
-#: :func:`paper_gains`).
-HAT_E3_C = hat(E3) @ C
+DEFLECTION = -HAT_E3_C
 for _a in (C, DEFLECTION, HAT_E3_C):
     _a.setflags(write=False)
 
