@@ -37,6 +37,31 @@ def _fresh_process(code: str, cache_dir: str) -> float:
     return time.perf_counter() - t0
 
 
+# Peak resident memory of the measuring process itself, in MB. Linux's VmHWM belongs to the process image, so it
+# starts afresh at exec; getrusage's ru_maxrss would carry over the parent's size from the fork.
+_PEAK_RSS = textwrap.dedent("""
+    import resource
+    try:
+        with open("/proc/self/status") as fh:
+            print(next(int(line.split()[1]) for line in fh if line.startswith("VmHWM:")) / 1024.0)
+    except OSError:  # not Linux
+        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+    """)
+
+
+def _floor_rss() -> float:
+    """Peak RSS (MB) of a process with NumPy and Numba (which imports SciPy) that loads one cached compiled
+    function, as the flight loads its loop from the cache: the floor under the flight's figure."""
+    with tempfile.TemporaryDirectory() as tmp:
+        with open(os.path.join(tmp, "floor_probe.py"), "w") as fh:
+            fh.write("from numba import njit\n\n@njit(cache=True)\ndef f(x):\n    return x + 1.0\n")
+        probe = f"import floor_probe; floor_probe.f(1.0)\n{_PEAK_RSS}"
+        env = {**os.environ, "PYTHONPATH": tmp, "NUMBA_CACHE_DIR": tmp}
+        for _ in range(2):  # the first run compiles and caches
+            out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True, text=True, env=env)
+    return float(out.stdout.strip())
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats")
@@ -81,30 +106,19 @@ def main(argv=None):
     rows.append(("first call, fresh process, cached", "import + load + 0.01 s run", f"{warm:.1f} s", "", None))
 
     code = textwrap.dedent(f"""
-        import resource
         from cablequad import load_scenario, simulate
         sc = load_scenario({str(paper_scenario_path())!r}).with_overrides(
             **{{"simulation.duration": 600.0, "simulation.output_interval": 0.01}})
         tr = simulate(sc)
-        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)""")
+        """) + _PEAK_RSS
     # Warm the compiled-code cache in one process first: compilation's own memory is not the flight's.
     subprocess.run([sys.executable, "-c", code.replace("600.0", "0.01")], check=True, capture_output=True)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     mem = float(out.stdout.strip().splitlines()[-1])
     rows.append(("10 min at 1 kHz, output 10 ms", "peak RSS of the process", f"{mem:.0f} MB", "< 200 MB",
                  mem < 200))
-    # The floor under that figure: a process with NumPy and Numba (which imports SciPy) that loads one cached
-    # compiled function, as the flight loads its loop from the cache. Run twice: the first call compiles.
-    with tempfile.TemporaryDirectory() as tmp:
-        with open(os.path.join(tmp, "floor_probe.py"), "w") as fh:
-            fh.write("from numba import njit\n\n@njit(cache=True)\ndef f(x):\n    return x + 1.0\n")
-        probe = ("import resource, floor_probe; floor_probe.f(1.0); "
-                 "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)")
-        env = {**os.environ, "PYTHONPATH": tmp, "NUMBA_CACHE_DIR": tmp}
-        for _ in range(2):
-            out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True, text=True, env=env)
-    rows.append(("  floor: numpy + numba, one cached function", "peak RSS of the process",
-                 f"{float(out.stdout.strip()):.0f} MB", "", None))
+    rows.append(("  floor: numpy + numba, one cached function", "peak RSS of the process", f"{_floor_rss():.0f} MB",
+                 "", None))
 
     from cablequad.campaigns import run_campaign
 
