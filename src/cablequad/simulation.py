@@ -96,36 +96,18 @@ def run_steps(kind, k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, h
     return 0, last
 
 
-# One compiled entry point per controller kind, each with its kind as a constant, so that a run compiles (and
-# caches) only the law it uses. Arguments as run_steps's after ``kind``.
-@njit(cache=True)
-def _steps_open_loop(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
-    return run_steps(OPEN_LOOP, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
+def _steps_entry(kind: int):
+    """The compiled :func:`run_steps` of one controller ``kind``, which is a constant inside it (a closure
+    variable), so only that kind's law is compiled in. Numba's cache key includes closure values: each kind's
+    loop is cached on its own."""
+    @njit(cache=True)
+    def steps(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
+        return run_steps(kind, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
+    return steps
 
 
-@njit(cache=True)
-def _steps_geometric(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
-    return run_steps(GEOMETRIC, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
-
-
-@njit(cache=True)
-def _steps_linear(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
-    return run_steps(LINEAR_SIMPLIFIED, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws,
-                     outs)
-
-
-@njit(cache=True)
-def _steps_pid(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
-    return run_steps(GEOMETRIC_PID, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
-
-
-@njit(cache=True)
-def _steps_rotor(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
-    return run_steps(ROTOR_INPUT, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
-
-
-_STEPPERS = {OPEN_LOOP: _steps_open_loop, GEOMETRIC: _steps_geometric, LINEAR_SIMPLIFIED: _steps_linear,
-             GEOMETRIC_PID: _steps_pid, ROTOR_INPUT: _steps_rotor}
+_STEPPERS = {kind: _steps_entry(kind) for kind in (OPEN_LOOP, GEOMETRIC, LINEAR_SIMPLIFIED, GEOMETRIC_PID,
+                                                    ROTOR_INPUT)}
 
 
 def steps_for(kind: int):
