@@ -10,9 +10,10 @@ fictitious input ``u`` for the simplified model), the body moment ``M`` (N m), t
 and a status code (``STATUS_OK`` or a kind-specific code >= 10 naming why the law left its domain). ``ws`` is
 the law's scratch space (``CompiledController.workspace`` floats, allocated once per run).
 
-Dispatch happens at compile time: compiled callers pass ``kind`` as a literal (the entry point, e.g.
-:func:`cablequad.simulation.run_steps`, calls ``numba.literally(kind)``), so each kind's loop is compiled, and
-cached, with only its own law in it. A run under the geometric controller never compiles the others.
+Dispatch happens at compile time in compiled code: there ``kind`` must be a constant (each loop of
+:func:`cablequad.simulation.steps_for` holds its kind as one) and the kind's law is inlined at the call, so each
+kind's loop is compiled, and cached, with only its own law in it: a run under the geometric controller never
+compiles the others. From Python, :func:`control_law` calls the same law through its dispatcher.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from .kinds import GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, OPEN_LOOP, ROTOR
 
 
 @njit(cache=True)
-def open_loop_law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+def open_loop_law(cp, y, Fth, M):
     """Constant thrust ``f = cp[0]`` along ``-R e3`` and constant body moment ``M = cp[1:4]``."""
     f = cp[0]
     # R is row-major in y[6:15]; R e3 is its third column.
@@ -39,48 +40,9 @@ def open_loop_law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
     return STATUS_OK, f
 
 
-@njit(cache=True)
-def _geometric(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
-    return geometric_law(cp, t, y, z, n, zdot, Fth, M, False, diag, ws)
-
-
-@njit(cache=True)
-def _linear_simplified(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
-    return geometric_law(cp, t, y, z, n, zdot, Fth, M, True, diag, ws)
-
-
-@njit(cache=True)
-def _geometric_pid(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
-    return geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag)
-
-
-@njit(cache=True)
-def _rotor_input(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
-    return rotor_input_law(cp, t, y, Fth, M)
-
-
-# One compiled law per kind, all with the argument order (cp, t, y, z, P, n, zdot, Fth, M, diag, ws).
-LAWS = {OPEN_LOOP: open_loop_law, GEOMETRIC: _geometric, LINEAR_SIMPLIFIED: _linear_simplified,
-        GEOMETRIC_PID: _geometric_pid, ROTOR_INPUT: _rotor_input}
-
-
-def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
-    """Evaluate controller ``kind`` at time ``t`` (s), plant state ``y`` and controller state ``z``.
-
-    Writes ``Fth``, ``M``, ``zdot`` and the diagnostics ``diag`` (layout :data:`kinds.DIAG_LAYOUT`, NaN where a
-    law has no such quantity) in place; returns ``(status, f)``. Callable from Python and, with a literal
-    ``kind``, from compiled code.
-    """
-    try:
-        law = LAWS[int(kind)]
-    except KeyError:
-        raise ValueError(f"unknown controller kind code {kind}") from None
-    return law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws)
-
-
-# Compiled callers get the law inlined at the call: no extra compiled function (and no extra level of machine
-# code to optimise) between the loop and the law.
-_INLINE_CALLS = {
+# The call of each kind's law, in the argument order (kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws).
+_CALLS = {
+    OPEN_LOOP: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: open_loop_law(cp, y, Fth, M),
     GEOMETRIC: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: geometric_law(cp, t, y, z, n, zdot, Fth, M,
                                                                                      False, diag, ws),
     LINEAR_SIMPLIFIED: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: geometric_law(cp, t, y, z, n, zdot,
@@ -88,16 +50,30 @@ _INLINE_CALLS = {
     GEOMETRIC_PID: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: geometric_pid_law(cp, t, y, z, n, zdot,
                                                                                              Fth, M, diag),
     ROTOR_INPUT: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: rotor_input_law(cp, t, y, Fth, M),
-    OPEN_LOOP: lambda kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws: open_loop_law(cp, t, y, z, P, n, zdot, Fth, M,
-                                                                                     diag, ws),
 }
 
 
+def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    """Evaluate controller ``kind`` at time ``t`` (s), plant state ``y`` and controller state ``z``.
+
+    Writes ``Fth``, ``M``, ``zdot`` and the diagnostics ``diag`` (layout :data:`kinds.DIAG_LAYOUT`, NaN where a
+    law has no such quantity) in place, using the scratch array ``ws``; returns ``(status, f)``. Callable from
+    Python and, with a constant ``kind``, from compiled code.
+    """
+    try:
+        call = _CALLS[int(kind)]
+    except KeyError:
+        raise ValueError(f"unknown controller kind code {kind}") from None
+    return call(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws)
+
+
+# In compiled code the call is inlined: no extra compiled function (and no extra level of machine code to
+# optimise) between the loop and the law.
 @overload(control_law, inline="always")
 def _control_law_compiled(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
     if not isinstance(kind, types.IntegerLiteral):
         raise TypingError("control_law needs a constant kind in compiled code (see simulation.steps_for)")
     try:
-        return _INLINE_CALLS[kind.literal_value]
+        return _CALLS[kind.literal_value]
     except KeyError:
         raise TypingError(f"unknown controller kind code {kind.literal_value}") from None
