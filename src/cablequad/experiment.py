@@ -7,7 +7,7 @@ The loop (:func:`run_experiment`) is what the vehicle's computer does, around a 
   keep their one-link design model and see the quadrotor-to-payload chord) is driven by the thrusts the four
   rotors *produce* (:mod:`.vehicle.rotors`, kind
   ``ROTOR_INPUT``: saturated commands through an exactly integrated first-order motor lag), integrated at
-  ``h = 1/1200 s`` by the compiled :func:`cablequad.simulation.run_steps`, one control period at a time;
+  ``h = 1/1200 s`` by the compiled loop of :func:`cablequad.simulation.steps_for`, one control period at a time;
 - the sensors (:mod:`.vehicle.sensors`) sample the truth on their own grids: motion capture (30 Hz, noise,
   latency, dropouts) and IMU (120 Hz: gyro with bias and noise, a noisy attitude estimate);
 - the Vicon thread (:class:`.vehicle.MocapEstimator`) filters each delivered sample at its time stamp and

@@ -1,7 +1,7 @@
 """The simulation loop: integrator steps, controller rate, sampling, termination.
 
 ``simulate(scenario)`` runs a validated scenario; :func:`run` is the same loop on plain objects
-(parameters, initial state, controller configuration, timing). The hot loop (:func:`run_steps`) is compiled;
+(parameters, initial state, controller configuration, timing). The hot loop (:func:`steps_for`) is compiled;
 Python only slices it into chunks for the progress bar and for a clean stop on Ctrl-C.
 """
 
@@ -21,7 +21,7 @@ from .params import Params
 from .state import LINKS_START, State
 from .trajectory import TerminationReason, Trajectory
 
-NONFINITE = 1  # status code of run_steps: NaN/inf in the state
+NONFINITE = 1  # status code of the compiled loop: NaN/inf in the state
 INTERRUPTED = -2  # status of a run stopped by Ctrl-C between chunks
 
 
@@ -41,68 +41,56 @@ def _record(i, y, z, work, f, Fth, M, diag, outs):
         out_M[i, k] = M[k]
 
 
-@njit(cache=True)
-def run_steps(kind, k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
-    """Run steps ``k0 .. k1-1`` (time ``k h``), recording every ``spo``-th step (and ``k_final`` when reached)
-    into ``outs = (out_y, out_z, out_w, out_f, out_u, out_M, out_d)``.
-
-    ``ctrl_every > 0`` samples the controller every ``ctrl_every`` steps with zero-order hold (``hold`` keeps
-    ``[f, Fth (3), M (3)]`` across calls, and ``z`` takes a forward-Euler step per sample); ``0`` evaluates it at
-    every stage. Returns ``(status, k)``: ``status`` 0 when steps up to ``k1`` are done, otherwise the control
-    status or :data:`NONFINITE`, with ``k`` the step at whose start the run stopped. ``kind`` must be a
-    compile-time constant (see :func:`steps_for`): only that kind's law is compiled in.
-    """
-    nz = z.shape[0]
-    cws = ws[10]
-    zdot = np.empty(max(nz, 1))
-    Fth = np.empty(3)
-    M = np.empty(3)
-    diag = np.full(hold_diag.shape[0], np.nan)
-    Fh = hold[1:4]
-    Mh = hold[4:7]
-    last = min(k1, k_final)
-    for k in range(k0, last + 1):
-        t = k * h
-        if ctrl_every > 0:
-            if k % ctrl_every == 0:
-                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, cws)
-                if status != 0:
-                    return status, k
-                hold[0] = f
-                for j in range(3):
-                    hold[1 + j] = Fth[j]
-                    hold[4 + j] = M[j]
-                for j in range(nz):
-                    z[j] += ctrl_every * h * zdot[j]
-        if k % spo == 0:
-            if ctrl_every > 0:
-                _record(k // spo, y, z, work[0], hold[0], Fh, Mh, hold_diag, outs)
-            else:
-                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, cws)
-                if status != 0:
-                    return status, k
-                _record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
-        if k == k1 or k == k_final:
-            break
-        status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
-        if status != 0:
-            return status, k
-        for j in range(y.shape[0]):
-            if not np.isfinite(y[j]):
-                return NONFINITE, k + 1
-        for j in range(nz):
-            if not np.isfinite(z[j]):
-                return NONFINITE, k + 1
-    return 0, last
-
-
 def _steps_entry(kind: int):
-    """The compiled :func:`run_steps` of one controller ``kind``, which is a constant inside it (a closure
-    variable), so only that kind's law is compiled in. Numba's cache key includes closure values: each kind's
-    loop is cached on its own."""
+    """The compiled loop of controller ``kind`` (see :func:`steps_for`). ``kind`` is a constant inside it (a
+    closure variable), so only that kind's law is compiled in; Numba's cache key includes closure values, so each
+    kind's loop is cached on its own."""
+
     @njit(cache=True)
-    def steps(k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs):
-        return run_steps(kind, k0, k1, k_final, h, y, z, work, P, n, cp, every, spo, hold, hold_diag, ws, outs)
+    def steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
+        nz = z.shape[0]
+        cws = ws[10]
+        zdot = np.empty(max(nz, 1))
+        Fth = np.empty(3)
+        M = np.empty(3)
+        diag = np.full(hold_diag.shape[0], np.nan)
+        Fh = hold[1:4]
+        Mh = hold[4:7]
+        last = min(k1, k_final)
+        for k in range(k0, last + 1):
+            t = k * h
+            if ctrl_every > 0:
+                if k % ctrl_every == 0:
+                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, cws)
+                    if status != 0:
+                        return status, k
+                    hold[0] = f
+                    for j in range(3):
+                        hold[1 + j] = Fth[j]
+                        hold[4 + j] = M[j]
+                    for j in range(nz):
+                        z[j] += ctrl_every * h * zdot[j]
+            if k % spo == 0:
+                if ctrl_every > 0:
+                    _record(k // spo, y, z, work[0], hold[0], Fh, Mh, hold_diag, outs)
+                else:
+                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, cws)
+                    if status != 0:
+                        return status, k
+                    _record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
+            if k == k1 or k == k_final:
+                break
+            status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
+            if status != 0:
+                return status, k
+            for j in range(y.shape[0]):
+                if not np.isfinite(y[j]):
+                    return NONFINITE, k + 1
+            for j in range(nz):
+                if not np.isfinite(z[j]):
+                    return NONFINITE, k + 1
+        return 0, last
+
     return steps
 
 
@@ -111,8 +99,16 @@ _STEPPERS = {kind: _steps_entry(kind) for kind in (OPEN_LOOP, GEOMETRIC, LINEAR_
 
 
 def steps_for(kind: int):
-    """The compiled :func:`run_steps` of controller ``kind``: ``(k0, k1, k_final, h, y, z, work, P, n, cp,
-    ctrl_every, spo, hold, hold_diag, ws, outs) -> (status, k)``."""
+    """The compiled simulation loop of controller ``kind``:
+    ``steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs) -> (status, k)``.
+
+    It runs steps ``k0 .. k1-1`` (time ``k h``), recording every ``spo``-th step (and ``k_final`` when reached)
+    into ``outs = (out_y, out_z, out_w, out_f, out_u, out_M, out_d)``. ``ctrl_every > 0`` samples the controller
+    every ``ctrl_every`` steps with zero-order hold (``hold`` keeps ``[f, Fth (3), M (3)]`` across calls, and
+    ``z`` takes a forward-Euler step per sample); ``0`` evaluates it at every stage. Returns ``(status, k)``:
+    ``status`` 0 when steps up to ``k1`` are done, otherwise the control status or :data:`NONFINITE`, with ``k``
+    the step at whose start the run stopped.
+    """
     try:
         return _STEPPERS[int(kind)]
     except KeyError:
