@@ -155,7 +155,7 @@ def make_workspace(n, nz, n_law):
     ny = LINKS_START + 6 * n
     na = 13 + 6 * n + nz
     return (np.empty(ny), np.empty(max(nz, 1)), np.empty(na), np.empty((4, na)), np.empty(6 + 3 * n),
-            np.empty(max(nz, 1)), np.empty(4 * n), np.empty(3), np.empty(3), np.empty(DIAG_SIZE),
+            np.empty(max(nz, 1)), np.empty(3 * n), np.empty(3), np.empty(3), np.empty(DIAG_SIZE),
             np.empty(max(n_law, 1)))
 
 

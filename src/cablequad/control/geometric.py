@@ -131,7 +131,7 @@ def _rate_pb(cp, o_pb, N, xs, xd):
 
 def workspace_size(n: int) -> int:
     """Floats of scratch space :func:`geometric_law` needs for ``n`` links."""
-    return 4 * (2 * n + 3) + 2 * (6 + 3 * n) + 7 * n
+    return 4 * (2 * n + 3) + 2 * (6 + 3 * n) + 6 * n
 
 
 @njit(cache=True)

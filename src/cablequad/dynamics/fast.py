@@ -65,12 +65,12 @@ def accelerations_into(y, Fth, M, P, n, out):
     moment in N m. Only the tangent part of each ``omega_i`` enters (through ``dq_i/dt = omega_i x q_i``), so the
     field is defined off TS^2 as well.
     """
-    accelerations_ws(y, Fth, M, P, n, out, np.empty(4 * n))
+    accelerations_ws(y, Fth, M, P, n, out, np.empty(3 * n))
 
 
 @njit(cache=True)
 def accelerations_ws(y, Fth, M, P, n, out, ws):
-    """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``4 n`` floats.
+    """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``3 n`` floats.
 
     Written in scalar arithmetic with no allocation: it is the innermost loop of every simulation.
     """
@@ -85,9 +85,9 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
     F0y = Fth[1] + P[P_DX + 1]
     F0z = Fth[2] + P[P_DX + 2] + m * g
     # Tridiagonal system  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (d_i constant, in P; workspace: e, r, T).
-    e = ws[n:2 * n]
-    r = ws[2 * n:3 * n]
-    T = ws[3 * n:4 * n]
+    e = ws[0:n]
+    r = ws[n:2 * n]
+    T = ws[2 * n:3 * n]
     for i in range(n):
         j = qb + 3 * i
         k = wb + 3 * i
@@ -163,7 +163,7 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     accelerations at ``y`` under ``Fth``) and ``dFth/dt = dF`` (a 3-tuple). Writes the derivative of the
     accelerations (the jerk: ``dddx`` into ``dout[0:3]``, ``d2omega_i/dt2`` into ``dout[6 + 3 i:]``; ``dout[3:6]``
     is zeroed, unused) by differentiating the tension solve (Thomas algorithm) exactly, step by step; the result
-    is the complex-step derivative's, to round-off. Workspace ``ws``: at least ``7 n`` floats.
+    is the complex-step derivative's, to round-off. Workspace ``ws``: at least ``6 n`` floats.
     """
     m = P[P_MASS]
     g = P[P_G]
@@ -175,12 +175,12 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     F0y = Fth[1] + P[P_DX + 1]
     F0z = Fth[2] + P[P_DX + 2] + m * g
     dF0x, dF0y, dF0z = dF[0], dF[1], dF[2]
-    e = ws[n:2 * n]
-    r = ws[2 * n:3 * n]
-    T = ws[3 * n:4 * n]
-    de = ws[4 * n:5 * n]
-    dr = ws[5 * n:6 * n]
-    dT = ws[6 * n:7 * n]
+    e = ws[0:n]
+    r = ws[n:2 * n]
+    T = ws[2 * n:3 * n]
+    de = ws[3 * n:4 * n]
+    dr = ws[4 * n:5 * n]
+    dT = ws[5 * n:6 * n]
     for i in range(n):
         j = qb + 3 * i
         k = wb + 3 * i
