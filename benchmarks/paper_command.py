@@ -13,9 +13,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from cablequad.paper import CASES, SNAPSHOT_TIMES, paper_scenario_path
-from cablequad.scenario import load_scenario
-from cablequad.simulation import simulate
+from cablequad.scenario.schema import load_scenario
+from cablequad.simulation.loop import simulate
+from cablequad.studies.paper import CASES, SNAPSHOT_TIMES, paper_scenario_path
 
 
 def main(argv=None):

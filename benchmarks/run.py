@@ -84,7 +84,7 @@ def main(argv=None):
                  growth <= 13))
 
     from cablequad import load_scenario, simulate
-    from cablequad.paper import paper_scenario_path
+    from cablequad.studies.paper import paper_scenario_path
 
     sc = load_scenario(paper_scenario_path())
     simulate(sc)
@@ -120,7 +120,7 @@ def main(argv=None):
     rows.append(("  floor: numpy + numba, one cached function", "peak RSS of the process", f"{_floor_rss():.0f} MB",
                  "", None))
 
-    from cablequad.campaigns import run_campaign
+    from cablequad.studies.campaigns import run_campaign
 
     mc = load_scenario(os.path.join(os.path.dirname(__file__), "..", "scenarios", "montecarlo_swing.toml"))
     workers = os.cpu_count() or 1

@@ -16,9 +16,9 @@ import time
 import numpy as np
 
 from cablequad.control import OpenLoop
-from cablequad.params import Params
-from cablequad.simulation import run
-from cablequad.state import State
+from cablequad.model.params import Params
+from cablequad.model.state import State
+from cablequad.simulation.loop import run
 
 
 def chain(n: int):

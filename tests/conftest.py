@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from cablequad.geometry import so3_exp
-from cablequad.params import Params
-from cablequad.state import State
+from cablequad.model.geometry import so3_exp
+from cablequad.model.params import Params
+from cablequad.model.state import State
 
 
 def paper_params(**changes) -> Params:

@@ -2,7 +2,7 @@
 
 Through the real command line for the paper's example (paper gains in both link-gain structures), an LQR design
 on an unequal chain, the c_2 bound against a hand computation, the text mode and bad input; and the condition
-formulas of :mod:`cablequad.control.stability` on their own (property tests).
+formulas of :mod:`cablequad.analysis.stability` on their own (property tests).
 """
 
 import json
@@ -17,9 +17,9 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from cablequad.control import stability as stab
+from cablequad.analysis import stability as stab
 from cablequad.errors import CablequadInputError
-from cablequad.scenario import scenario_from_toml_text
+from cablequad.scenario.schema import scenario_from_toml_text
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -292,7 +292,7 @@ def test_printed_eqn_c2_admits_a_c2_for_which_W2_is_indefinite():
 
 
 def test_d_gain_bounds_d_for_random_inertias_and_attitudes(rng):
-    from cablequad.geometry import so3_exp
+    from cablequad.model.geometry import so3_exp
     for _ in range(50):
         A = rng.normal(size=(3, 3))
         J = A @ A.T + 0.1 * np.eye(3)

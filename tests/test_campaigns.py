@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from cablequad import cli
-from cablequad.campaigns import (
+from cablequad.scenario.schema import scenario_from_dict
+from cablequad.studies.campaigns import (
     OUTCOME_COLUMNS,
     CampaignError,
     draw_samples,
@@ -24,8 +25,7 @@ from cablequad.campaigns import (
     swing_overrides,
     validate_samples,
 )
-from cablequad.paper import paper_scenario_path
-from cablequad.scenario import scenario_from_dict
+from cablequad.studies.paper import paper_scenario_path
 
 MC = {
     "parameters": {
@@ -278,7 +278,7 @@ def test_sigint_stops_a_cli_campaign_and_keeps_finished_samples(tmp_path):
 
 
 def test_shipped_campaign_scenario_draws_valid_samples():
-    from cablequad.scenario import load_scenario
+    from cablequad.scenario.schema import load_scenario
 
     base = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "montecarlo_swing.toml")
     spec = parse_montecarlo(base)

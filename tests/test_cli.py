@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.io
 
-from cablequad.io import csv_columns
+from cablequad.simulation.io import csv_columns
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,10 +11,10 @@ PROBE = textwrap.dedent("""
     import numpy as np
     from cablequad.control import GeometricPID, OpenLoop
     from cablequad.control.geometric import geometric_law
-    from cablequad.params import Params
-    from cablequad.simulation import run, steps_for
+    from cablequad.model.params import Params
+    from cablequad.simulation.loop import run, steps_for
     from cablequad.control.kinds import GEOMETRIC_PID, OPEN_LOOP
-    from cablequad.state import State
+    from cablequad.model.state import State
 
     p = Params(mass=0.5, inertia=[0.006, 0.006, 0.01], link_masses=[0.1, 0.1], link_lengths=[0.2, 0.2])
     q = np.array([[np.sin(0.3), 0.0, np.cos(0.3)], [np.sin(0.5), 0.0, np.cos(0.5)]])

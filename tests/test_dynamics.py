@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cablequad.dynamics import (
+from cablequad.model.dynamics import (
     accelerations,
     accelerations_dense,
     kinetic_energy,
@@ -13,8 +13,8 @@ from cablequad.dynamics import (
     mass_velocities,
     system_matrix,
 )
-from cablequad.params import Params
-from cablequad.state import State
+from cablequad.model.params import Params
+from cablequad.model.state import State
 from conftest import paper_params, random_params, random_state
 
 E3 = np.array([0.0, 0.0, 1.0])

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from cablequad.control.kinds import DIAG_SIZE, ROTOR_INPUT
-from cablequad.dynamics.fast import pack_params
 from cablequad.errors import CablequadInputError
-from cablequad.experiment import ExperimentConfig, load_experiment, paper_vehicle, run_cases, run_experiment
-from cablequad.integrators import make_workspace
-from cablequad.simulation import steps_for
-from cablequad.state import State
+from cablequad.model.dynamics.fast import pack_params
+from cablequad.model.state import State
+from cablequad.simulation.integrators import make_workspace
+from cablequad.simulation.loop import steps_for
+from cablequad.studies.experiment import ExperimentConfig, load_experiment, paper_vehicle, run_cases, run_experiment
 from cablequad.vehicle import IMU, ConstantVelocityKF, MocapEstimator, MotionCapture, Rotors
 from cablequad.vehicle.rotors import rotor_thrusts, set_command
 
@@ -227,7 +227,7 @@ def test_cli_experiment(tmp_path):
 def test_flexible_cable_plant_with_one_link_design_still_damps_the_swing():
     import dataclasses
 
-    from cablequad.experiment import ExperimentConfig, run_cases, summary
+    from cablequad.studies.experiment import ExperimentConfig, run_cases, summary
 
     cfg = dataclasses.replace(ExperimentConfig(), cable_links=5, cable_mass=0.01, duration=6.0)
     plant = cfg.plant_params()

@@ -8,11 +8,11 @@ import pytest
 from cablequad import load_scenario, simulate
 from cablequad.control import Geometric, LinearSimplified
 from cablequad.control.attitude import commanded_attitude
-from cablequad.geometry import so3_exp, so3_log
-from cablequad.params import Params
-from cablequad.simulation import run
-from cablequad.state import State
-from cablequad.trajectory import TerminationReason
+from cablequad.model.geometry import so3_exp, so3_log
+from cablequad.model.params import Params
+from cablequad.model.state import State
+from cablequad.simulation.loop import run
+from cablequad.simulation.trajectory import TerminationReason
 from conftest import curved_cable, paper_params
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper_5link.toml"
@@ -172,9 +172,9 @@ def test_leaving_the_controller_domain_stops_with_a_reason_and_no_nan(case):
 
 def test_tangent_jerk_matches_complex_step():
     """The forward-mode jerk of the accelerations equals the complex-step derivative to round-off."""
-    from cablequad.dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
-    from cablequad.params import Params
-    from cablequad.state import LINKS_START
+    from cablequad.model.dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
+    from cablequad.model.params import Params
+    from cablequad.model.state import LINKS_START
 
     rng = np.random.default_rng(7)
     for n in (1, 2, 5, 13):

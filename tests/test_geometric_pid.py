@@ -15,11 +15,11 @@ from cablequad.control import GeometricPID, compile_controller
 from cablequad.control.attitude import commanded_attitude
 from cablequad.control.geometric_pid import geometric_pid_law
 from cablequad.control.kinds import DIAG_SIZE
-from cablequad.geometry import sat, so3_exp, vee
-from cablequad.params import Params
-from cablequad.scenario import scenario_from_toml_text
-from cablequad.simulation import run, simulate
-from cablequad.state import State
+from cablequad.model.geometry import sat, so3_exp, vee
+from cablequad.model.params import Params
+from cablequad.model.state import State
+from cablequad.scenario.schema import scenario_from_toml_text
+from cablequad.simulation.loop import run, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 E1 = np.array([1.0, 0.0, 0.0])

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cablequad.geometry import (
+from cablequad.model.geometry import (
     dexpinv_left,
     dexpinv_right,
     hat,
@@ -121,7 +121,7 @@ def test_series_coefficients_match_closed_forms_on_both_sides_of_the_switch():
     # The exponential's coefficients switch from a polynomial in t^2 to sin/cos at t^2 = _SERIES_ANGLE_SQ; both
     # must agree with the closed forms evaluated in extended precision (x87 long double, eps ~1e-19, so even
     # c's cancellation of 1/t^2 against a term of the same size leaves the reference good to < 1e-16).
-    from cablequad.geometry import _SERIES_ANGLE_SQ, _dexpinv_coefficient, _rodrigues_coefficients
+    from cablequad.model.geometry import _SERIES_ANGLE_SQ, _dexpinv_coefficient, _rodrigues_coefficients
 
     t_switch = np.sqrt(_SERIES_ANGLE_SQ)
     for t in np.concatenate([np.geomspace(0.03, t_switch, 20), t_switch * (1.0 + np.array([-1e-9, 1e-9])),

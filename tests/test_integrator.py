@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from cablequad.control import OpenLoop
-from cablequad.dynamics import energies, external_power
-from cablequad.params import Params
-from cablequad.simulation import run, simulate_open_loop
-from cablequad.state import State
+from cablequad.model.dynamics import energies, external_power
+from cablequad.model.params import Params
+from cablequad.model.state import State
+from cablequad.simulation.loop import run, simulate_open_loop
 from conftest import curved_cable, paper_params, random_params, random_state
 
 

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cablequad import linear as L
-from cablequad.dynamics.energy import kinetic_energy, potential_energy
-from cablequad.geometry import rotate
-from cablequad.params import Params
+from cablequad.analysis import controllability as ctrb
+from cablequad.control import design
+from cablequad.model import linearization as lin
+from cablequad.model.dynamics.energy import kinetic_energy, potential_energy
+from cablequad.model.geometry import rotate
+from cablequad.model.params import Params
 
 
 def paper_params(n: int = 5) -> Params:
@@ -33,10 +35,10 @@ def test_chart_is_exp_map_of_xi_about_e3_and_gives_tangent_velocities():
     for _ in range(20):
         eta = rng.uniform(-1.0, 1.0, 2)
         # Both sides are closed forms of the same rotation; only round-off separates them.
-        assert np.allclose(L.chart_point(eta), rotate(L.C @ eta, L.E3), atol=1e-14)
+        assert np.allclose(lin.chart_point(eta), rotate(lin.C @ eta, lin.E3), atol=1e-14)
     n = 3
     z = rng.uniform(-0.5, 0.5, 4 * n + 6)
-    s = L.chart_to_state(z, n)
+    s = lin.chart_to_state(z, n)
     # Unit directions and tangent angular velocities, to round-off.
     assert np.allclose(np.linalg.norm(s.q, axis=1), 1.0, atol=1e-14)
     assert np.allclose(np.sum(s.q * s.omega, axis=1), 0.0, atol=1e-14)
@@ -45,7 +47,7 @@ def test_chart_is_exp_map_of_xi_about_e3_and_gives_tangent_velocities():
     N, h = 2 * n + 3, 1e-6
     for i in range(n):
         eta, etad = z[3 + 2 * i:5 + 2 * i], z[N + 3 + 2 * i:N + 5 + 2 * i]
-        qd = (L.chart_point(eta + h * etad) - L.chart_point(eta - h * etad)) / (2 * h)
+        qd = (lin.chart_point(eta + h * etad) - lin.chart_point(eta - h * etad)) / (2 * h)
         assert np.allclose(np.cross(s.omega[i], s.q[i]), qd, atol=1e-9)
 
 
@@ -53,21 +55,21 @@ def test_linear_deflection_of_link_is_quarter_turn_of_C_eta():
     """q = e3 + xi x e3 + O(2) with xi = C eta, i.e. q - e3 ~ S eta = -hat(e3) C eta, not C eta."""
     eta = np.array([1.0, 0.0]) * 1e-6
     # The neglected terms are O(|eta|^2) = 1e-12 against a 1e-6 deflection.
-    assert np.allclose(L.chart_point(eta) - L.E3, [0.0, -1e-6, 0.0], atol=1e-11)
-    assert np.allclose(L.DEFLECTION, [[0, 1], [-1, 0], [0, 0]])
+    assert np.allclose(lin.chart_point(eta) - lin.E3, [0.0, -1e-6, 0.0], atol=1e-11)
+    assert np.allclose(lin.DEFLECTION, [[0, 1], [-1, 0], [0, 0]])
     # e3 x q = (sin t / t) xi: C^T (e3 x q) is the chart coordinate itself up to O(|eta|^3).
     eta = np.array([0.02, -0.03])
-    assert np.allclose((np.cross(L.E3, L.chart_point(eta)))[:2], eta, atol=1e-5)  # |eta|^3 / 6 ~ 8e-6
+    assert np.allclose((np.cross(lin.E3, lin.chart_point(eta)))[:2], eta, atol=1e-5)  # |eta|^3 / 6 ~ 8e-6
 
 
 def test_equilibrium_input_is_minus_M00_g_e3_so_delta_u_is_u_plus_M00_g_e3():
     p = paper_params()
     dim = 4 * p.n + 6
-    assert np.allclose(L.hover_input(p), [0.0, 0.0, -p.M00 * p.gravity])
+    assert np.allclose(lin.hover_input(p), [0.0, 0.0, -p.M00 * p.gravity])
     # du = 0 (u = -M00 g e3) holds the hanging equilibrium: exact balance up to round-off of g-sized terms.
-    assert np.allclose(L.chart_vector_field(p, np.zeros(dim), np.zeros(3)), 0.0, atol=1e-12)
+    assert np.allclose(lin.chart_vector_field(p, np.zeros(dim), np.zeros(3)), 0.0, atol=1e-12)
     # The printed du = u - M00 g e3 = 0 would mean u = +M00 g e3: the whole system then falls at 2 g.
-    zd = L.chart_vector_field(p, np.zeros(dim), np.array([0.0, 0.0, 2 * p.M00 * p.gravity]))
+    zd = lin.chart_vector_field(p, np.zeros(dim), np.array([0.0, 0.0, 2 * p.M00 * p.gravity]))
     assert np.allclose(zd[p.n * 2 + 3:p.n * 2 + 6], [0.0, 0.0, 2 * p.gravity], atol=1e-12)  # round-off only
 
 
@@ -76,7 +78,7 @@ def test_equilibrium_input_is_minus_M00_g_e3_so_delta_u_is_u_plus_M00_g_e3():
 # ---------------------------------------------------------------------------------------------------------------
 def test_prop2_matrices_have_the_printed_blocks_for_paper_n5():
     p = paper_params()
-    m = L.linearize(p)
+    m = lin.linearize(p)
     N = 13
     assert m.M.shape == m.G.shape == (N, N) and m.B.shape == (N, 3)
     assert m.A_ol.shape == (2 * N, 2 * N) and m.B_ol.shape == (2 * N, 3)
@@ -102,15 +104,15 @@ def test_prop2_matrices_have_the_printed_blocks_for_paper_n5():
 @pytest.mark.parametrize("p", [paper_params(5), unequal_params(3, seed=7)], ids=["paper_n5", "unequal_n3"])
 def test_prop2_M_and_G_are_hessians_of_kinetic_and_potential_energy_in_the_chart(p):
     """T = 1/2 zd^T M zd at the equilibrium configuration and V = V0 + 1/2 x^T G x + O(3) (eqn:KE, eqn:PE)."""
-    n, m = p.n, L.linearize(p)
+    n, m = p.n, lin.linearize(p)
     N = 2 * n + 3
     E = np.eye(N)
 
     def T(xd):
-        return float(kinetic_energy(L.chart_to_state(np.concatenate([np.zeros(N), xd]), n), p))
+        return float(kinetic_energy(lin.chart_to_state(np.concatenate([np.zeros(N), xd]), n), p))
 
     def V(x):
-        return float(potential_energy(L.chart_to_state(np.concatenate([x, np.zeros(N)]), n), p))
+        return float(potential_energy(lin.chart_to_state(np.concatenate([x, np.zeros(N)]), n), p))
 
     Mnum = np.array([[T(E[a] + E[b]) - T(E[a]) - T(E[b]) for b in range(N)] for a in range(N)])
     # T is exactly quadratic in the velocities: polarisation is exact up to round-off.
@@ -124,8 +126,8 @@ def test_prop2_M_and_G_are_hessians_of_kinetic_and_potential_energy_in_the_chart
 
 @pytest.mark.parametrize("p", [paper_params(5), unequal_params(3, seed=11)], ids=["paper_n5", "unequal_n3"])
 def test_prop2_matrices_match_chart_jacobian_of_simplified_model(p):
-    m = L.linearize(p)
-    A, B = L.chart_jacobian(p, h=1e-5)
+    m = lin.linearize(p)
+    A, B = lin.chart_jacobian(p, h=1e-5)
     scaleA, scaleB = np.abs(m.A_ol).max(), np.abs(m.B_ol).max()
     # Central differences at h = 1e-5: truncation h^2 |f'''| / 6 with |f'''| ~ |A| (sin-type restoring terms)
     # gives ~1e-10 relative, round-off eps |f| / h ~ 1e-11 relative; 1e-8 relative leaves a 25x margin.
@@ -135,29 +137,29 @@ def test_prop2_matrices_match_chart_jacobian_of_simplified_model(p):
 
 def test_closed_loop_is_jacobian_of_nonlinear_simplified_model_under_feedback():
     p = paper_params()
-    m = L.linearize(p)
-    Kx, Kxd = L.paper_gains(p, structure="consistent")
+    m = lin.linearize(p)
+    Kx, Kxd = design.paper_gains(p, structure="consistent")
     K = np.hstack([Kx, Kxd])
     dim, h = 4 * p.n + 6, 1e-5
     J = np.empty((dim, dim))
     for k in range(dim):
         dz = np.zeros(dim)
         dz[k] = h
-        J[:, k] = (L.chart_vector_field(p, dz, -K @ dz) - L.chart_vector_field(p, -dz, K @ dz)) / (2 * h)
-    A = L.closed_loop(m, Kx, Kxd)
+        J[:, k] = (lin.chart_vector_field(p, dz, -K @ dz) - lin.chart_vector_field(p, -dz, K @ dz)) / (2 * h)
+    A = design.closed_loop(m, Kx, Kxd)
     # Same central-difference error budget as the open-loop Jacobian test (1e-10 relative, 25x margin at 1e-8).
     assert np.abs(J - A).max() <= 1e-8 * np.abs(A).max()
 
 
 def test_neglected_terms_are_second_order():
     p = paper_params()
-    m = L.linearize(p)
+    m = lin.linearize(p)
     rng = np.random.default_rng(5)
     z = rng.standard_normal(4 * p.n + 6)
     w = rng.standard_normal(3)
     z, w = z / np.linalg.norm(z), w / np.linalg.norm(w)
     eps = np.logspace(-5, -3, 5)
-    res = [np.linalg.norm(L.chart_vector_field(p, e * z, e * w) - m.A_ol @ (e * z) - m.B_ol @ (e * w)) for e in eps]
+    res = [np.linalg.norm(lin.chart_vector_field(p, e * z, e * w) - m.A_ol @ (e * z) - m.B_ol @ (e * w)) for e in eps]
     slope = np.polyfit(np.log(eps), np.log(res), 1)[0]
     # g(x, xd) = O(|z|^2) (centrifugal and input-tilt terms): slope 2; the range stops at 1e-3 because the cubic
     # terms carry |M^-1 G| ~ 800 and would bend the fit above it, and starts at 1e-5 where the residual (~1e-10)
@@ -169,43 +171,43 @@ def test_neglected_terms_are_second_order():
 # Controllability
 # ---------------------------------------------------------------------------------------------------------------
 def test_kalman_rank_fails_but_pbh_proves_controllability_paper_n5():
-    m = L.linearize(paper_params())
+    m = lin.linearize(paper_params())
     assert m.A_ol.shape[0] == 26
     # The controllability matrix spans ~1e38 to ~1e-5 in singular values: numpy's rank is 12, not 26.
-    assert L.kalman_rank(m.A_ol, m.B_ol) == 12
-    margin = L.pbh_margin(m.A_ol, m.B_ol)
+    assert ctrb.kalman_rank(m.A_ol, m.B_ol) == 12
+    margin = ctrb.pbh_margin(m.A_ol, m.B_ol)
     # Measured 2.25e-3; 1e-3 is 1e12 above round-off and still pins the value's order.
     assert margin > 1e-3
-    assert L.is_controllable(m.A_ol, m.B_ol)
-    assert L.controllable_dimension(m.A_ol, m.B_ol) == 26
+    assert ctrb.is_controllable(m.A_ol, m.B_ol)
+    assert ctrb.controllable_dimension(m.A_ol, m.B_ol) == 26
 
 
 @pytest.mark.parametrize("n", range(1, 21))
 def test_pbh_controllable_n1_to_20(n):
     for p in (paper_params(n), unequal_params(n, seed=n)):
-        m = L.linearize(p)
-        margin = L.pbh_margin(m.A_ol, m.B_ol)
+        m = lin.linearize(p)
+        margin = ctrb.pbh_margin(m.A_ol, m.B_ol)
         # Measured >= 1.7e-4 over this set; 1e-6 is 1e10 above round-off (an uncontrollable mode gives ~1e-16).
         assert margin > 1e-6, (n, margin)
-        assert L.is_controllable(m.A_ol, m.B_ol)
-        assert L.controllable_dimension(m.A_ol, m.B_ol) == 4 * n + 6
+        assert ctrb.is_controllable(m.A_ol, m.B_ol)
+        assert ctrb.controllable_dimension(m.A_ol, m.B_ol) == 4 * n + 6
 
 
 def test_pbh_detects_uncontrollable_pairs():
-    m = L.linearize(paper_params())
+    m = lin.linearize(paper_params())
     # Without the e2 force the whole y-plane (6 of 13 double modes, with the defective 0 of delta-y) is unreachable.
     Bxz = np.asarray(m.B_ol)[:, [0, 2]]
-    assert L.pbh_margin(m.A_ol, Bxz) < 1e-14  # round-off level (measured 5e-17)
-    assert not L.is_controllable(m.A_ol, Bxz)
-    assert L.controllable_dimension(m.A_ol, Bxz) == 14
+    assert ctrb.pbh_margin(m.A_ol, Bxz) < 1e-14  # round-off level (measured 5e-17)
+    assert not ctrb.is_controllable(m.A_ol, Bxz)
+    assert ctrb.controllable_dimension(m.A_ol, Bxz) == 14
     # A Jordan block hidden by a rotation: computed eigenvalues split by ~1e-9, the cluster mean is exact.
     rng = np.random.default_rng(0)
     T, _ = np.linalg.qr(rng.standard_normal((3, 3)))
     J = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-    assert not L.is_controllable(T @ J @ T.T, T @ np.array([[1.0], [0.0], [1.0]]))
-    assert L.is_controllable(T @ J @ T.T, T @ np.array([[0.0], [1.0], [1.0]]))
+    assert not ctrb.is_controllable(T @ J @ T.T, T @ np.array([[1.0], [0.0], [1.0]]))
+    assert ctrb.is_controllable(T @ J @ T.T, T @ np.array([[0.0], [1.0], [1.0]]))
     # A repeated semisimple eigenvalue cannot be reached by one input.
-    assert not L.is_controllable(np.diag([-1.0, -1.0, 2.0]), np.ones((3, 1)))
+    assert not ctrb.is_controllable(np.diag([-1.0, -1.0, 2.0]), np.ones((3, 1)))
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -213,46 +215,46 @@ def test_pbh_detects_uncontrollable_pairs():
 # ---------------------------------------------------------------------------------------------------------------
 def test_paper_printed_gain_structure_is_not_hurwitz():
     p = paper_params()
-    m = L.linearize(p)
-    Kx, Kxd = L.paper_gains(p, structure="printed")
+    m = lin.linearize(p)
+    Kx, Kxd = design.paper_gains(p, structure="printed")
     assert np.allclose(Kx[:, 3:5], 11.01 * np.eye(3)[:, :2]) and np.allclose(Kxd[:, 3:5], 0.93 * np.eye(3)[:, :2])
-    a = L.spectral_abscissa(L.closed_loop(m, Kx, Kxd))
+    a = design.spectral_abscissa(design.closed_loop(m, Kx, Kxd))
     # Measured 0.7340 (pair 0.734 +- 2.502j); a wrong model or gain would move it by far more than 1e-3.
     assert a == pytest.approx(0.7340, abs=1e-3)
     with pytest.raises(ValueError, match="not Hurwitz"):
-        L.lyapunov(m, Kx, Kxd)
+        design.lyapunov(m, Kx, Kxd)
 
 
 def test_consistent_gain_structure_with_paper_values_is_hurwitz():
     p = paper_params()
-    m = L.linearize(p)
-    Kx, Kxd = L.paper_gains(p, structure="consistent")
-    A = L.closed_loop(m, Kx, Kxd)
-    a = L.spectral_abscissa(A)
+    m = lin.linearize(p)
+    Kx, Kxd = design.paper_gains(p, structure="consistent")
+    A = design.closed_loop(m, Kx, Kxd)
+    a = design.spectral_abscissa(A)
     # Measured -0.5052 (double pair -0.505 +- 1.950j); 1e-3 as above.
     assert a == pytest.approx(-0.5052, abs=1e-3)
     # The consistent feedback pushes the quadrotor toward each link's horizontal deflection S eta (and its rate).
     x = np.zeros(13)
     x[5:7] = [0.01, -0.02]  # link 2
-    assert np.allclose(-Kx @ x, 6.67 * L.DEFLECTION @ x[5:7], atol=1e-15)  # exact up to round-off
+    assert np.allclose(-Kx @ x, 6.67 * lin.DEFLECTION @ x[5:7], atol=1e-15)  # exact up to round-off
     # Every other sign/rotation of I_3x2 on the link terms is unstable with the paper's numbers.
-    for sq in (L.C, -L.C, L.HAT_E3_C, -L.HAT_E3_C):
-        for sw in (L.C, -L.C, L.HAT_E3_C, -L.HAT_E3_C):
-            if sq is L.HAT_E3_C and sw is L.HAT_E3_C:
+    for sq in (lin.C, -lin.C, lin.HAT_E3_C, -lin.HAT_E3_C):
+        for sw in (lin.C, -lin.C, lin.HAT_E3_C, -lin.HAT_E3_C):
+            if sq is lin.HAT_E3_C and sw is lin.HAT_E3_C:
                 continue
-            Kx2 = np.hstack([L.PAPER_KX * np.eye(3)] + [k * sq for k in L.PAPER_KQ])
-            Kxd2 = np.hstack([L.PAPER_KV * np.eye(3)] + [k * sw for k in L.PAPER_KOMEGA])
-            assert L.spectral_abscissa(L.closed_loop(m, Kx2, Kxd2)) > 0.1  # smallest measured: 0.188
+            Kx2 = np.hstack([design.PAPER_KX * np.eye(3)] + [k * sq for k in design.PAPER_KQ])
+            Kxd2 = np.hstack([design.PAPER_KV * np.eye(3)] + [k * sw for k in design.PAPER_KOMEGA])
+            assert design.spectral_abscissa(design.closed_loop(m, Kx2, Kxd2)) > 0.1  # smallest measured: 0.188
 
 
 def test_paper_gains_rejects_unknown_structure():
     with pytest.raises(ValueError, match="structure"):
-        L.paper_gains(paper_params(), structure="transposed")
+        design.paper_gains(paper_params(), structure="transposed")
 
 
 def test_scalar_lqr_matches_closed_form():
     for a, b, q, r in [(1.0, 2.0, 3.0, 0.5), (-2.0, 0.7, 1.0, 4.0), (0.0, 1.0, 1.0, 1.0)]:
-        K, P = L.lqr([[a]], [[b]], [[q]], [[r]])
+        K, P = design.lqr([[a]], [[b]], [[q]], [[r]])
         # 2 a P - b^2 P^2 / r + q = 0, positive root: P = (a r + sqrt(a^2 r^2 + b^2 q r)) / b^2, K = b P / r.
         P_exact = (a * r + np.sqrt(a * a * r * r + b * b * q * r)) / b ** 2
         # The Riccati solver is backward stable: agreement to a few ulps of P.
@@ -262,7 +264,7 @@ def test_scalar_lqr_matches_closed_form():
 
 def test_double_integrator_lqr_matches_closed_form():
     q1, q2, r = 4.0, 2.0, 0.25
-    K, P = L.lqr([[0, 1], [0, 0]], [[0], [1]], np.diag([q1, q2]), [[r]])
+    K, P = design.lqr([[0, 1], [0, 0]], [[0], [1]], np.diag([q1, q2]), [[r]])
     p2 = np.sqrt(q1 * r)
     p3 = np.sqrt(r * (q2 + 2 * p2))
     P_exact = np.array([[p2 * p3 / r, p2], [p2, p3]])
@@ -274,12 +276,12 @@ def test_double_integrator_lqr_matches_closed_form():
 @pytest.mark.parametrize("n", [1, 5, 10])
 def test_lqr_gains_default_weights_stabilize_and_solve_riccati(n):
     p = paper_params(n)
-    m = L.linearize(p)
-    Kx, Kxd = L.lqr_gains(p)
+    m = lin.linearize(p)
+    Kx, Kxd = design.lqr_gains(p)
     assert Kx.shape == Kxd.shape == (3, 2 * n + 3)
-    assert L.spectral_abscissa(L.closed_loop(m, Kx, Kxd)) < 0
-    Q, R = L.bryson_weights(p)
-    K, P = L.lqr(m.A_ol, m.B_ol, Q, R)
+    assert design.spectral_abscissa(design.closed_loop(m, Kx, Kxd)) < 0
+    Q, R = design.bryson_weights(p)
+    K, P = design.lqr(m.A_ol, m.B_ol, Q, R)
     res = m.A_ol.T @ P + P @ m.A_ol - P @ m.B_ol @ np.linalg.solve(R, m.B_ol.T @ P) + Q
     # Riccati residual relative to its largest term |P B R^-1 B^T P|: backward error of the Schur solver.
     assert np.abs(res).max() <= 1e-8 * np.abs(P @ m.B_ol @ np.linalg.solve(R, m.B_ol.T @ P)).max()
@@ -293,31 +295,31 @@ def test_lqr_gains_have_the_consistent_block_structure():
     vector), so a mirror-symmetric force can depend on it only through the polar deflection xi x e3 = -hat(e3) xi.
     """
     for p in (paper_params(5), unequal_params(4, seed=2)):
-        Kx, Kxd = L.lqr_gains(p)
+        Kx, Kxd = design.lqr_gains(p)
         for K in (Kx, Kxd):
             for i in range(p.n):
                 blk = K[:, 3 + 2 * i:5 + 2 * i]
                 k = blk[1, 0]  # coefficient of hat(e3) C = [[0, -1], [1, 0], [0, 0]]
                 # Riccati solution accurate to ~1e-12 relative; 1e-8 of the largest gain allows for it.
-                assert np.allclose(blk, k * L.HAT_E3_C, atol=1e-8 * np.abs(K).max())
+                assert np.allclose(blk, k * lin.HAT_E3_C, atol=1e-8 * np.abs(K).max())
                 assert abs(k) > 1e-3 * np.abs(K).max()  # a genuine, nonzero link feedback
 
 
 def test_lqr_gains_accept_custom_weights():
     p = paper_params(2)
     Q = np.eye(14)
-    Kx, Kxd = L.lqr_gains(p, Q=Q, R=np.eye(3))
-    K, _ = L.lqr(L.linearize(p).A_ol, L.linearize(p).B_ol, Q, np.eye(3))
+    Kx, Kxd = design.lqr_gains(p, Q=Q, R=np.eye(3))
+    K, _ = design.lqr(lin.linearize(p).A_ol, lin.linearize(p).B_ol, Q, np.eye(3))
     assert np.allclose(np.hstack([Kx, Kxd]), K)
 
 
 @pytest.mark.filterwarnings("ignore:Convergence was not reached")  # YT robustness loop only, poles are placed
 def test_place_gains_places_requested_poles():
     p = paper_params(2)
-    m = L.linearize(p)
+    m = lin.linearize(p)
     poles = -np.linspace(1.0, 14.0, 14)
-    Kx, Kxd = L.place_gains(p, poles)
-    got = np.sort(np.linalg.eigvals(L.closed_loop(m, Kx, Kxd)).real)
+    Kx, Kxd = design.place_gains(p, poles)
+    got = np.sort(np.linalg.eigvals(design.closed_loop(m, Kx, Kxd)).real)
     # place_poles (YT) is accurate to ~1e-8 relative on this well-separated real set; 1e-6 absolute allows it.
     assert np.allclose(got, np.sort(poles), atol=1e-6)
 
@@ -327,9 +329,9 @@ def test_place_gains_places_requested_poles():
 # ---------------------------------------------------------------------------------------------------------------
 def test_lyapunov_P_solves_equation_and_is_positive_definite():
     p = paper_params()
-    m = L.linearize(p)
-    Kx, Kxd = L.paper_gains(p, structure="consistent")
-    cert = L.lyapunov(m, Kx, Kxd)
+    m = lin.linearize(p)
+    Kx, Kxd = design.paper_gains(p, structure="consistent")
+    cert = design.lyapunov(m, Kx, Kxd)
     A, P = cert.A, cert.P
     assert A.shape == P.shape == (26, 26)
     assert np.allclose(P, P.T, atol=0)
@@ -345,23 +347,23 @@ def test_lyapunov_P_solves_equation_and_is_positive_definite():
     assert cert.PB.shape == (26, 13)
     # Custom Q.
     Q = np.diag(np.linspace(1.0, 3.0, 26))
-    c2 = L.lyapunov(m, Kx, Kxd, Q=Q)
+    c2 = design.lyapunov(m, Kx, Kxd, Q=Q)
     assert c2.lambda_min_Q == pytest.approx(1.0)
     assert np.abs(c2.A.T @ c2.P + c2.P @ c2.A + Q).max() <= 1e-10 * np.abs(c2.A).max() * np.abs(c2.P).max()
 
 
 def test_lyapunov_rejects_indefinite_Q_and_non_hurwitz_closed_loop():
     p = paper_params(1)
-    m = L.linearize(p)
-    Kx, Kxd = L.lqr_gains(p)
+    m = lin.linearize(p)
+    Kx, Kxd = design.lqr_gains(p)
     with pytest.raises(ValueError, match="positive definite"):
-        L.lyapunov(m, Kx, Kxd, Q=-np.eye(10))
+        design.lyapunov(m, Kx, Kxd, Q=-np.eye(10))
     with pytest.raises(ValueError, match="not Hurwitz"):
-        L.lyapunov(m, np.zeros((3, 5)), np.zeros((3, 5)))  # open loop: marginal at best
+        design.lyapunov(m, np.zeros((3, 5)), np.zeros((3, 5)))  # open loop: marginal at best
 
 
 def test_spectral_abscissa_and_closed_loop_shapes():
-    assert L.spectral_abscissa(np.diag([-1.0, -3.0])) == -1.0
-    m = L.linearize(paper_params(2))
+    assert design.spectral_abscissa(np.diag([-1.0, -3.0])) == -1.0
+    m = lin.linearize(paper_params(2))
     with pytest.raises(ValueError, match="3 x 7"):
-        L.closed_loop(m, np.zeros((3, 5)), np.zeros((3, 7)))
+        design.closed_loop(m, np.zeros((3, 5)), np.zeros((3, 7)))

@@ -16,10 +16,10 @@ mujoco = pytest.importorskip("mujoco", minversion="4.0",
                                     "pip install 'cablequad[mujoco]'")
 
 import cablequad.referees.mujoco_chain as mc  # noqa: E402
-from cablequad.geometry import so3_exp  # noqa: E402
-from cablequad.params import Params  # noqa: E402
-from cablequad.simulation import simulate_open_loop  # noqa: E402
-from cablequad.state import State  # noqa: E402
+from cablequad.model.geometry import so3_exp  # noqa: E402
+from cablequad.model.params import Params  # noqa: E402
+from cablequad.model.state import State  # noqa: E402
+from cablequad.simulation.loop import simulate_open_loop  # noqa: E402
 
 # Exact floating-point conversions (a handful of products and one normalization per link) stay within this; 1e-12
 # still leaves three orders of magnitude above round-off for chains of up to ~10 links.

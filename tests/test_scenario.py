@@ -14,7 +14,7 @@ import pytest
 
 from cablequad.control import OpenLoop
 from cablequad.errors import CablequadInputError, ScenarioError
-from cablequad.scenario import (
+from cablequad.scenario.schema import (
     Scenario,
     load_scenario,
     scenario_from_dict,

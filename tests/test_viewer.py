@@ -10,11 +10,11 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
+from cablequad.analysis.metrics import link_direction_error
 from cablequad.control import Geometric
-from cablequad.dynamics.energy import mass_positions
-from cablequad.metrics import link_direction_error
-from cablequad.simulation import run
-from cablequad.state import State
+from cablequad.model.dynamics.energy import mass_positions
+from cablequad.model.state import State
+from cablequad.simulation.loop import run
 from cablequad.viz.viewer import viewer_data, viewer_html, write_viewer
 from conftest import curved_cable, paper_params
 

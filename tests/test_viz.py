@@ -14,9 +14,9 @@ from PIL import Image  # noqa: E402  (matplotlib depends on Pillow)
 
 from cablequad import viz  # noqa: E402
 from cablequad.control import Geometric, OpenLoop  # noqa: E402
-from cablequad.simulation import run  # noqa: E402
-from cablequad.state import State  # noqa: E402
-from cablequad.trajectory import Trajectory  # noqa: E402
+from cablequad.model.state import State  # noqa: E402
+from cablequad.simulation.loop import run  # noqa: E402
+from cablequad.simulation.trajectory import Trajectory  # noqa: E402
 from cablequad.viz import animation, snapshots  # noqa: E402
 
 DPI = 200  # plots.RC savefig.dpi
@@ -170,7 +170,7 @@ def test_view_follows_a_runaway_quadrotor(open_loop, tmp_path):
 def test_run_that_stopped_early_with_nan_tail_plots(closed_loop, tmp_path):
     import dataclasses
 
-    from cablequad.trajectory import TerminationReason
+    from cablequad.simulation.trajectory import TerminationReason
     bad = np.arange(len(closed_loop)) >= 80
     nan = {k: np.where(bad.reshape((-1,) + (1,) * (getattr(closed_loop, k).ndim - 1)), np.nan, getattr(closed_loop, k))
            for k in ("x", "v", "R", "Omega", "q", "omega", "diag")}

@@ -12,13 +12,13 @@ from importlib.metadata import version as _version
 
 from . import _numba_cache  # noqa: F401, I001  (first: keys the compiled-code cache before anything compiles)
 from .control import OpenLoop
-from .dynamics import accelerations, accelerations_dense, energies
 from .errors import CablequadInputError, ScenarioError
-from .params import Params
-from .scenario import Scenario, load_scenario, scenario_from_dict
-from .simulation import run, simulate, simulate_open_loop
-from .state import State
-from .trajectory import TerminationReason, Trajectory
+from .model.dynamics import accelerations, accelerations_dense, energies
+from .model.params import Params
+from .model.state import State
+from .scenario.schema import Scenario, load_scenario, scenario_from_dict
+from .simulation.loop import run, simulate, simulate_open_loop
+from .simulation.trajectory import TerminationReason, Trajectory
 
 try:
     __version__ = _version("cablequad")

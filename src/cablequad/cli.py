@@ -33,9 +33,9 @@ def _out_dir(path: str) -> Path:
 
 
 def _cmd_simulate(args) -> int:
-    from .io import energy_report, write_json, write_trajectory
-    from .scenario import load_scenario
-    from .simulation import simulate
+    from .scenario.schema import load_scenario
+    from .simulation.io import energy_report, write_json, write_trajectory
+    from .simulation.loop import simulate
 
     scenario = load_scenario(args.scenario)
     out = _out_dir(args.out)
@@ -69,9 +69,9 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_analyze(args) -> int:
-    from .control.stability import analyze, format_report
-    from .io import dumps_json
-    from .scenario import load_scenario
+    from .analysis.stability import analyze, format_report
+    from .scenario.schema import load_scenario
+    from .simulation.io import dumps_json
 
     report = analyze(load_scenario(args.scenario), omega_c_max=args.omega_c_max)
     print(dumps_json(report) if args.json else format_report(report))
@@ -79,7 +79,7 @@ def _cmd_analyze(args) -> int:
 
 
 def _load_trajectory(path: str):
-    from .trajectory import Trajectory
+    from .simulation.trajectory import Trajectory
 
     try:
         return Trajectory.load_npz(path)
@@ -94,7 +94,7 @@ def _progress(args) -> bool:
 
 
 def _cmd_paper(args) -> int:
-    from .paper import reproduce
+    from .studies.paper import reproduce
 
     _require_viz()
     if args.duration is not None and not args.duration > 0:
@@ -114,7 +114,7 @@ def _cmd_paper(args) -> int:
 
 
 def _cmd_experiment(args) -> int:
-    from .experiment import load_experiment, run_cases, write_results
+    from .studies.experiment import load_experiment, run_cases, write_results
 
     _require_viz()
     config = load_experiment(args.scenario, duration=args.duration, seed=args.seed)
@@ -165,8 +165,8 @@ def _cmd_view(args) -> int:
 
 
 def _cmd_montecarlo(args) -> int:
-    from .campaigns import run_campaign
-    from .scenario import load_scenario
+    from .scenario.schema import load_scenario
+    from .studies.campaigns import run_campaign
 
     if args.scheduler and args.local_dask:
         raise CablequadInputError("command line: --scheduler and --local-dask exclude each other")

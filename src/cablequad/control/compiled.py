@@ -11,7 +11,7 @@ and a status code (``STATUS_OK`` or a kind-specific code >= 10 naming why the la
 the law's scratch space (``CompiledController.workspace`` floats, allocated once per run).
 
 Dispatch happens at compile time in compiled code: there ``kind`` must be a constant (each loop of
-:func:`cablequad.simulation.steps_for` holds its kind as one) and the kind's law is inlined at the call, so each
+:func:`cablequad.simulation.loop.steps_for` holds its kind as one) and the kind's law is inlined at the call, so each
 kind's loop is compiled, and cached, with only its own law in it: a run under the geometric controller never
 compiles the others. From Python, :func:`control_law` calls the same law through its dispatcher.
 """

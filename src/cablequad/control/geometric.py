@@ -10,7 +10,7 @@ with the linear state ``x = [x - x_d; C^T xi_1; ...; C^T xi_n]``, ``xi_i = e3 x 
 (``eqn:integralterm``). ``Omega_c`` and ``dOmega_c/dt`` are exact: ``dA/dt`` and ``d2A/dt2`` use the model's
 accelerations at the current thrust and their time derivative (the jerk), evaluated by exact forward-mode
 (tangent) differentiation of the compiled O(n) accelerations
-(:func:`~cablequad.dynamics.fast.accelerations_tangent`), not a finite difference; it equals the complex-step
+(:func:`~cablequad.model.dynamics.fast.accelerations_tangent`), not a finite difference; it equals the complex-step
 derivative ``Im f(y + i s dy) / s`` (``s = 1e-30``) to round-off (tested).
 ``derivative_model = "plant"`` (default) takes the plant's own parameters, so ``Omega_c`` is the exact rate
 of ``R_c`` along the motion; ``"nominal"`` drops the disturbances, as a controller blind to ``Delta_x`` would,
@@ -24,12 +24,12 @@ example (item 12 of the notes).
 model ``eqn:xddot_sim`` (attitude assumed instantaneous).
 
 Departures from the printed paper (``docs/paper-notes.md``): the hover term enters ``A`` with a minus sign
-(``e3`` points down); the link gains act through ``hat(e3) C`` (``linear.paper_gains(structure="consistent")``);
+(``e3`` points down); the link gains act through ``hat(e3) C`` (``design.paper_gains(structure="consistent")``);
 ``K_z = [k_z I3, 0, ..., 0]`` so that the integral term of the Lyapunov function is path-independent (only the
 first three components of ``e_x`` enter, and only those are integrated).
 
 Link coordinates: ``xi_i = e3 x q_i`` (so ``C^T xi_i = (-q_iy, q_ix)``), equal to the exact chart coordinate of
-``linear.chart_point`` to first order. It is a polynomial in ``q_i``, smooth on all of S^2 with simple exact
+``linearization.chart_point`` to first order. It is a polynomial in ``q_i``, smooth on all of S^2 with simple exact
 derivatives, whereas the appendix's ``arcsin`` form is undefined beyond 90 degrees (the paper's own initial cable
 has a horizontal link) and singular at ``q_i = -e3``.
 """
@@ -42,9 +42,11 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from ..dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
 from ..errors import CablequadInputError
-from ..state import LINKS_START
+from ..model.dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
+from ..model.linearization import linearize
+from ..model.state import LINKS_START
+from . import design
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
 from .base import CompiledController, ControllerConfig, register
 from .kinds import GEOMETRIC, LINEAR_SIMPLIFIED
@@ -277,7 +279,7 @@ class Geometric(ControllerConfig):
     act through ``hat(e3) C``, Hurwitz with the paper's numbers; ``"printed"``: the literal ``C``, unstable, kept
     to reproduce the finding); ``"lqr"`` replaces them by LQR gains on the linear model with Bryson weights
     (``lqr_position`` m, ``lqr_link_angle`` rad, ``lqr_velocity`` m/s, ``lqr_link_rate`` rad/s, ``lqr_force`` N;
-    see ``linear.bryson_weights``), and then the attitude gains default to a loop 4x faster than the position
+    see ``design.bryson_weights``), and then the attitude gains default to a loop 4x faster than the position
     loop (see :func:`default_attitude_gains`).
     """
 
@@ -337,14 +339,12 @@ def default_attitude_gains(params, Kx, ratio: float = 4.0, damping: float = 0.9)
 
 def translational_gains(config: Geometric, params):
     """``(Kx, Kxd)`` for ``config`` (paper structure or LQR)."""
-    from .. import linear
-
     if config.gains == "lqr":
-        Q, R = linear.bryson_weights(params, position=config.lqr_position, link_angle=config.lqr_link_angle,
+        Q, R = design.bryson_weights(params, position=config.lqr_position, link_angle=config.lqr_link_angle,
                                      velocity=config.lqr_velocity, link_rate=config.lqr_link_rate,
                                      force=config.lqr_force)
-        return linear.lqr_gains(params, Q, R)
-    return linear.paper_gains(params, config.k_x, config.k_v, config.k_q, config.k_omega,
+        return design.lqr_gains(params, Q, R)
+    return design.paper_gains(params, config.k_x, config.k_v, config.k_q, config.k_omega,
                               structure=config.gain_structure)
 
 
@@ -361,14 +361,12 @@ def lyapunov_weight_matrix(weights, n: int) -> np.ndarray:
 
 
 def _pack(config: Geometric, params, simplified: bool):
-    from .. import linear
-
     n = params.n
     Kx, Kxd = translational_gains(config, params)
     if config.integral:
-        model = linear.linearize(params)
+        model = linearize(params)
         try:
-            cert = linear.lyapunov(model, Kx, Kxd, Q=lyapunov_weight_matrix(config.lyapunov_Q, n))
+            cert = design.lyapunov(model, Kx, Kxd, Q=lyapunov_weight_matrix(config.lyapunov_Q, n))
         except ValueError as exc:
             raise CablequadInputError(f"scenario.controller.integral: the integral term e_x needs the Lyapunov "
                                       f"matrix P of a Hurwitz closed loop, but {exc}; set integral = false to "

@@ -1,4 +1,4 @@
-"""MuJoCo model of the quadrotor with an n-link cable: the independent referee for :mod:`cablequad.dynamics`.
+"""MuJoCo model of the quadrotor with an n-link cable: the independent referee for :mod:`cablequad.model.dynamics`.
 
 The chain is described to MuJoCo as what it physically is, not through our equations of motion: a free rigid
 body (the quadrotor) and n bodies nested serially, each hung from the previous mass point by a ball joint and
@@ -44,8 +44,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import Params
-from ..state import State
+from ..model.params import Params
+from ..model.state import State
 
 try:  # MuJoCo is an optional dependency (extra "mujoco"); the module imports without it.
     import mujoco

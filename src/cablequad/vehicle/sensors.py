@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import so3_exp
+from ..model.geometry import so3_exp
 
 
 def _every(rate_hz: float, h: float, name: str) -> int:

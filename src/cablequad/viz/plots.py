@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import metrics
+from ..analysis import metrics
 
 BLUE, RED = "#1f4e9c", "#c8242b"  # actual / desired, as in the paper's panel (c)
 LOG_SPAN_DECADES = 10.0  # a log panel shows at most this many decades below its peak

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.energy import mass_positions
+from ..model.dynamics.energy import mass_positions
 from .plots import RC, save_png_pdf
 
 PAPER_TIMES = (0.0, 0.2, 0.35, 0.40, 0.42, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9, 1.3, 1.5, 2.0, 10.0)  # s, Fig. 4

@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.energy import mass_positions
-from ..metrics import link_direction_error, position_error
+from ..analysis.metrics import link_direction_error, position_error
+from ..model.dynamics.energy import mass_positions
 
 __all__ = ["write_viewer", "viewer_html", "viewer_data"]
 
@@ -83,7 +83,7 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
     (``mass_positions``), ``f (N)``, ``xd (3 or N*3)``, ``series: {pos_err, e_q, psi}`` (null where not finite;
     ``psi`` left out when the controller has none).
     """
-    from ..trajectory import Trajectory
+    from ..simulation.trajectory import Trajectory
 
     if isinstance(cases, Trajectory):
         cases = {"run": cases}

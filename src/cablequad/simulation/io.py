@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .dynamics import energies
-from .params import Params
+from ..model.dynamics import energies
+from ..model.params import Params
 from .trajectory import ARRAY_FIELDS, Trajectory
 
 FORMATS = ("npz", "csv", "mat")

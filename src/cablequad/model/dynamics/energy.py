@@ -1,8 +1,8 @@
 """Energy, Lagrangian, momentum and mass positions (``eqn:TQ``, ``eqn:TL``, ``eqn:KE``, ``eqn:PE``).
 
-Every function takes any object with fields ``x, v, R, Omega, q, omega`` (a :class:`~cablequad.state.State` or a
-:class:`~cablequad.simulation.Trajectory`); arrays may carry leading sample dimensions, so the same call gives a
-value per sample along a trajectory. Units: J, kg m/s, m.
+Every function takes any object with fields ``x, v, R, Omega, q, omega`` (a
+:class:`~cablequad.model.state.State` or a :class:`~cablequad.simulation.trajectory.Trajectory`); arrays may
+carry leading sample dimensions, so the same call gives a value per sample along a trajectory. Units: J, kg m/s, m.
 """
 
 from __future__ import annotations

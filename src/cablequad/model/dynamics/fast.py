@@ -15,7 +15,7 @@ which is a symmetric positive-definite *tridiagonal* system for the tensions (th
 
 It is solved by the Thomas algorithm in O(n); then ``ddq_i = (a_i - a_{i-1}) / l_i`` and
 ``domega_i = q_i x ddq_i`` (tangent, since ``q_i . domega_i = 0``). This is the same motion as ``eqn:ELwm``
-(tests compare it with :mod:`cablequad.dynamics.reference` at random states), obtained without forming the
+(tests compare it with :mod:`cablequad.model.dynamics.reference` at random states), obtained without forming the
 paper's dense (3n+3)-square matrix.
 
 The attitude obeys ``eqn:Wdot``: ``J dOmega/dt + Omega x J Omega = M + Delta_R``.
@@ -157,7 +157,7 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
 
 @njit(cache=True)
 def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
-    """Forward-mode (tangent) derivative of :func:`~cablequad.dynamics.fast.accelerations_ws` with ``M = 0``.
+    """Forward-mode (tangent) derivative of :func:`~cablequad.model.dynamics.fast.accelerations_ws` with ``M = 0``.
 
     The tangent direction is the motion's own: ``dq_i/dt = omega_i x q_i``, ``domega_i/dt = acc[6 + 3 i:]`` (the
     accelerations at ``y`` under ``Fth``) and ``dFth/dt = dF`` (a 3-tuple). Writes the derivative of the

@@ -12,13 +12,13 @@ import time
 import numpy as np
 from numba import njit
 
-from .control import OpenLoop, compile_controller
-from .control.compiled import control_law
-from .control.kinds import DIAG_SIZE, GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, OPEN_LOOP, ROTOR_INPUT
-from .dynamics.fast import accelerations_into, pack_params
+from ..control import OpenLoop, compile_controller
+from ..control.compiled import control_law
+from ..control.kinds import DIAG_SIZE, GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, OPEN_LOOP, ROTOR_INPUT
+from ..model.dynamics.fast import accelerations_into, pack_params
+from ..model.params import Params
+from ..model.state import LINKS_START, State
 from .integrators import input_power, make_workspace, rkmk4_step
-from .params import Params
-from .state import LINKS_START, State
 from .trajectory import TerminationReason, Trajectory
 
 NONFINITE = 1  # status code of the compiled loop: NaN/inf in the state
@@ -303,7 +303,7 @@ def simulate_open_loop(params: Params, initial: State, thrust: float, moment, du
 
 
 def simulate(scenario, progress: bool = False) -> Trajectory:
-    """Run a validated :class:`~cablequad.scenario.Scenario` (see :func:`cablequad.load_scenario`)."""
+    """Run a validated :class:`~cablequad.scenario.schema.Scenario` (see :func:`cablequad.load_scenario`)."""
     sim = scenario.simulation
     return run(scenario.params, scenario.initial, scenario.controller, duration=sim.duration, step=sim.step,
                output_interval=sim.output_interval, integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol,

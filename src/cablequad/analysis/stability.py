@@ -34,8 +34,8 @@ import math
 
 import numpy as np
 
+from ..control.geometric import Geometric, LinearSimplified, attitude_gains, lyapunov_weight_matrix, translational_gains
 from ..errors import CablequadInputError
-from .geometric import Geometric, LinearSimplified, attitude_gains, lyapunov_weight_matrix, translational_gains
 
 ANALYZABLE_KINDS = ("geometric", "linear_simplified")
 
@@ -145,7 +145,7 @@ def W_feasibility(lambda_min_Q: float, c3: float, K_max: float, B1: float, sigma
 # ------------------------------------------------------------------------------------------------------------
 def _measure_run(scenario) -> dict:
     """Simulate the scenario and measure ``max |Omega_c|`` and ``max Psi`` over its recorded samples."""
-    from ..simulation import simulate
+    from ..simulation.loop import simulate
 
     traj = simulate(scenario)
     d = traj.diagnostics
@@ -188,7 +188,7 @@ def analyze(scenario, omega_c_max: float | None = None) -> dict:
     """Linear facts and the checkable sufficient conditions of Prop. 3 for ``scenario`` (JSON-ready dict).
 
     Args:
-        scenario: a validated :class:`~cablequad.scenario.Scenario` whose controller is ``geometric`` or
+        scenario: a validated :class:`~cablequad.scenario.schema.Scenario` whose controller is ``geometric`` or
             ``linear_simplified``.
         omega_c_max: a bound on ``|Omega_c|`` (rad/s) for ``B_2``; ``None`` measures it along a simulation of the
             scenario itself (full geometric controller only).
@@ -198,8 +198,9 @@ def analyze(scenario, omega_c_max: float | None = None) -> dict:
     ``conditions`` (see the module docstring), ``simulation`` (what the measuring run did, or ``None``) and a few
     descriptive keys. Raises :class:`CablequadInputError` for another controller kind or a bad ``omega_c_max``.
     """
-    from .. import linear
-
+    from ..control import design
+    from ..model.linearization import linearize
+    from .controllability import pbh_margin
     cfg = scenario.controller
     kind = getattr(cfg, "kind", None)
     if kind not in ANALYZABLE_KINDS or not isinstance(cfg, (Geometric, LinearSimplified)):
@@ -212,13 +213,13 @@ def analyze(scenario, omega_c_max: float | None = None) -> dict:
     full = kind == "geometric"
 
     # ---- Sec. 3.3: the linear model, controllability, the closed loop and P -----------------------------------
-    model = linear.linearize(params)
-    margin = linear.pbh_margin(model.A_ol, model.B_ol)
+    model = linearize(params)
+    margin = pbh_margin(model.A_ol, model.B_ol)
     try:
         Kx, Kxd = translational_gains(cfg, params)
     except ValueError as exc:  # LQR without a stabilising solution
         raise CablequadInputError(f"scenario.controller.gains: {exc}") from None
-    A = linear.closed_loop(model, Kx, Kxd)
+    A = design.closed_loop(model, Kx, Kxd)
     lam = np.linalg.eigvals(A)
     lam = lam[np.lexsort((-lam.imag, -lam.real))]
     abscissa = float(lam.real.max())
@@ -227,7 +228,7 @@ def analyze(scenario, omega_c_max: float | None = None) -> dict:
     cert = None
     if hurwitz:
         try:
-            cert = linear.lyapunov(model, Kx, Kxd, Q=Q)
+            cert = design.lyapunov(model, Kx, Kxd, Q=Q)
         except ValueError:  # Hurwitz to the tolerance above, but no positive-definite P in floating point
             cert = None
     kR, kW = attitude_gains(cfg, params, Kx)

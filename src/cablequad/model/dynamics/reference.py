@@ -1,6 +1,6 @@
 """Dense reference evaluation of Prop. 1: the paper's coupled rows ``eqn:ELwm`` solved as one linear system.
 
-Kept readable rather than fast (NumPy, O(n^3)); it is the referee for :mod:`cablequad.dynamics.fast`.
+Kept readable rather than fast (NumPy, O(n^3)); it is the referee for :mod:`cablequad.model.dynamics.fast`.
 """
 
 from __future__ import annotations

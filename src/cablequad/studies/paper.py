@@ -13,10 +13,11 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from . import __version__, metrics
-from .io import write_json, write_trajectory
-from .scenario import Scenario, load_scenario
-from .simulation import simulate
+from .. import __version__
+from ..analysis import metrics
+from ..scenario.schema import Scenario, load_scenario
+from ..simulation.io import write_json, write_trajectory
+from ..simulation.loop import simulate
 
 #: The paper's snapshot times (Fig. 4), s.
 SNAPSHOT_TIMES = (0.0, 0.2, 0.35, 0.40, 0.42, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9, 1.3, 1.5, 2.0, 10.0)
@@ -78,9 +79,8 @@ def reproduce(out_dir="paper-results", scenario_path=None, duration: float | Non
     ``duration`` (s) shortens the runs (for a quick look or tests); the figures, snapshots (those within the
     horizon) and viewer are made all the same.
     """
-    from .viz import animation as anim
-    from .viz import plots, snapshots, viewer
-
+    from ..viz import animation as anim
+    from ..viz import plots, snapshots, viewer
     scenario_path = Path(scenario_path) if scenario_path else paper_scenario_path()
     base = load_scenario(scenario_path)
     if duration is not None:

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .control.kinds import DIAG_LAYOUT, DIAG_SIZE
-from .params import Params
-from .state import State
+from ..control.kinds import DIAG_LAYOUT, DIAG_SIZE
+from ..model.params import Params
+from ..model.state import State
 
 
 class TerminationReason(str, enum.Enum):
@@ -91,7 +91,7 @@ class Trajectory:
         return d
 
     def save_npz(self, path) -> None:
-        """Write the simulate file format (see :func:`cablequad.io.write_trajectory`)."""
+        """Write the simulate file format (see :func:`cablequad.simulation.io.write_trajectory`)."""
         from .io import write_trajectory
         write_trajectory(self, Path(path), "npz")
 

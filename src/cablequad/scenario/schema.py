@@ -29,7 +29,7 @@ The tables and keys (``*`` = required; every other key has the default shown)::
                          integrator         "rkmk4" (fixed-step Lie-group RK4) or "dop853" (reference)   "rkmk4"
                          rtol, atol         tolerances of "dop853" (unused by "rkmk4")         1e-12, 1e-12
     [montecarlo]         parameters, convergence: distributions for ``cablequad montecarlo``; ignored by a single
-                         run (schema and checks in cablequad.campaigns)
+                         run (schema and checks in cablequad.studies.campaigns)
 
 Whole tables may be left out except ``[vehicle]``, ``[cable]`` and ``[simulation]``; without ``[initial]`` the
 run starts at the hanging equilibrium, without ``[controller]`` in open loop at hover thrust. When a
@@ -63,12 +63,12 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
 
-from .control import ControllerConfig, Geometric, GeometricPID, LinearSimplified, OpenLoop
-from .errors import ScenarioError
-from .geometry import is_rotation
-from .linear import PAPER_KOMEGA, PAPER_KQ
-from .params import Params
-from .state import State
+from ..control import ControllerConfig, Geometric, GeometricPID, LinearSimplified, OpenLoop
+from ..control.design import PAPER_KOMEGA, PAPER_KQ
+from ..errors import ScenarioError
+from ..model.geometry import is_rotation
+from ..model.params import Params
+from ..model.state import State
 
 # ---- tolerances -------------------------------------------------------------------------------------------------
 # ||q_i| - 1| allowed for a link direction: 12-digit decimals of a unit vector are unit to ~1e-12, so this accepts
@@ -473,7 +473,7 @@ class SimulationModel(_Table):
 
 
 class MonteCarloModel(_Table):
-    """``[montecarlo]``: read only by ``cablequad montecarlo`` (:mod:`cablequad.campaigns` validates the
+    """``[montecarlo]``: read only by ``cablequad montecarlo`` (:mod:`cablequad.studies.campaigns` validates the
     distributions and the convergence criterion); a single run ignores it."""
 
     parameters: dict[str, dict[str, Any]] = Field(default_factory=dict)

@@ -17,7 +17,7 @@ The step also integrates the work ``W`` done on the system by the inputs and dis
 ``dW/dt = (Fth + Delta_x) . v + (M + Delta_R) . Omega``, with the same tableau; ``E(t) - E(0) - W(t)`` then measures
 the integrator's energy error whatever the inputs (``eqn:estef``).
 
-Flat layouts: the state ``y`` as in :mod:`cablequad.state`; the algebra vector (increments and stage slopes)
+Flat layouts: the state ``y`` as in :mod:`cablequad.model.state`; the algebra vector (increments and stage slopes)
 ``[x (3) | v (3) | theta (3) | Omega (3) | phi (3n) | omega (3n) | z (nz) | W (1)]``.
 """
 
@@ -26,11 +26,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .control.compiled import control_law
-from .control.kinds import DIAG_SIZE
-from .dynamics.fast import P_DR, P_DX, accelerations_ws
-from .geometry import _dexpinv_coefficient, _rodrigues_coefficients, reorthonormalize_flat
-from .state import LINKS_START
+from ..control.compiled import control_law
+from ..control.kinds import DIAG_SIZE
+from ..model.dynamics.fast import P_DR, P_DX, accelerations_ws
+from ..model.geometry import _dexpinv_coefficient, _rodrigues_coefficients, reorthonormalize_flat
+from ..model.state import LINKS_START
 
 
 def algebra_size(n: int, nz: int) -> int:

@@ -1,0 +1,1 @@
+"""Simulation: the Lie-group integrator, the loop, trajectories and their files."""

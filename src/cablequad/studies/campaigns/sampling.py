@@ -1,0 +1,92 @@
+"""Drawing the samples of a campaign, reproducibly, and validating each before anything runs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import ScenarioError
+from .spec import SWING_KEY, CampaignError, MonteCarloSpec, ParameterSpec, _where
+
+
+# ---- drawing samples ---------------------------------------------------------------------------------------------
+def swing_overrides(n_links: int, angle_deg: float) -> dict:
+    """Overrides putting the whole cable straight at ``angle_deg`` from e3, rotated about e2, at rest."""
+    a = math.radians(angle_deg)
+    q = [math.sin(a), 0.0, math.cos(a)]
+    return {"initial.link_directions": [list(q) for _ in range(n_links)],
+            "initial.link_angular_velocities": [[0.0, 0.0, 0.0] for _ in range(n_links)]}
+
+
+def _draw(p: ParameterSpec, rng: np.random.Generator):
+    """One value of one parameter (a scalar, or a list of ``p.size``), plain Python."""
+    shape = None if p.size is None else (p.size,)
+    if p.dist == "uniform":
+        a = rng.uniform(p.args["low"], p.args["high"], size=shape)
+    elif p.dist == "normal":
+        a = rng.normal(p.args["mean"], p.args["std"], size=shape)
+        if "clip" in p.args:
+            a = np.clip(a, *p.args["clip"])
+    else:
+        values = p.args["values"]
+        conv = float if p.kind == "float64" else (lambda v: v)
+        if p.whole:
+            return [conv(x) for x in values[int(rng.integers(len(values)))]]
+        idx = rng.integers(len(values), size=shape)
+        return conv(values[int(idx)]) if p.size is None else [conv(values[i]) for i in idx]
+    return a.tolist() if p.size is not None else float(a)
+
+
+@dataclass(frozen=True)
+class Samples:
+    """The drawn samples: ``values[i]`` maps each column to sample ``i``'s value; ``overrides[i]`` is what
+    :meth:`~cablequad.scenario.schema.Scenario.with_overrides` receives for it."""
+
+    columns: list
+    values: list
+    overrides: list
+
+
+def draw_samples(spec: MonteCarloSpec, base, n: int, seed: int) -> Samples:
+    """Draw ``n`` samples: sample ``i`` from ``default_rng(SeedSequence(seed).spawn(n)[i])``, parameters in
+    table order, so that it depends only on ``seed`` and ``i`` (not on ``n``, the workers or the engine)."""
+    values, overrides = [], []
+    n_links = base.params.n
+    for child in np.random.SeedSequence(seed).spawn(n):
+        rng = np.random.default_rng(child)
+        row, ov = {}, {}
+        for p in spec.parameters:
+            v = _draw(p, rng)
+            row.update(zip(p.columns, [v] if p.size is None else v))
+            if p.key == SWING_KEY:
+                ov.update(swing_overrides(n_links, v))
+            else:
+                ov[p.key] = v
+        values.append(row)
+        overrides.append(ov)
+    return Samples(spec.columns, values, overrides)
+
+
+def _culprit(spec: MonteCarloSpec, err: ScenarioError) -> str:
+    where = err.field.removeprefix("scenario.")
+    for p in spec.parameters:
+        targets = ("initial.link_directions", "initial.link_angular_velocities") if p.key == SWING_KEY else (p.key,)
+        if any(where == t or where.startswith(t + "[") or where.startswith(t + ".") for t in targets):
+            return _where(p.key)
+    return "scenario.montecarlo.parameters"
+
+
+def validate_samples(spec: MonteCarloSpec, base, samples: Samples) -> None:
+    """Every sampled scenario through ``with_overrides``; the first invalid one is a :class:`CampaignError`."""
+    for i, ov in enumerate(samples.overrides):
+        try:
+            base.with_overrides(**ov)
+        except ScenarioError as e:
+            clip = " (give clip = [low, high] to keep a normal distribution in range)" \
+                if any(p.dist == "normal" and "clip" not in p.args for p in spec.parameters) else ""
+            raise CampaignError(f"{_culprit(spec, e)}: sample {i} gives an invalid scenario: {e}{clip}") from None
+
+

@@ -1,0 +1,81 @@
+"""Running and judging one sample, in a worker process.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .spec import OUTCOME_COLUMNS
+
+# ---- running one sample (in a worker) ----------------------------------------------------------------------------
+_BASE_CACHE: dict = {}
+
+
+def _base(raw: dict):
+    from ...scenario.schema import scenario_from_dict
+
+    key = repr(raw)
+    if key not in _BASE_CACHE:
+        _BASE_CACHE.clear()
+        _BASE_CACHE[key] = scenario_from_dict(raw)
+    return _BASE_CACHE[key]
+
+
+def evaluate(traj, x_desired, position_tolerance: float, deflection_tolerance_deg: float) -> dict:
+    """The outcome columns of one trajectory (see :data:`OUTCOME_COLUMNS`)."""
+    from ...analysis import metrics
+
+    nan = float("nan")
+    out = {"termination": traj.termination.value, "message": traj.message, "t_end_s": float(traj.t_end),
+           "wall_time_s": float(traj.wall_time)}
+    if len(traj) == 0:
+        out.update(converged=False, settling_time_s=nan, peak_link_deflection_deg=nan, peak_tilt_deg=nan,
+                   final_position_error_m=nan, final_e_q=nan, final_e_omega_rad_s=nan, final_Psi=nan,
+                   final_link_deflection_deg=nan)
+        return out
+    pos = metrics.position_error(traj, x_desired)
+    defl = metrics.deflection_deg(traj)
+    tilt = np.degrees(np.arccos(np.clip(traj.R[:, 2, 2], -1.0, 1.0)))
+    final = metrics.final_errors(traj, x_desired)
+    completed = traj.termination.value == "completed"
+    out.update(
+        converged=bool(completed and final["position_error_m"] <= position_tolerance
+                       and float(defl[-1].max()) <= deflection_tolerance_deg),
+        settling_time_s=metrics.settling_time(traj.t, pos, position_tolerance) if completed else nan,
+        peak_link_deflection_deg=float(defl.max()), peak_tilt_deg=float(tilt.max()),
+        final_position_error_m=final["position_error_m"], final_e_q=final["e_q"],
+        final_e_omega_rad_s=final["e_omega_rad_s"], final_Psi=final["Psi"],
+        final_link_deflection_deg=float(defl[-1].max()))
+    return out
+
+
+def run_sample(base, overrides: dict, position_tolerance: float, deflection_tolerance_deg: float) -> dict:
+    from ...simulation.loop import simulate
+
+    t0 = time.perf_counter()
+    try:
+        sc = base.with_overrides(**overrides)
+        traj = simulate(sc)
+        xd = traj.extra.get("x_desired", np.zeros(3))
+        out = evaluate(traj, xd, position_tolerance, deflection_tolerance_deg)
+    except Exception as e:  # one bad sample must not end a campaign: recorded, and counted in the summary
+        out = {c: float("nan") for c, t in OUTCOME_COLUMNS.items() if t == "float64"}
+        out.update(converged=False, termination="error", message=f"{type(e).__name__}: {e}")
+    out["wall_time_s"] = time.perf_counter() - t0
+    return out
+
+
+def run_chunk(base_raw: dict, tolerances: tuple, items: list) -> list:
+    """Run ``items`` = ``[(index, overrides), ...]``; returns ``[(index, outcome), ...]``."""
+    base = _base(base_raw)
+    return [(i, run_sample(base, ov, *tolerances)) for i, ov in items]
+
+
+def _ignore_sigint():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
+
+

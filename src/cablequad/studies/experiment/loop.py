@@ -1,0 +1,167 @@
+"""The closed loop of the experiment: sensors, estimator and control at their rates around the RKMK4 plant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...control import compile_controller
+from ...control import geometric as _geo
+from ...control import geometric_pid as _pid
+from ...control.compiled import control_law
+from ...control.kinds import DIAG_SIZE, GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, ROTOR_INPUT
+from ...model.dynamics.fast import pack_params
+from ...model.state import LINKS_START
+from ...simulation.integrators import make_workspace
+from ...simulation.loop import steps_for
+from ...simulation.trajectory import TerminationReason, Trajectory
+from ...vehicle.estimators import MocapEstimator
+from ...vehicle.rotors import set_command
+from ...vehicle.sensors import IMU, MotionCapture
+from .config import ExperimentConfig
+
+
+@dataclass
+class ExperimentRun:
+    """One case: the true ``trajectory`` (samples at the control ticks; ``f, M, u`` are the produced wrench,
+    ``z`` the controller's integral states, ``diag`` its diagnostics, ``extra['x_desired']`` (N, 3)) and the
+    ``estimates`` the controller saw (``t, x, v, q, omega, R, Omega``) with the rotor commands ``T_cmd`` (N, 4)."""
+
+    name: str
+    trajectory: Trajectory
+    estimates: dict
+    mocap_times: np.ndarray  # measurement time stamps of the samples that were delivered
+    mocap_delivered: np.ndarray  # when each was delivered
+
+    def metrics(self, threshold_deg: float = 3.0) -> dict:
+        from .metrics import case_metrics
+
+        return case_metrics(self, threshold_deg)
+
+
+def _xd_offset(kind: int) -> int:
+    if kind == GEOMETRIC_PID:
+        return _pid.H_XD
+    if kind in (GEOMETRIC, LINEAR_SIMPLIFIED):
+        return _geo.H_XD
+    raise ValueError(f"controller kind {kind} has no position set point")
+
+
+def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed: int | None = None
+                   ) -> ExperimentRun:
+    """Run the closed loop of the module docstring with ``controller`` (a GeometricPID or Geometric config)."""
+    params = config.params  # the controllers' design model: one link
+    if params.n != 1:
+        raise ValueError("the design model of the experiment has one link (n = 1)")
+    plant = config.plant_params()
+    seed = config.seed if seed is None else seed
+    rng = np.random.default_rng(seed)
+    h = 1.0 / config.integrator_rate_hz
+    every = int(round(config.integrator_rate_hz / config.control_rate_hz))
+    if every < 1 or abs(every * h * config.control_rate_hz - 1.0) > 1e-9:
+        raise ValueError("the control period must be a multiple of the integrator step")
+    n_ticks = int(round(config.duration * config.control_rate_hz))
+    K = n_ticks * every
+    dt = every * h
+    mocap = MotionCapture(**dataclasses.asdict(config.mocap), h=h, rng=rng)
+    imu = IMU(**dataclasses.asdict(config.imu), h=h, rng=rng)
+    if mocap.every % every or imu.every % every:
+        raise ValueError("mocap and IMU sample periods must be multiples of the control period")
+    est = MocapEstimator(config.mocap.noise_std, config.estimator.accel_psd, config.estimator.link_accel_psd)
+    controller = dataclasses.replace(controller, rate=None, position_desired=np.asarray(config.manoeuvre.hover,
+                                                                                       float))
+    ctrl = compile_controller(controller, params)
+    ccp = ctrl.cp.copy()
+    ixd = _xd_offset(ctrl.kind)
+    rotors = config.rotors
+    rcp = rotors.make_cp(np.full(4, plant.hover_thrust / 4.0), t_0=0.0)
+    P = pack_params(plant)
+    P_design = pack_params(params)
+    n = plant.n
+    lengths = plant.link_lengths
+    y = config.initial_state().pack()
+    z = np.array(ctrl.z0, float)
+    zdot = np.zeros(max(ctrl.nz, 1))
+    Fth, M = np.empty(3), np.empty(3)
+    cdiag = np.full(DIAG_SIZE, np.nan)
+    cws = ctrl.scratch()
+    N = n_ticks + 1
+    out_y = np.full((N, LINKS_START + 6 * n), np.nan)
+    out_z = np.zeros((N, ctrl.nz))
+    out_w, out_f, out_u, out_M = np.full(N, np.nan), np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3))
+    out_d = np.full((N, DIAG_SIZE), np.nan)
+    E = {k: np.full((N, 3), np.nan) for k in ("x", "v", "q", "omega", "Omega")}
+    E["R"] = np.full((N, 3, 3), np.nan)
+    E["T_cmd"] = np.full((N, 4), np.nan)
+    xd_hist = np.zeros((N, 3))
+    ws = make_workspace(n, 0, 0)
+    plant_steps = steps_for(ROTOR_INPUT)
+    outs = (out_y, out_z, out_w, out_f, out_u, out_M, out_d)
+    work = np.zeros(1)
+    hold, hold_diag = np.zeros(7), np.full(DIAG_SIZE, np.nan)
+    z_plant = np.zeros(0)
+    mt, md = [], []
+
+    def payload(yv):
+        return yv[0:3] + lengths @ yv[LINKS_START:LINKS_START + 3 * n].reshape(n, 3)
+
+    # Initialise the Vicon thread from one sample at t = 0 (it was tracking before the release).
+    est.update(type("S", (), {"t": 0.0, "x": y[0:3] + rng.normal(0, config.mocap.noise_std, 3),
+                              "payload": payload(y) + rng.normal(0, config.mocap.noise_std, 3)})())
+    reason, message, count, t_end = TerminationReason.COMPLETED, "", N, config.duration
+    for tick in range(N):
+        k = tick * every
+        t = k * h
+        mocap.observe(k, y[0:3], payload(y))
+        for s in mocap.deliver(k):
+            est.update(s)
+            mt.append(s.t)
+            md.append(s.t_delivered)
+        imu.observe(k, y[6:15].reshape(3, 3), y[15:18])
+        xd = config.manoeuvre.x_desired(t)
+        ccp[ixd:ixd + 3] = xd
+        xd_hist[tick] = xd
+        xh, vh, qh, wh = est.estimate(t)
+        Rh, Oh = imu.last.R, imu.last.gyro
+        ye = np.concatenate([xh, vh, Rh.ravel(), Oh, qh, wh])
+        status, f = control_law(ctrl.kind, ccp, t, ye, z, P_design, 1, zdot, Fth, M, cdiag, cws)
+        if status != 0:
+            why = ctrl.status_messages.get(int(status), f"control law status {status}")
+            reason, message, count, t_end = TerminationReason.CONTROLLER_DOMAIN, f"{why} at t = {t:.6g} s", tick, t
+            break
+        for j in range(ctrl.nz):
+            z[j] += dt * zdot[j]
+        T_cmd = rotors.command(f, M)
+        set_command(rcp, T_cmd, t)
+        for key, val in (("x", xh), ("v", vh), ("q", qh), ("omega", wh), ("Omega", Oh), ("R", Rh),
+                         ("T_cmd", T_cmd)):
+            E[key][tick] = val
+        k1 = min(k + every, K)
+        status, k_stop = plant_steps(k, k1, K, h, y, z_plant, work, P, n, rcp, 0, every, hold, hold_diag, ws, outs)
+        out_z[tick] = z
+        out_d[tick] = cdiag
+        if status != 0:
+            reason, message = TerminationReason.NONFINITE_STATE, f"non-finite state at t = {k_stop * h:.6g} s"
+            count, t_end = tick + 1, k_stop * h
+            break
+    Y = out_y[:count]
+    traj = Trajectory(
+        t=np.arange(count) * dt, x=Y[:, 0:3].copy(), v=Y[:, 3:6].copy(), R=Y[:, 6:15].reshape(-1, 3, 3).copy(),
+        Omega=Y[:, 15:18].copy(), q=Y[:, LINKS_START:LINKS_START + 3 * n].reshape(-1, n, 3).copy(),
+        omega=Y[:, LINKS_START + 3 * n:].reshape(-1, n, 3).copy(), f=out_f[:count].copy(), M=out_M[:count].copy(),
+        u=out_u[:count].copy(), z=out_z[:count].copy(), work=out_w[:count].copy(), diag=out_d[:count].copy(),
+        termination=reason, message=message, t_end=t_end, params=plant,
+        extra={"x_desired": xd_hist[:count].copy()})
+    estimates = {k: v[:count].copy() for k, v in E.items()}
+    estimates["t"] = traj.t.copy()
+    return ExperimentRun(name=name, trajectory=traj, estimates=estimates, mocap_times=np.array(mt),
+                         mocap_delivered=np.array(md))
+
+def run_cases(config: ExperimentConfig, seed: int | None = None) -> dict:
+    """Both cases with the same manoeuvre and the same sensor seed: ``{"case_I": run, "case_II": run}``."""
+    return {"case_I": run_experiment(config, config.case_I, "case_I", seed),
+            "case_II": run_experiment(config, config.case_II, "case_II", seed)}
+

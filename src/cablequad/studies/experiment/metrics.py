@@ -1,0 +1,65 @@
+"""What the experiment reports of a case: the cable's deflection, settling, RMS, and the summary of both.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...analysis import metrics
+from ...model.dynamics.energy import mass_positions
+from .config import ExperimentConfig
+from .loop import ExperimentRun
+
+
+def cable_direction(tr) -> np.ndarray:
+    """Unit vector from the quadrotor to the payload, (N, 3): q_1 for one link, the chord of a flexible cable
+    (what the motion capture gives the controller)."""
+    d = mass_positions(tr, tr.params)[:, -1] - tr.x
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def cable_deflection_deg(tr) -> np.ndarray:
+    """Angle of the quadrotor-to-payload direction from the vertical e3 (deg), (N,)."""
+    return np.degrees(np.arccos(np.clip(cable_direction(tr)[:, 2], -1.0, 1.0)))
+
+
+def case_metrics(run: ExperimentRun, threshold_deg: float = 3.0) -> dict:
+    tr = run.trajectory
+    defl = cable_deflection_deg(tr)
+    xd = tr.extra["x_desired"]
+    perr = np.linalg.norm(tr.x - xd, axis=1)
+    e = run.estimates
+    settle = metrics.settling_time(tr.t, defl, threshold_deg)
+    return {
+        "termination": tr.termination.value,
+        "message": tr.message,
+        "rms_deflection_deg": float(np.sqrt(np.mean(defl ** 2))),
+        "max_deflection_deg": float(np.max(defl)),
+        "rms_position_error_m": float(np.sqrt(np.mean(perr ** 2))),
+        "final_position_error_m": float(perr[-1]),
+        "swing_settling_time_s": None if np.isnan(settle) else settle,  # None: still swinging at the end
+        "max_rotor_command_N": float(np.nanmax(e["T_cmd"])),
+        "min_rotor_command_N": float(np.nanmin(e["T_cmd"])),
+        "rms_velocity_estimate_error_m_s": float(np.sqrt(np.nanmean(np.sum((e["v"] - tr.v) ** 2, axis=1)))),
+        "rms_link_direction_estimate_error_deg": float(np.degrees(np.sqrt(np.nanmean(
+            np.arccos(np.clip(np.sum(e["q"] * cable_direction(tr), axis=1), -1, 1)) ** 2)))),
+    }
+
+def summary(config: ExperimentConfig, runs: dict) -> dict:
+    m = {name: r.metrics(config.settle_threshold_deg) for name, r in runs.items()}
+    out = {
+        "control_rate_hz": config.control_rate_hz,
+        "mocap_rate_hz": config.mocap.rate_hz,
+        "imu_rate_hz": config.imu.rate_hz,
+        "integrator_step_s": 1.0 / config.integrator_rate_hz,
+        "duration_s": config.duration,
+        "seed": config.seed,
+        "initial_swing_deg": config.manoeuvre.initial_swing_deg,
+        "x_desired_steps": [[t, list(p)] for t, p in config.manoeuvre.steps],
+        "swing_settling_threshold_deg": config.settle_threshold_deg,
+        **m,
+    }
+    if "case_I" in m and "case_II" in m:
+        out["rms_deflection_ratio_II_over_I"] = m["case_II"]["rms_deflection_deg"] / m["case_I"]["rms_deflection_deg"]
+    return out
+
