@@ -1,4 +1,4 @@
-"""Read-only NumPy arrays for the frozen dataclasses (parameters, states, configurations)."""
+"""Internal: read-only NumPy arrays for the frozen dataclasses (parameters, states, configurations)."""
 
 from __future__ import annotations
 
