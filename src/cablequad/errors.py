@@ -13,16 +13,32 @@ from __future__ import annotations
 
 
 class CablequadInputError(Exception):
-    """Bad user input; ``str(e)`` is the complete one-line message (without the ``cablequad: `` prefix)."""
+    """Bad user input; ``str(e)`` is the complete one-line message (without the ``cablequad: `` prefix).
+
+    Attributes
+    ----------
+    args : tuple
+        ``(message,)``, the message one line ``<where>: <what is wrong>``.
+    """
 
 
 class ScenarioError(CablequadInputError):
     """A scenario that cannot be read or does not validate.
 
-    Attributes:
-        field: where the problem is: ``scenario`` for the file as a whole, otherwise the dotted path of the
-            field from ``scenario`` with list indices in brackets, e.g. ``scenario.initial.link_directions[0]``.
-        reason: what is wrong, e.g. ``must be > 0, got -0.1``.
+    Parameters
+    ----------
+    field : str
+        Where the problem is: ``scenario`` for the file as a whole, otherwise the dotted path of the field from
+        ``scenario`` with list indices in brackets, e.g. ``scenario.initial.link_directions[0]``.
+    reason : str
+        What is wrong, e.g. ``must be > 0, got -0.1``; line breaks are joined into one line.
+
+    Attributes
+    ----------
+    field : str
+        As given.
+    reason : str
+        The one-line reason.
     """
 
     def __init__(self, field: str, reason: str):

@@ -17,6 +17,20 @@ def kalman_rank(A, B, tol=None) -> int:
     Kept to document its failure: for the paper's n = 5 example the singular values of that matrix run from
     ~2e38 down to ~1e5 (powers of link frequencies up to 35 rad/s), beyond what double precision resolves, and the
     numerical rank is 12 of 26 although the pair is controllable (see :func:`pbh_margin`).
+
+    Parameters
+    ----------
+    A : array_like, shape (N, N)
+        State matrix (e.g. ``A_ol`` of :func:`cablequad.model.linearize`, ``eqn:Lin``).
+    B : array_like, shape (N, m)
+        Input matrix (e.g. ``B_ol``).
+    tol : float, optional
+        Singular-value tolerance of ``numpy.linalg.matrix_rank``; ``None`` is NumPy's default.
+
+    Returns
+    -------
+    int
+        The numerical rank of the Kalman controllability matrix.
     """
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
     blocks = [B]
@@ -65,12 +79,24 @@ def pbh_margin(A, B) -> float:
     every cluster of nearly equal eigenvalues (so that a defective eigenvalue, e.g. the double integrators of the
     quadrotor position, is tested at an accurate point). By Popov-Belevitch-Hautus the pair is controllable iff
     this is nonzero; an uncontrollable mode gives a ratio at round-off level (~1e-15).
+
+    Parameters
+    ----------
+    A : array_like, shape (N, N)
+        State matrix (e.g. ``A_ol`` of :func:`cablequad.model.linearize`, ``eqn:Lin``).
+    B : array_like, shape (N, m)
+        Input matrix (e.g. ``B_ol``).
+
+    Returns
+    -------
+    float
+        The smallest ratio over the test points, in [0, 1]; round-off level (~1e-15) for an uncontrollable pair.
     """
     A, B = _balance(np.asarray(A, dtype=float), np.asarray(B, dtype=float))
     N = A.shape[0]
     lams = np.linalg.eigvals(A)
     # 1e-5 |A| groups the spread of Jordan blocks up to size 3 (eps^(1/3) ~ 6e-6) and nothing else here.
-    points = list(lams) + _eigenvalue_cluster_means(lams, 1e-5 * max(1.0, np.linalg.norm(A, 2)))
+    points = list(lams) + _eigenvalue_cluster_means(lams, 1e-5 * max(1.0, float(np.linalg.norm(A, 2))))
     # A and B are real: the ratio at conj(lambda) equals the one at lambda, so test the upper half-plane only.
     points = [lam for lam in points if lam.imag >= 0.0]
     worst = np.inf
@@ -93,6 +119,20 @@ def is_controllable(A, B, rtol: float = 1e-10) -> bool:
     lengths 0.05-0.5 m gives 1e-11 to 1e-15 depending on the draw) and no double-precision test can tell it
     from an uncontrollable one,
     although such a chain is controllable in exact arithmetic.
+
+    Parameters
+    ----------
+    A : array_like, shape (N, N)
+        State matrix (e.g. ``A_ol`` of :func:`cablequad.model.linearize`, ``eqn:Lin``).
+    B : array_like, shape (N, m)
+        Input matrix (e.g. ``B_ol``).
+    rtol : float, optional
+        Threshold on :func:`pbh_margin` (dimensionless); see above for the default.
+
+    Returns
+    -------
+    bool
+        Whether the margin exceeds ``rtol``.
     """
     return pbh_margin(A, B) > rtol
 
@@ -105,6 +145,20 @@ def controllable_dimension(A, B, rtol: float = 1e-9) -> int:
     formed, so it is backward stable (unlike :func:`kalman_rank`). It measures *structural* reach, one coupling
     at a time: it can report full dimension while :func:`pbh_margin` is at round-off (a localised mode, see
     :func:`is_controllable`), so use the PBH margin to judge how controllable a pair is.
+
+    Parameters
+    ----------
+    A : array_like, shape (N, N)
+        State matrix (e.g. ``A_ol`` of :func:`cablequad.model.linearize`, ``eqn:Lin``).
+    B : array_like, shape (N, m)
+        Input matrix (e.g. ``B_ol``).
+    rtol : float, optional
+        Relative singular-value threshold of each staircase step (dimensionless).
+
+    Returns
+    -------
+    int
+        The dimension of the controllable subspace, between 0 and N.
     """
     A, B = _balance(np.asarray(A, dtype=float), np.asarray(B, dtype=float))
     N = A.shape[0]

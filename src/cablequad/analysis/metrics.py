@@ -13,27 +13,92 @@ E3 = np.array([0.0, 0.0, 1.0])
 
 
 def link_direction_error(traj) -> np.ndarray:
-    """``e_q(t) = sum_i |q_i - e3|`` (dimensionless), shape (N,)."""
+    """``e_q(t) = sum_i |q_i - e3|`` (dimensionless), shape (N,).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
+        (e3 down).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        ``e_q`` at each sample.
+    """
     return np.sum(np.linalg.norm(traj.q - E3, axis=-1), axis=-1)
 
 
 def link_rate_error(traj) -> np.ndarray:
-    """``e_omega(t) = sum_i |omega_i|`` (rad/s), shape (N,)."""
+    """``e_omega(t) = sum_i |omega_i|`` (rad/s), shape (N,).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
+        (e3 down).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        ``e_omega`` at each sample, rad/s.
+    """
     return np.sum(np.linalg.norm(traj.omega, axis=-1), axis=-1)
 
 
 def deflection_deg(traj) -> np.ndarray:
-    """Angle of each link from the vertical e3 (deg), shape (N, n)."""
+    """Angle of each link from the vertical e3 (deg), shape (N, n).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
+        (e3 down).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, n)
+        ``arccos(q_i . e3)`` of each link at each sample, deg.
+    """
     return np.degrees(np.arccos(np.clip(traj.q[..., 2], -1.0, 1.0)))
 
 
 def position_error(traj, x_desired) -> np.ndarray:
-    """``|x - x_d|`` (m), shape (N,)."""
+    """``|x - x_d|`` (m), shape (N,).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
+        (e3 down).
+    x_desired : array_like, shape (3,)
+        Desired quadrotor position ``x_d``, m, inertial frame.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        The distance at each sample, m.
+    """
     return np.linalg.norm(traj.x - np.asarray(x_desired, dtype=float), axis=-1)
 
 
 def settling_time(t, signal, threshold: float) -> float:
-    """First time after which ``|signal| <= threshold`` for good (s); ``nan`` if it never settles."""
+    """First time after which ``|signal| <= threshold`` for good (s); ``nan`` if it never settles.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times, s, increasing.
+    signal : array_like, shape (N,)
+        The signal sampled at ``t`` (any unit).
+    threshold : float
+        The band ``|signal| <= threshold``, in the signal's unit.
+
+    Returns
+    -------
+    float
+        The settling time, s (``t[0]`` when the signal is inside the band throughout), or ``nan``.
+    """
     outside = np.nonzero(np.abs(np.asarray(signal)) > threshold)[0]
     if outside.size == 0:
         return float(t[0])
@@ -43,7 +108,22 @@ def settling_time(t, signal, threshold: float) -> float:
 
 
 def final_errors(traj, x_desired) -> dict:
-    """Errors at the last sample: ``|x - x_d|`` (m), ``e_q``, ``e_omega`` (rad/s), ``Psi``."""
+    """Errors at the last sample: ``|x - x_d|`` (m), ``e_q``, ``e_omega`` (rad/s), ``Psi``.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
+        (e3 down).
+    x_desired : array_like, shape (3,)
+        Desired quadrotor position ``x_d``, m, inertial frame.
+
+    Returns
+    -------
+    dict
+        ``position_error_m`` (m), ``e_q`` (dimensionless), ``e_omega_rad_s`` (rad/s) and ``Psi`` (the attitude error
+        function of Sec. 4.1, dimensionless), all floats.
+    """
     return {
         "position_error_m": float(position_error(traj, x_desired)[-1]),
         "e_q": float(link_direction_error(traj)[-1]),

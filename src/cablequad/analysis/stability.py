@@ -187,16 +187,27 @@ def _cond(name, holds, value, bound, meaning, **details):
 def analyze(scenario, omega_c_max: float | None = None) -> dict:
     """Linear facts and the checkable sufficient conditions of Prop. 3 for ``scenario`` (JSON-ready dict).
 
-    Args:
-        scenario: a validated :class:`~cablequad.scenario.schema.Scenario` whose controller is ``geometric`` or
-            ``linear_simplified``.
-        omega_c_max: a bound on ``|Omega_c|`` (rad/s) for ``B_2``; ``None`` measures it along a simulation of the
-            scenario itself (full geometric controller only).
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated :class:`~cablequad.scenario.Scenario` whose controller is ``geometric`` or
+        ``linear_simplified``.
+    omega_c_max : float, optional
+        A bound on ``|Omega_c|`` (rad/s, body frame) for ``B_2``; ``None`` measures it along a simulation of the
+        scenario itself (full geometric controller only).
 
-    Keys: ``controllable``, ``pbh_margin``, ``spectral_abscissa`` (1/s), ``closed_loop_eigenvalues`` (``[re, im]``
-    pairs, largest real part first), ``lyapunov_P_condition`` (``None`` when ``A`` is not Hurwitz), ``gains``,
-    ``conditions`` (see the module docstring), ``simulation`` (what the measuring run did, or ``None``) and a few
-    descriptive keys. Raises :class:`CablequadInputError` for another controller kind or a bad ``omega_c_max``.
+    Returns
+    -------
+    dict
+        Keys ``controllable``, ``pbh_margin``, ``spectral_abscissa`` (1/s), ``closed_loop_eigenvalues``
+        (``[re, im]`` pairs, 1/s, largest real part first), ``lyapunov_P_condition`` (``None`` when ``A`` is not
+        Hurwitz), ``gains``, ``conditions`` (see the module docstring), ``simulation`` (what the measuring run
+        did, or why there was none) and a few descriptive keys.
+
+    Raises
+    ------
+    CablequadInputError
+        For a controller kind other than :data:`ANALYZABLE_KINDS` or a bad ``omega_c_max``.
     """
     from ..control import design
     from ..model.linearization import linearize
@@ -392,7 +403,20 @@ def _fmt(v) -> str:
 
 
 def format_report(report: dict, eigenvalues_shown: int = 6) -> str:
-    """A readable table of ``report`` (from :func:`analyze`): the conditions, then the eigenvalue summary."""
+    """A readable table of ``report`` (from :func:`analyze`): the conditions, then the eigenvalue summary.
+
+    Parameters
+    ----------
+    report : dict
+        What :func:`analyze` returned.
+    eigenvalues_shown : int, optional
+        How many distinct closed-loop eigenvalues (largest real parts first) to list.
+
+    Returns
+    -------
+    str
+        The report as lines of text (what ``cablequad analyze`` prints).
+    """
     lines = [f"cablequad analyze: {report['scenario_file'] or '(scenario)'}  controller {report['controller_kind']}, "
              f"n = {report['n_links']}, gains {report['gains']['source']}"
              + (f" ({report['gains']['structure']})" if report["gains"]["structure"] else ""), ""]

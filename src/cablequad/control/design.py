@@ -52,6 +52,31 @@ def paper_gains(params: Params, k_x=PAPER_KX, k_v=PAPER_KV, k_q=PAPER_KQ, k_omeg
       ``-k_qi hat(e3)(e3 x q_i) - k_wi hat(e3) domega_i``. With the paper's numbers this closed loop is Hurwitz.
 
     ``k_q`` and ``k_omega`` have one entry per link.
+
+    Parameters
+    ----------
+    params : Params
+        The model (:class:`cablequad.Params`); n links.
+    k_x : float, optional
+        Position gain, N/m (default the paper's 12.8).
+    k_v : float, optional
+        Velocity gain, N s/m (default 4.22).
+    k_q : float or array_like, shape (n,), optional
+        Link-direction gains, N (default the paper's five values; a scalar is used for every link).
+    k_omega : float or array_like, shape (n,), optional
+        Link-rate gains, N s (default the paper's five values).
+    structure : {"consistent", "printed"}, optional
+        Which ``I_3x2`` block to use (above).
+
+    Returns
+    -------
+    Kx, Kxd : numpy.ndarray, shape (3, 2n+3)
+        The gain matrices on ``x`` and ``xdot``.
+
+    Raises
+    ------
+    ValueError
+        For another ``structure``.
     """
     n = params.n
     k_q = np.broadcast_to(np.asarray(k_q, dtype=float), (n,))
@@ -112,6 +137,25 @@ def lqr_gains(params: Params, Q=None, R=None):
     ``Q`` ((4n+6)-square, on ``z1 = [x; xdot]``) and ``R`` (3x3) default to :func:`bryson_weights` (0.1 m, 0.1 rad,
     0.5 m/s, 1 rad/s, 0.3 M00 g). The Riccati equation is solved by ``scipy.linalg.solve_continuous_are``; the
     closed loop is checked to be Hurwitz.
+
+    Parameters
+    ----------
+    params : Params
+        The model (:class:`cablequad.Params`); n links.
+    Q : array_like, shape (4n+6, 4n+6), optional
+        State weight on ``z1`` (units 1/state unit^2); default :func:`bryson_weights`.
+    R : array_like, shape (3, 3), optional
+        Input weight on ``du``, 1/N^2; default :func:`bryson_weights`.
+
+    Returns
+    -------
+    Kx, Kxd : numpy.ndarray, shape (3, 2n+3)
+        The gain matrices on ``x`` and ``xdot``.
+
+    Raises
+    ------
+    ValueError
+        If the closed loop is not Hurwitz (weights that leave an unstable mode undetectable).
     """
     model = linearize(params)
     Qd, Rd = bryson_weights(params)
@@ -191,7 +235,7 @@ def lyapunov(model: LinearModel, Kx, Kxd, Q=None) -> LyapunovCertificate:
     if lq <= 0.0:
         raise ValueError(f"Q must be positive definite (lambda_min(Q) = {lq:.3g})")
     a = spectral_abscissa(A)
-    if a >= -1e-12 * max(1.0, np.linalg.norm(A, 2)):
+    if a >= -1e-12 * max(1.0, float(np.linalg.norm(A, 2))):
         raise ValueError(f"closed loop is not Hurwitz (spectral abscissa {a:.4g}): no Lyapunov matrix P exists")
     P = sla.solve_continuous_lyapunov(A.T, -Q)
     P = 0.5 * (P + P.T)

@@ -64,14 +64,22 @@ class LinearModel:
     ``M xdd + G x = B du`` with ``x = [dx; C^T xi_1; ...; C^T xi_n]`` (size ``N = 2n + 3``), and the first-order
     form ``d/dt [x; xd] = A_ol [x; xd] + B_ol du``. All arrays are read-only.
 
-    Attributes:
-        n: number of links.
-        M: (N, N) symmetric positive-definite inertia matrix ``[[M00 I3, M_xq], [M_xq^T, M_qq]]``.
-        G: (N, N) gravity stiffness ``diag(0_3, G_qq)``.
-        B: (N, 3) input matrix ``[I3; 0]``.
-        A_ol: (2N, 2N) ``[[0, I], [-M^-1 G, 0]]``.
-        B_ol: (2N, 3) ``[[0], [M^-1 B]]``.
-        C: (3, 2) ``[e1, e2]``.
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    M : numpy.ndarray, shape (N, N)
+        Symmetric positive-definite inertia matrix ``[[M00 I3, M_xq], [M_xq^T, M_qq]]`` (kg, kg m, kg m^2 blocks).
+    G : numpy.ndarray, shape (N, N)
+        Gravity stiffness ``diag(0_3, G_qq)``, N m.
+    B : numpy.ndarray, shape (N, 3)
+        Input matrix ``[I3; 0]``.
+    A_ol : numpy.ndarray, shape (2N, 2N)
+        ``[[0, I], [-M^-1 G, 0]]``.
+    B_ol : numpy.ndarray, shape (2N, 3)
+        ``[[0], [M^-1 B]]``.
+    C : numpy.ndarray, shape (3, 2)
+        ``[e1, e2]``.
     """
 
     n: int
@@ -94,7 +102,7 @@ class LinearModel:
 
 
 def linear_matrices(params: Params):
-    """``(M, G, B)`` of ``prop:FDMM`` for any n, link masses and lengths.
+    """The matrices ``(M, G, B)`` of ``prop:FDMM`` for any n, link masses and lengths.
 
     Derivation (rows of ``eqn:ELwm`` at ``q_i = e3 + S eta_i``, ``omega_i = C eta_i_dot``, first order):
 
@@ -104,6 +112,16 @@ def linear_matrices(params: Params):
       ``-hat(e3)^2`` is the identity on horizontal vectors and ``q_i x e3 = (xi_i x e3) x e3 = -xi_i``;
       projecting with ``C^T`` gives ``M_qx = [M0i C^T hat(e3)] = M_xq^T``, ``M_qq = [M_ij I2]`` and
       ``G_qq = diag(sum_{a>=i} m_a g l_i I2)`` (as printed).
+
+    Parameters
+    ----------
+    params : Params
+        The model (:class:`cablequad.Params`); n links.
+
+    Returns
+    -------
+    M, G, B : numpy.ndarray
+        Shapes (2n+3, 2n+3), (2n+3, 2n+3) and (2n+3, 3), as in :class:`LinearModel`.
     """
     n = params.n
     N = 2 * n + 3
@@ -121,9 +139,19 @@ def linear_matrices(params: Params):
 
 
 def linearize(params: Params) -> LinearModel:
-    """The linear model of ``prop:FDMM`` (``eqn:Lin``) and its first-order form, for ``params``.
+    """The linear model of ``prop:FDMM`` (``eqn:Lin``) and its first-order form.
 
     ``Delta_x`` plays no part (the simplified model ignores it).
+
+    Parameters
+    ----------
+    params : Params
+        The model (:class:`cablequad.Params`); n links.
+
+    Returns
+    -------
+    LinearModel
+        The matrices, read-only.
     """
     M, G, B = linear_matrices(params)
     N = M.shape[0]
@@ -137,7 +165,18 @@ def linearize(params: Params) -> LinearModel:
 
 
 def hover_input(params: Params) -> np.ndarray:
-    """Equilibrium fictitious input ``u0 = -M00 g e3`` (N); ``du = u - u0 = u + M00 g e3`` (cf. ``eqn:delxLin``)."""
+    """Equilibrium fictitious input ``u0 = -M00 g e3`` (N); ``du = u - u0 = u + M00 g e3`` (cf. ``eqn:delxLin``).
+
+    Parameters
+    ----------
+    params : Params
+        The model (:class:`cablequad.Params`); n links.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        ``u0``, N, inertial frame (e3 down, so it points up).
+    """
     return -params.M00 * params.gravity * E3
 
 

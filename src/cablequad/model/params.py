@@ -16,16 +16,30 @@ from .arrays import readonly
 
 @dataclass(frozen=True)
 class Params:
-    """Parameters of the model of Prop. 1.
+    """Parameters of the model of Prop. 1 (``eqn:ELwm``), frozen; every array is a read-only float64 copy.
 
-    Attributes:
-        mass: quadrotor mass m, kg.
-        inertia: quadrotor inertia J about its mass centre, body frame, kg m^2 (3x3 SPD).
-        link_masses: point masses m_i at the outboard end of each link, kg, shape (n,).
-        link_lengths: link lengths l_i, m, shape (n,).
-        gravity: g, m/s^2, acting along +e3.
-        force_disturbance: Delta_x, N, inertial frame, acting on the quadrotor (``eqn:xddot``).
-        moment_disturbance: Delta_R, N m, body frame (``eqn:Wdot``).
+    Parameters
+    ----------
+    mass : float
+        Quadrotor mass ``m``, kg.
+    inertia : array_like, shape (3, 3) or (3,)
+        Quadrotor inertia ``J`` about its mass centre, body frame, kg m^2 (symmetric positive definite); a
+        3-vector is the diagonal.
+    link_masses : array_like, shape (n,)
+        Point masses ``m_i`` at the outboard end of each link, kg; the last one is the payload.
+    link_lengths : array_like, shape (n,)
+        Link lengths ``l_i``, m.
+    gravity : float, optional
+        ``g``, m/s^2, acting along +e3 (e3 points down). Default 9.81.
+    force_disturbance : array_like, shape (3,), optional
+        ``Delta_x``, N, inertial frame, acting on the quadrotor (``eqn:xddot``). Default zero.
+    moment_disturbance : array_like, shape (3,), optional
+        ``Delta_R``, N m, body frame (``eqn:Wdot``). Default zero.
+
+    Raises
+    ------
+    ValueError
+        If ``link_masses`` and ``link_lengths`` are empty or of different lengths.
     """
 
     mass: float
@@ -85,7 +99,18 @@ class Params:
         return self.M00 * self.gravity
 
     def with_(self, **changes) -> "Params":
-        """A copy with some fields replaced."""
+        """A copy with some fields replaced.
+
+        Parameters
+        ----------
+        **changes
+            New values of fields, by name (units as in :class:`Params`).
+
+        Returns
+        -------
+        Params
+            The copy, validated like a new instance.
+        """
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         d.update(changes)
         return Params(**d)

@@ -112,7 +112,22 @@ def point_inertias(params: Params) -> np.ndarray:
 
 
 def build_mjcf(params: Params, *, timestep: float, integrator: str = "RK4") -> str:
-    """MJCF text of the quadrotor and its n-link cable (frames and choices in the module docstring)."""
+    """MJCF text of the quadrotor and its n-link cable (frames and choices in the module docstring).
+
+    Parameters
+    ----------
+    params : Params
+        The model (:class:`cablequad.Params`), n links.
+    timestep : float
+        MuJoCo's step, s.
+    integrator : str, optional
+        MuJoCo's integrator (``"RK4"``, ``"Euler"``, ``"implicit"``, ``"implicitfast"``).
+
+    Returns
+    -------
+    str
+        The MJCF document.
+    """
     J = np.asarray(params.inertia, dtype=float)
     full = [J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]]
     eps = point_inertias(params)
@@ -183,10 +198,10 @@ def mat_to_quat(R) -> np.ndarray:
     else:
         s = 2.0 * np.sqrt(1.0 - R[0, 0] - R[1, 1] + R[2, 2])
         qt = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
-    qt = np.array(qt)
-    if qt[0] < 0:
-        qt = -qt
-    return qt / np.linalg.norm(qt)
+    out = np.array(qt)
+    if out[0] < 0:
+        out = -out
+    return out / np.linalg.norm(out)
 
 
 def z_to_vec_quat(d) -> np.ndarray:
@@ -219,6 +234,15 @@ def state_to_mujoco(model, data, state: State) -> None:
 
     Link bodies get the minimal-arc rotation relative to their parent and zero spin about their own axis.
     Only ``qpos``/``qvel`` are written; call ``mujoco.mj_forward`` (or step) before reading derived quantities.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        A model from :func:`make_model`.
+    data : mujoco.MjData
+        Its data.
+    state : State
+        Our state (inertial frame, e3 down; ``Omega`` in the body frame).
     """
     _require_mujoco()
     n = state.n
@@ -242,7 +266,22 @@ def state_to_mujoco(model, data, state: State) -> None:
 
 
 def mujoco_to_state(model, data, n: int) -> State:
-    """Read our :class:`State` back from ``data.qpos``/``data.qvel`` (quaternions normalized, spin projected out)."""
+    """Read our :class:`State` back from ``data.qpos``/``data.qvel`` (quaternions normalized, spin projected out).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        A model from :func:`make_model`.
+    data : mujoco.MjData
+        Its data.
+    n : int
+        Number of links.
+
+    Returns
+    -------
+    State
+        The state in our conventions.
+    """
     _require_mujoco()
     qa, va = _addresses(model, n)
     qpos, qvel = np.asarray(data.qpos), np.asarray(data.qvel)
@@ -265,14 +304,45 @@ def mujoco_to_state(model, data, n: int) -> State:
 # ---- simulation --------------------------------------------------------------------------------------------------
 
 def make_model(params: Params, *, timestep: float, integrator: str = "RK4"):
-    """Compile :func:`build_mjcf` and return ``(model, data)``."""
+    """Compile :func:`build_mjcf` and return ``(model, data)``.
+
+    Parameters
+    ----------
+    params : Params
+        The model (:class:`cablequad.Params`), n links.
+    timestep : float
+        MuJoCo's step, s.
+    integrator : str, optional
+        MuJoCo's integrator (``"RK4"``, ``"Euler"``, ``"implicit"``, ``"implicitfast"``).
+
+    Returns
+    -------
+    model : mujoco.MjModel
+        The compiled model.
+    data : mujoco.MjData
+        Its data, at the model's reference configuration.
+    """
     _require_mujoco()
     model = mujoco.MjModel.from_xml_string(build_mjcf(params, timestep=timestep, integrator=integrator))
     return model, mujoco.MjData(model)
 
 
 def set_inputs(model, data, params: Params, thrust: float, moment) -> None:
-    """Constant thrust ``f`` and body moment ``M`` (plus the disturbances of ``params``) on ``data``."""
+    """Constant thrust ``f`` and body moment ``M`` (plus the disturbances of ``params``) on ``data``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        A model from :func:`make_model`.
+    data : mujoco.MjData
+        Its data.
+    params : Params
+        The model (:class:`cablequad.Params`), n links.
+    thrust : float
+        Thrust magnitude ``f``, N, along ``-R e3``.
+    moment : array_like, shape (3,)
+        Body moment ``M``, N m, body frame.
+    """
     _require_mujoco()
     ctrl = np.empty(4)
     ctrl[0] = float(thrust)
@@ -300,6 +370,35 @@ def simulate_mujoco(params: Params, initial: State, thrust: float, moment, durat
     ``t (N,)``, ``x, v, Omega (N, 3)``, ``R (N, 3, 3)``, ``q, omega (N, n, 3)``, and ``positions (N, n, 3)``, the
     mass points ``x_i`` as MuJoCo places them (``xpos`` of the link bodies). ``output_interval`` must be an integer
     multiple of ``step`` and ``duration`` of ``output_interval``.
+
+    Parameters
+    ----------
+    params : Params
+        The model (:class:`cablequad.Params`), n links.
+    initial : State
+        Initial state, n links.
+    thrust : float
+        Thrust magnitude ``f``, N, along ``-R e3``.
+    moment : array_like, shape (3,)
+        Body moment ``M``, N m, body frame.
+    duration : float
+        Length of the run, s.
+    step : float
+        MuJoCo's step, s.
+    output_interval : float
+        Sampling interval of the result, s.
+    integrator : str, optional
+        MuJoCo's integrator (see :func:`build_mjcf`).
+
+    Returns
+    -------
+    dict
+        The sampled arrays described above (SI units, inertial frame; ``Omega`` in the body frame).
+
+    Raises
+    ------
+    ValueError
+        If ``initial`` and ``params`` have different numbers of links, or the times are not integer multiples.
     """
     _require_mujoco()
     if initial.n != params.n:

@@ -29,7 +29,19 @@ import numpy as np
 
 
 class ConstantVelocityKF:
-    """Constant-velocity Kalman filter on ``dim`` independent axes (see the module docstring)."""
+    """Constant-velocity Kalman filter on ``dim`` independent axes (see the module docstring).
+
+    Parameters
+    ----------
+    dim : int, optional
+        Number of axes.
+    accel_psd : float, optional
+        Power spectral density of the white acceleration driving the model, (m/s^2)^2/Hz.
+    meas_std : float, optional
+        Standard deviation of a position measurement, m.
+    init_vel_std : float, optional
+        Standard deviation of the velocity at the first measurement, m/s.
+    """
 
     def __init__(self, dim: int = 3, accel_psd: float = 0.1, meas_std: float = 1e-3, init_vel_std: float = 1.0):
         self.dim, self.q, self.r = dim, float(accel_psd), float(meas_std) ** 2
@@ -41,10 +53,24 @@ class ConstantVelocityKF:
 
     @property
     def initialized(self) -> bool:
+        """Whether a measurement has been incorporated."""
         return self.t is not None
 
     def update(self, t: float, z) -> None:
-        """Incorporate a position measurement ``z`` taken at time ``t`` (time stamps must not decrease)."""
+        """Incorporate a position measurement ``z`` taken at time ``t`` (time stamps must not decrease).
+
+        Parameters
+        ----------
+        t : float
+            Measurement time, s.
+        z : array_like, shape (dim,)
+            Measured position, m.
+
+        Raises
+        ------
+        ValueError
+            If ``t`` is before the previous measurement.
+        """
         z = np.asarray(z, dtype=float)
         if self.t is None:
             self.t, self.p, self.v = t, z.copy(), np.zeros(self.dim)
@@ -67,14 +93,40 @@ class ConstantVelocityKF:
         self.t = t
 
     def predict(self, t: float):
-        """``(p, v)`` predicted to time ``t`` (the filter itself is unchanged)."""
+        """``(p, v)`` predicted to time ``t`` (the filter itself is unchanged).
+
+        Parameters
+        ----------
+        t : float
+            Time of the prediction, s.
+
+        Returns
+        -------
+        p, v : numpy.ndarray, shape (dim,)
+            Position (m) and velocity (m/s).
+
+        Raises
+        ------
+        RuntimeError
+            Before the first measurement.
+        """
         if self.t is None:
             raise RuntimeError("no measurement yet")
         return self.p + (t - self.t) * self.v, self.v.copy()
 
 
 class MocapEstimator:
-    """The Vicon thread: quadrotor ``(x, v)`` and link ``(q_1, omega_1)`` from motion capture (module docstring)."""
+    """The Vicon thread: quadrotor ``(x, v)`` and link ``(q_1, omega_1)`` from motion capture (module docstring).
+
+    Parameters
+    ----------
+    meas_std : float, optional
+        Standard deviation of a motion-capture position, m.
+    accel_psd : float, optional
+        Acceleration power spectral density of the quadrotor filter, (m/s^2)^2/Hz.
+    link_accel_psd : float, optional
+        Acceleration power spectral density of the payload-relative filter, (m/s^2)^2/Hz.
+    """
 
     def __init__(self, meas_std: float = 1e-3, accel_psd: float = 0.1, link_accel_psd: float = 1.0):
         self.quad = ConstantVelocityKF(3, accel_psd, meas_std)
@@ -82,14 +134,39 @@ class MocapEstimator:
 
     @property
     def initialized(self) -> bool:
+        """Whether a motion-capture sample has been incorporated."""
         return self.quad.initialized
 
     def update(self, sample) -> None:
+        """Filter one motion-capture sample at its time stamp.
+
+        Parameters
+        ----------
+        sample : MocapSample
+            Quadrotor and payload positions, m, inertial frame, measured at ``sample.t`` (s).
+        """
         self.quad.update(sample.t, sample.x)
         self.cable.update(sample.t, np.asarray(sample.payload) - np.asarray(sample.x))
 
     def estimate(self, t: float):
-        """``(x, v, q_1, omega_1)`` at time ``t``."""
+        """``(x, v, q_1, omega_1)`` at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            The control instant, s.
+
+        Returns
+        -------
+        x, v, q_1, omega_1 : numpy.ndarray, shape (3,)
+            Quadrotor position (m) and velocity (m/s), the unit direction to the payload and its angular velocity
+            (rad/s), all in the inertial frame (e3 down).
+
+        Raises
+        ------
+        RuntimeError
+            Before the first sample.
+        """
         x, v = self.quad.predict(t)
         r, rd = self.cable.predict(t)
         L = np.linalg.norm(r)

@@ -40,7 +40,28 @@ class MocapSample:
 
 
 class MotionCapture:
-    """Motion capture of the quadrotor and the payload (see the module docstring)."""
+    """Motion capture of the quadrotor and the payload (see the module docstring).
+
+    Parameters
+    ----------
+    rate_hz : float, optional
+        Sample rate, Hz.
+    noise_std : float, optional
+        Standard deviation of the white position noise, m, per inertial axis.
+    latency_s : float, optional
+        Delay from measurement to delivery, s (rounded to whole steps).
+    dropout : float, optional
+        Probability that a sample is lost, in [0, 1).
+    h : float
+        The plant's integration step, s; the sample period must be a whole number of steps.
+    rng : numpy.random.Generator
+        The source of every random draw (seeded by the caller, so runs are reproducible).
+
+    Raises
+    ------
+    ValueError
+        If ``dropout``, ``noise_std`` or ``latency_s`` is out of range, or the sample period is not a multiple of ``h``.
+    """
 
     def __init__(self, rate_hz: float = 30.0, noise_std: float = 1e-3, latency_s: float = 1.0 / 30.0,
                  dropout: float = 0.0, *, h: float, rng: np.random.Generator):
@@ -54,7 +75,17 @@ class MotionCapture:
         self._queue: list[tuple[int, MocapSample]] = []
 
     def observe(self, k: int, x, payload) -> None:
-        """Called at every step ``k`` where the truth is available; samples when ``k`` is on the sensor's grid."""
+        """Called at every step ``k`` where the truth is available; samples when ``k`` is on the sensor's grid.
+
+        Parameters
+        ----------
+        k : int
+            Step index (time ``k h``).
+        x : array_like, shape (3,)
+            True quadrotor position, m, inertial frame (e3 down).
+        payload : array_like, shape (3,)
+            True payload position, m, inertial frame.
+        """
         if k % self.every:
             return
         noise = self.rng.normal(0.0, self.noise_std, 6)
@@ -67,7 +98,18 @@ class MotionCapture:
         self._queue.append((k + self.delay_steps, s))
 
     def deliver(self, k: int) -> list[MocapSample]:
-        """Samples whose delivery time is at or before step ``k``, oldest first."""
+        """Samples whose delivery time is at or before step ``k``, oldest first.
+
+        Parameters
+        ----------
+        k : int
+            Step index (time ``k h``).
+
+        Returns
+        -------
+        list of MocapSample
+            The samples delivered now; they leave the queue.
+        """
         out = [s for kd, s in self._queue if kd <= k]
         self._queue = [(kd, s) for kd, s in self._queue if kd > k]
         return out
@@ -81,7 +123,23 @@ class ImuSample:
 
 
 class IMU:
-    """Gyro with bias and noise, and a noisy attitude estimate (see the module docstring)."""
+    """Gyro with bias and noise, and a noisy attitude estimate (see the module docstring).
+
+    Parameters
+    ----------
+    rate_hz : float, optional
+        Sample rate, Hz.
+    gyro_noise_std : float, optional
+        Standard deviation of the white gyro noise, rad/s, per body axis.
+    gyro_bias_std : float, optional
+        Standard deviation of the constant gyro bias drawn at construction, rad/s.
+    attitude_std_deg : float, optional
+        Standard deviation of the attitude estimate's error rotation, deg, per body axis.
+    h : float
+        The plant's integration step, s; the sample period must be a whole number of steps.
+    rng : numpy.random.Generator
+        The source of every random draw (seeded by the caller, so runs are reproducible).
+    """
 
     def __init__(self, rate_hz: float = 120.0, gyro_noise_std: float = 0.005, gyro_bias_std: float = 0.005,
                  attitude_std_deg: float = 0.5, *, h: float, rng: np.random.Generator):
@@ -93,6 +151,22 @@ class IMU:
         self.last: ImuSample | None = None
 
     def observe(self, k: int, R, Omega) -> ImuSample | None:
+        """Sample the gyro and the attitude estimate when step ``k`` is on the sensor's grid.
+
+        Parameters
+        ----------
+        k : int
+            Step index (time ``k h``).
+        R : array_like, shape (3, 3)
+            True attitude (body to inertial).
+        Omega : array_like, shape (3,)
+            True angular velocity, rad/s, body frame.
+
+        Returns
+        -------
+        ImuSample or None
+            The sample (also kept as ``last``), or ``None`` off the grid.
+        """
         if k % self.every:
             return None
         gyro = np.asarray(Omega, float) + self.bias + self.rng.normal(0.0, self.gyro_noise_std, 3)
