@@ -193,6 +193,13 @@ def _add_progress(parser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``cablequad`` command and its subcommands.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        A parser whose errors exit with status 2 after a ``cablequad: `` message; each subcommand sets ``func``.
+    """
     p = _Parser(prog="cablequad", description="Quadrotor with a payload on a flexible cable "
                                               "(Goodarzi, Lee & Lee): simulate, analyse, control.")
     p.add_argument("--version", action="version", version=f"cablequad {__version__}")
@@ -246,6 +253,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run the ``cablequad`` command (the console-script entry point).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name; ``None`` reads ``sys.argv``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, 2 for bad input (:class:`~cablequad.CablequadInputError`, printed as one
+        ``cablequad: ...`` line), 1 when interrupted (Ctrl-C) or when a run stopped early.
+    """
     logging.basicConfig(level=logging.INFO, format="cablequad: %(message)s")
     try:
         args = build_parser().parse_args(argv)
