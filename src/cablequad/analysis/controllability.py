@@ -82,10 +82,8 @@ def pbh_margin(A, B) -> float:
 
     Parameters
     ----------
-    A : array_like, shape (N, N)
-        State matrix (e.g. ``A_ol`` of :func:`cablequad.model.linearize`, ``eqn:Lin``).
-    B : array_like, shape (N, m)
-        Input matrix (e.g. ``B_ol``).
+    A, B : array_like, shapes (N, N) and (N, m)
+        The pair, as in :func:`kalman_rank`.
 
     Returns
     -------
@@ -122,10 +120,8 @@ def is_controllable(A, B, rtol: float = 1e-10) -> bool:
 
     Parameters
     ----------
-    A : array_like, shape (N, N)
-        State matrix (e.g. ``A_ol`` of :func:`cablequad.model.linearize`, ``eqn:Lin``).
-    B : array_like, shape (N, m)
-        Input matrix (e.g. ``B_ol``).
+    A, B : array_like, shapes (N, N) and (N, m)
+        The pair, as in :func:`kalman_rank`.
     rtol : float, optional
         Threshold on :func:`pbh_margin` (dimensionless); see above for the default.
 
@@ -148,10 +144,8 @@ def controllable_dimension(A, B, rtol: float = 1e-9) -> int:
 
     Parameters
     ----------
-    A : array_like, shape (N, N)
-        State matrix (e.g. ``A_ol`` of :func:`cablequad.model.linearize`, ``eqn:Lin``).
-    B : array_like, shape (N, m)
-        Input matrix (e.g. ``B_ol``).
+    A, B : array_like, shapes (N, N) and (N, m)
+        The pair, as in :func:`kalman_rank`.
     rtol : float, optional
         Relative singular-value threshold of each staircase step (dimensionless).
 

@@ -18,8 +18,7 @@ def link_direction_error(traj) -> np.ndarray:
     Parameters
     ----------
     traj : Trajectory
-        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
-        (e3 down).
+        A run: its link directions ``q_i`` (inertial frame), N samples.
 
     Returns
     -------
@@ -35,8 +34,7 @@ def link_rate_error(traj) -> np.ndarray:
     Parameters
     ----------
     traj : Trajectory
-        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
-        (e3 down).
+        A run: its link angular velocities ``omega_i`` (rad/s, inertial frame), N samples.
 
     Returns
     -------
@@ -52,8 +50,7 @@ def deflection_deg(traj) -> np.ndarray:
     Parameters
     ----------
     traj : Trajectory
-        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
-        (e3 down).
+        A run of n links (``q_i`` in the inertial frame, e3 down), N samples.
 
     Returns
     -------
@@ -69,8 +66,7 @@ def position_error(traj, x_desired) -> np.ndarray:
     Parameters
     ----------
     traj : Trajectory
-        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
-        (e3 down).
+        A run: its quadrotor positions ``x`` (m, inertial frame), N samples.
     x_desired : array_like, shape (3,)
         Desired quadrotor position ``x_d``, m, inertial frame.
 
@@ -113,10 +109,9 @@ def final_errors(traj, x_desired) -> dict:
     Parameters
     ----------
     traj : Trajectory
-        A run (:class:`cablequad.Trajectory`), N samples of n links; link directions ``q_i`` in the inertial frame
-        (e3 down).
+        A run of n links; its diagnostics carry ``Psi``.
     x_desired : array_like, shape (3,)
-        Desired quadrotor position ``x_d``, m, inertial frame.
+        ``x_d``, m, inertial frame (e3 down).
 
     Returns
     -------

@@ -150,7 +150,7 @@ def lqr_gains(params: Params, Q=None, R=None):
     Returns
     -------
     Kx, Kxd : numpy.ndarray, shape (3, 2n+3)
-        The gain matrices on ``x`` and ``xdot``.
+        The optimal gains, ``du = -Kx x - Kxd xdot`` (N per state unit).
 
     Raises
     ------

@@ -116,7 +116,7 @@ def linear_matrices(params: Params):
     Parameters
     ----------
     params : Params
-        The model (:class:`cablequad.Params`); n links.
+        Masses, lengths and gravity of the model, n links (the disturbances play no part).
 
     Returns
     -------
@@ -146,7 +146,7 @@ def linearize(params: Params) -> LinearModel:
     Parameters
     ----------
     params : Params
-        The model (:class:`cablequad.Params`); n links.
+        The model, n links.
 
     Returns
     -------
@@ -170,7 +170,7 @@ def hover_input(params: Params) -> np.ndarray:
     Parameters
     ----------
     params : Params
-        The model (:class:`cablequad.Params`); n links.
+        Supplies ``M00`` (kg) and ``g`` (m/s^2).
 
     Returns
     -------

@@ -240,7 +240,7 @@ def state_to_mujoco(model, data, state: State) -> None:
     model : mujoco.MjModel
         A model from :func:`make_model`.
     data : mujoco.MjData
-        Its data.
+        Its data; ``qpos`` and ``qvel`` are written.
     state : State
         Our state (inertial frame, e3 down; ``Omega`` in the body frame).
     """
@@ -271,9 +271,9 @@ def mujoco_to_state(model, data, n: int) -> State:
     Parameters
     ----------
     model : mujoco.MjModel
-        A model from :func:`make_model`.
+        The model of ``data`` (from :func:`make_model`), n links.
     data : mujoco.MjData
-        Its data.
+        Its data; ``qpos`` and ``qvel`` are read.
     n : int
         Number of links.
 
@@ -309,11 +309,9 @@ def make_model(params: Params, *, timestep: float, integrator: str = "RK4"):
     Parameters
     ----------
     params : Params
-        The model (:class:`cablequad.Params`), n links.
-    timestep : float
-        MuJoCo's step, s.
-    integrator : str, optional
-        MuJoCo's integrator (``"RK4"``, ``"Euler"``, ``"implicit"``, ``"implicitfast"``).
+        The model to build.
+    timestep, integrator
+        As for :func:`build_mjcf`.
 
     Returns
     -------
@@ -333,11 +331,11 @@ def set_inputs(model, data, params: Params, thrust: float, moment) -> None:
     Parameters
     ----------
     model : mujoco.MjModel
-        A model from :func:`make_model`.
+        The model, for the actuator and body ids.
     data : mujoco.MjData
-        Its data.
+        Its data; ``ctrl`` and ``xfrc_applied`` are written.
     params : Params
-        The model (:class:`cablequad.Params`), n links.
+        Supplies the disturbances ``Delta_x`` (N, inertial frame) and ``Delta_R`` (N m, body frame).
     thrust : float
         Thrust magnitude ``f``, N, along ``-R e3``.
     moment : array_like, shape (3,)
@@ -374,7 +372,7 @@ def simulate_mujoco(params: Params, initial: State, thrust: float, moment, durat
     Parameters
     ----------
     params : Params
-        The model (:class:`cablequad.Params`), n links.
+        The model (:class:`cablequad.Params`), n links, with its disturbances.
     initial : State
         Initial state, n links.
     thrust : float
