@@ -5,12 +5,7 @@ on an unequal chain, the c_2 bound against a hand computation, the text mode and
 formulas of :mod:`cablequad.analysis.stability` on their own (property tests).
 """
 
-import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,8 +15,7 @@ from hypothesis import strategies as st
 from cablequad.analysis import stability as stab
 from cablequad.errors import CablequadInputError
 from cablequad.scenario.schema import scenario_from_toml_text
-
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT, cablequad, strict_json
 
 # The paper's Sec. 5 example under the geometric controller (2 s: the transient that sets max|Omega_c| and max Psi
 # is over by then, and the linear facts do not depend on the duration).
@@ -85,17 +79,12 @@ duration = 1.0
 NAMES = ["hurwitz", "c2_bound", "W2_positive_definite", "disturbance_within_saturation", "W_positive_definite"]
 
 
-def cablequad(*args):
-    return subprocess.run([sys.executable, "-m", "cablequad.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=ROOT, env={**os.environ, "PYTHONWARNINGS": "ignore"})
-
-
 def analyze_json(tmp_path, text, *extra, name="s.toml"):
     p = tmp_path / name
     p.write_text(text)
     r = cablequad("analyze", p, "--json", *extra)
     assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout)
+    return strict_json(r.stdout)
 
 
 def cond(report, name):

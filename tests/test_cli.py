@@ -1,18 +1,14 @@
 """The command line as a user runs it: ``cablequad simulate`` output files and every bad-input case."""
 
-import json
-import os
+import re
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.io
 
 from cablequad.simulation.io import csv_columns
-
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import CLI, ENV, ROOT, cablequad, read_json
 
 BASE = """\
 [vehicle]
@@ -43,11 +39,6 @@ output_interval = 1e-2
 """
 
 
-def cablequad(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "cablequad.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd or ROOT, env={**os.environ, "PYTHONWARNINGS": "ignore"})
-
-
 def scenario_file(tmp_path, text=BASE, name="s.toml"):
     p = tmp_path / name
     p.write_text(text)
@@ -66,7 +57,7 @@ def test_simulate_writes_trajectory_and_summary_sampled_exactly(tmp_path):
         assert d[k].shape == shape, k
     assert np.array_equal(d["t"], np.arange(N) * 0.01) and d["t"][-1] == 0.5
     assert np.allclose(d["f"], 6.867)
-    s = json.loads((out / "summary.json").read_text())
+    s = read_json(out / "summary.json")
     assert s["termination"] == "completed" and s["cablequad_version"]
     assert s["scenario"]["cable"]["link_lengths"] == [0.1, 0.2]
     assert s["energy"]["max_energy_balance_error_relative"] < 1e-8  # RKMK4 at h = 1e-3 over 0.5 s
@@ -101,7 +92,7 @@ def test_run_that_diverges_stops_with_time_and_reason_and_keeps_samples(tmp_path
     r = cablequad("simulate", scenario_file(tmp_path, text), "--out", out)
     assert r.returncode == 1
     assert "non-finite state at t = " in r.stderr and "Traceback" not in r.stderr
-    s = json.loads((out / "summary.json").read_text())
+    s = read_json(out / "summary.json")
     d = np.load(out / "trajectory.npz")
     assert s["termination"] == "nonfinite_state" and 0 < s["samples"] == d["t"].size < 51
     assert np.all(np.isfinite(d["x"]))
@@ -214,6 +205,11 @@ def test_geometric_scenario_with_per_link_gains_runs(tmp_path):
     assert np.isfinite(np.load(tmp_path / "g" / "trajectory.npz")["Psi"]).all()
 
 
+def _steps_done(progress_text: str) -> bool:
+    counts = re.findall(r"\| *([0-9.]+)[kMG]?/", progress_text)
+    return bool(counts) and float(counts[-1]) > 0.0
+
+
 def test_ctrl_c_stops_the_run_cleanly_and_keeps_the_samples(tmp_path):
     import signal
     import time
@@ -221,18 +217,19 @@ def test_ctrl_c_stops_the_run_cleanly_and_keeps_the_samples(tmp_path):
     text = BASE.replace("duration = 0.5", "duration = 3000.0")
     text = text.replace("output_interval = 1e-2", "output_interval = 1.0")
     out = tmp_path / "int"
-    proc = subprocess.Popen([sys.executable, "-m", "cablequad.cli", "simulate", str(scenario_file(tmp_path, text)),
-                             "--out", str(out), "--progress"], cwd=ROOT, stderr=subprocess.PIPE, text=True,
-                            stdout=subprocess.PIPE, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    proc = subprocess.Popen([*CLI, "simulate", str(scenario_file(tmp_path, text)), "--out", str(out), "--progress"],
+                            cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=ENV)
+    # Wait until the progress bar counts steps done (tqdm's "| done/total" field above zero): the compiled loop is
+    # running and has recorded samples, whatever the machine's load; a fixed sleep only guesses at that.
     deadline = time.time() + 120
     seen = ""
-    while "simulating" not in seen and time.time() < deadline:  # the progress bar shows the loop is running
+    while not _steps_done(seen) and time.time() < deadline and proc.poll() is None:
         seen += proc.stderr.read(1)
-    time.sleep(0.5)
+    assert _steps_done(seen), seen
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 1, err
-    s = json.loads((out / "summary.json").read_text())
+    s = read_json(out / "summary.json")
     d = np.load(out / "trajectory.npz")
     assert s["termination"] == "interrupted" and 0 < d["t"].size < 3001
     assert np.all(np.isfinite(d["x"])) and "Traceback" not in err

@@ -180,9 +180,12 @@ def test_case_II_damps_the_swing_better_than_case_I():
     ratio = m2["rms_deflection_deg"] / m1["rms_deflection_deg"]
     assert ratio < 0.6, ratio
     assert m2["swing_settling_time_s"] < 10.0 and m1["swing_settling_time_s"] is None
-    for m in (m1, m2):  # both reach the stepped set point, within the rotor limits
+    lo, hi = cfg.rotors.thrust_min, cfg.rotors.thrust_max
+    for m in (m1, m2):  # both reach the stepped set point without saturating a rotor
         assert m["final_position_error_m"] < 0.02
-        assert 0.0 <= m["min_rotor_command_N"] and m["max_rotor_command_N"] <= 6.0
+        # The recorded commands are clipped to [lo, hi]: a clipped command lands on a bound, so strict
+        # inequalities hold only where the allocated (unsaturated) demand itself stayed inside the limits.
+        assert lo < m["min_rotor_command_N"] and m["max_rotor_command_N"] < hi, m
     xd = runs["case_II"].trajectory.extra["x_desired"]
     t = runs["case_II"].trajectory.t
     assert np.allclose(xd[t < 5.0 - 1e-9], 0.0) and np.allclose(xd[t >= 5.0], [0.5, 0, 0])

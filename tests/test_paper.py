@@ -1,23 +1,12 @@
 """`cablequad paper`, `plot` and `view` through the real command line, as a user runs them."""
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from cablequad.simulation.trajectory import Trajectory
+from helpers import ROOT, cablequad, read_json
 
-ROOT = Path(__file__).resolve().parents[1]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def cablequad(*args):
-    return subprocess.run([sys.executable, "-m", "cablequad.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=ROOT, env={**os.environ, "PYTHONWARNINGS": "ignore"})
 
 
 def _png_ok(path, min_size=(300, 300)):
@@ -56,7 +45,7 @@ def test_paper_command_writes_every_artefact(paper_run):
         assert gif.n_frames > 10
     html = (out / "viewer.html").read_text()
     assert "http://" not in html and "https://" not in html  # offline: nothing fetched
-    s = json.loads((out / "summary.json").read_text())
+    s = read_json(out / "summary.json")
     assert set(s["cases"]) == {"with_integral", "without_integral"}
     for case in s["cases"].values():
         assert {"position_error_m", "e_q", "e_omega_rad_s", "Psi", "position_settling_time_s",

@@ -1,0 +1,31 @@
+"""What several test modules share: running the real command line, and reading JSON as a strict parser does."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "cablequad.cli"]
+ENV = {**os.environ, "PYTHONWARNINGS": "ignore"}  # the child inherits PYTHONPATH (this checkout's code)
+
+
+def cablequad(*args, cwd=None, timeout=None):
+    """Run ``python -m cablequad.cli ARGS`` from the repository root (or ``cwd``); the completed process."""
+    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, cwd=cwd or ROOT, env=ENV,
+                          timeout=timeout)
+
+
+def _refuse(name):
+    raise ValueError(f"not JSON: {name}")
+
+
+def strict_json(text: str):
+    """``json.loads`` that refuses ``NaN``, ``Infinity`` and ``-Infinity`` (Python's parser accepts them)."""
+    return json.loads(text, parse_constant=_refuse)
+
+
+def read_json(path: Path):
+    """The strictly parsed JSON file at ``path``."""
+    return strict_json(Path(path).read_text())
