@@ -93,26 +93,32 @@ def energy_report(traj: Trajectory, params: Params) -> dict:
 
 
 def dumps_json(obj) -> str:
-    """JSON with two-space indentation, but lists of numbers kept on one line (vectors, matrix rows)."""
-    text = json.dumps(obj, indent=2, allow_nan=not _finite(obj))
+    """Strict JSON with two-space indentation, but lists of numbers kept on one line (vectors, matrix rows).
+
+    An undefined value (a NaN or infinite float, e.g. the settling time of a run that never settles) is written
+    as ``null``: ``NaN`` and ``Infinity`` are not JSON, and strict parsers refuse them.
+    """
+    text = json.dumps(_finite(obj), indent=2, allow_nan=False)
     return re.sub(r"\[\s+([-+0-9.eE,\s]+?)\s+\]", lambda m: "[" + ", ".join(m.group(1).split()).replace(",,", ",")
                   + "]", text)
 
 
 def write_json(obj, path: Path) -> Path:
+    """Write ``obj`` as :func:`dumps_json` text to ``path`` atomically; return ``path``."""
     with atomic_path(Path(path)) as tmp:
         tmp.write_text(dumps_json(obj) + "\n")
     return Path(path)
 
 
-def _finite(obj) -> bool:
-    if isinstance(obj, float):
-        return np.isfinite(obj)
+def _finite(obj):
+    """``obj`` with every non-finite float (NaN, +-inf) replaced by ``None`` (dicts, lists and tuples walked)."""
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
     if isinstance(obj, dict):
-        return all(_finite(v) for v in obj.values())
+        return {k: _finite(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return all(_finite(v) for v in obj)
-    return True
+        return [_finite(v) for v in obj]
+    return obj
 
 
 __all__ = ["ARRAY_FIELDS", "FORMATS", "atomic_path", "csv_columns", "energy_report", "write_json",
