@@ -205,9 +205,9 @@ def test_geometric_scenario_with_per_link_gains_runs(tmp_path):
     assert np.isfinite(np.load(tmp_path / "g" / "trajectory.npz")["Psi"]).all()
 
 
-def _steps_done(progress_text: str) -> bool:
-    counts = re.findall(r"\| *([0-9.]+)[kMG]?/", progress_text)
-    return bool(counts) and float(counts[-1]) > 0.0
+def _chunks_done(progress_text: str) -> int:
+    """How many different non-zero step counts tqdm's "| done/total" field has shown."""
+    return len({c for c in re.findall(r"\| *([0-9.]+[kMG]?)/", progress_text) if float(c.rstrip("kMG")) > 0})
 
 
 def test_ctrl_c_stops_the_run_cleanly_and_keeps_the_samples(tmp_path):
@@ -219,13 +219,14 @@ def test_ctrl_c_stops_the_run_cleanly_and_keeps_the_samples(tmp_path):
     out = tmp_path / "int"
     proc = subprocess.Popen([*CLI, "simulate", str(scenario_file(tmp_path, text)), "--out", str(out), "--progress"],
                             cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=ENV)
-    # Wait until the progress bar counts steps done (tqdm's "| done/total" field above zero): the compiled loop is
-    # running and has recorded samples, whatever the machine's load; a fixed sleep only guesses at that.
+    # Wait until the progress bar has counted two chunks of steps: the compiled loop is running and at least one
+    # chunk lies before the one the signal interrupts (whose samples are not kept), whatever the machine's load;
+    # a fixed sleep only guessed at that.
     deadline = time.time() + 120
     seen = ""
-    while not _steps_done(seen) and time.time() < deadline and proc.poll() is None:
+    while _chunks_done(seen) < 2 and time.time() < deadline and proc.poll() is None:
         seen += proc.stderr.read(1)
-    assert _steps_done(seen), seen
+    assert _chunks_done(seen) >= 2, seen
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 1, err

@@ -1,14 +1,27 @@
-"""Point Numba's on-disk cache at a folder keyed by the package's own source.
+"""Numba's on-disk cache for cablequad's own compiled functions: a private folder keyed by the package's source.
 
 Numba invalidates a cached function only when *its own* file changes, not when a compiled function it calls
 (in another module) does, so a cache could keep stale machine code across an upgrade or an edit. Keying the cache
 folder by a hash of every source file of the package that defines compiled code (those that use ``njit``) makes
 any change to compiled code start a fresh cache, while edits to pure-Python modules keep it.
 
-The folder is ``$CABLEQUAD_CACHE_DIR`` (default ``~/.cache/cablequad``) ``/numba-<hash>``; this module must be
-imported before any compiled function is defined (``cablequad/__init__.py`` imports it first). Folders of other
-versions that no process has used for :data:`STALE_DAYS` days are removed (a few MB each; another installed
-version that still uses one would only compile again).
+Only functions defined in this package's source tree are cached there: a cache locator (:class:`PackageLocator`,
+put first in Numba's list of locators) accepts a function only when its file lies under the package folder, and
+declines every other function, which Numba then caches as it always does. Importing cablequad therefore changes
+no environment variable and no other library's cache. (A user who sets ``NUMBA_CACHE_LOCATOR_CLASSES`` replaces
+Numba's list of locators, this one included, and takes over the caching of cablequad's functions too.)
+
+The folder is ``<base>/numba-<hash>``, with ``<base>`` the first of
+
+- ``$CABLEQUAD_CACHE_DIR``;
+- ``$NUMBA_CACHE_DIR/cablequad`` when the user set ``NUMBA_CACHE_DIR`` (the user's choice of where Numba caches
+  go is kept; the ``cablequad`` subfolder keeps the clean-up below away from the user's other caches);
+- ``~/.cache/cablequad``.
+
+When ``<base>`` cannot be written (a read-only home), a per-user temporary folder is used. Folders of other
+versions under ``<base>`` that no process has used for :data:`STALE_DAYS` days are removed (a few MB each;
+another installed version that still uses one would only compile again). This module must be imported before any
+compiled function is defined (``cablequad/__init__.py`` imports it first).
 """
 
 from __future__ import annotations
@@ -20,16 +33,18 @@ import tempfile
 import time
 from pathlib import Path
 
+from numba.core import caching
+
 STALE_DAYS = 30
+PACKAGE_ROOT = Path(__file__).resolve().parent
 
 
 def _source_hash() -> str:
     h = hashlib.sha256()
-    root = Path(__file__).resolve().parent
-    for path in sorted(root.rglob("*.py")):
+    for path in sorted(PACKAGE_ROOT.rglob("*.py")):
         text = path.read_bytes()
         if b"njit" in text:
-            h.update(str(path.relative_to(root)).encode())
+            h.update(str(path.relative_to(PACKAGE_ROOT)).encode())
             h.update(text)
     return h.hexdigest()[:16]
 
@@ -53,8 +68,18 @@ def remove_stale(base: str, keep: str, days: float = STALE_DAYS) -> list:
     return removed
 
 
+def cache_base(environ=os.environ) -> str:
+    """The folder that holds the ``numba-<hash>`` folders (see the module docstring for the order of choices)."""
+    if environ.get("CABLEQUAD_CACHE_DIR"):
+        return environ["CABLEQUAD_CACHE_DIR"]
+    if environ.get("NUMBA_CACHE_DIR"):
+        return os.path.join(environ["NUMBA_CACHE_DIR"], "cablequad")
+    return os.path.join(os.path.expanduser("~"), ".cache", "cablequad")
+
+
 def configure() -> str:
-    base = os.environ.get("CABLEQUAD_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "cablequad")
+    """Create (or reuse) this source's cache folder, clean up stale ones, and return the folder."""
+    base = cache_base()
     folder = os.path.join(base, f"numba-{_source_hash()}")
     try:
         os.makedirs(folder, exist_ok=True)
@@ -63,11 +88,48 @@ def configure() -> str:
     except OSError:  # read-only home: a per-user temporary folder still caches across processes
         folder = os.path.join(tempfile.gettempdir(), f"cablequad-numba-{os.getuid()}-{_source_hash()}")
         os.makedirs(folder, exist_ok=True)
-    os.environ["NUMBA_CACHE_DIR"] = folder
-    from numba.core import config
-
-    config.CACHE_DIR = folder
     return folder
 
 
 CACHE_DIR = configure()
+
+
+def in_package(py_file: str) -> bool:
+    """Whether ``py_file`` is a source file of this package."""
+    try:
+        return Path(py_file).resolve().is_relative_to(PACKAGE_ROOT)
+    except (OSError, ValueError):  # a placeholder name such as "<string>"
+        return False
+
+
+class PackageLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+    """Numba cache locator for the functions of this package only: they are cached under :data:`CACHE_DIR`.
+
+    For any other function :meth:`from_function` returns None, and Numba asks its next locator, as it would have
+    without cablequad.
+    """
+
+    def __init__(self, py_func, py_file):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        self._cache_path = os.path.join(CACHE_DIR, self.get_suitable_cache_subpath(py_file))
+
+    def get_cache_path(self):
+        return self._cache_path
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if not in_package(py_file):
+            return None
+        return super().from_function(py_func, py_file)
+
+
+def install() -> None:
+    """Put :class:`PackageLocator` first in the locators Numba tries for a cached function (once)."""
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # older Numba releases name it _CacheImpl
+    locators = impl._locator_classes  # one list, shared by the subclasses (functions, generators, CUDA)
+    if PackageLocator not in locators:
+        locators.insert(0, PackageLocator)
+
+
+install()
