@@ -17,6 +17,7 @@ from cablequad.control import Geometric, OpenLoop  # noqa: E402
 from cablequad.model.state import State  # noqa: E402
 from cablequad.simulation.loop import run  # noqa: E402
 from cablequad.simulation.trajectory import Trajectory  # noqa: E402
+from cablequad.studies.paper import SNAPSHOT_TIMES  # noqa: E402
 from cablequad.viz import animation, snapshots  # noqa: E402
 
 DPI = 200  # plots.RC savefig.dpi
@@ -139,7 +140,7 @@ def test_saved_trajectory_without_params_plots_time_panels_only(open_loop, tmp_p
 
 def test_snapshot_times_nearest_and_beyond_run_skipped():
     t = np.arange(101) * 0.01  # 0 .. 1 s
-    idx, kept = snapshots.nearest_samples(t, snapshots.PAPER_TIMES)
+    idx, kept = snapshots.nearest_samples(t, SNAPSHOT_TIMES)
     assert kept == [0.0, 0.2, 0.35, 0.40, 0.42, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9]  # 1.3 s and later are beyond
     assert idx == [0, 20, 35, 40, 42, 45, 50, 60, 70, 80, 90]
 
@@ -180,3 +181,91 @@ def test_run_that_stopped_early_with_nan_tail_plots(closed_loop, tmp_path):
     assert_png(files[0])
     one = Trajectory(**{k: (v[:1] if isinstance(v, np.ndarray) else v) for k, v in closed_loop.__dict__.items()})
     assert len(viz.paper_figure(one, tmp_path / "one")) == 2
+
+
+# ---- every file is written atomically: a write that fails part-way leaves the previous file ----------------------
+class _Crash(Exception):
+    pass
+
+
+def _crash_after(monkeypatch, owner, name):
+    """Make ``owner.name`` write its file in full and then fail, as an interrupted write would."""
+    original = getattr(owner, name)
+
+    def write_then_fail(*args, **kwargs):
+        original(*args, **kwargs)
+        raise _Crash
+
+    monkeypatch.setattr(owner, name, write_then_fail)
+
+
+def _only_previous_files(folder, names):
+    assert sorted(p.name for p in folder.iterdir()) == sorted(names)  # no temporary file left behind
+    assert all((folder / n).read_bytes() == b"previous" for n in names)
+
+
+def test_figures_are_written_atomically(closed_loop, tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    for name in ("f.png", "f.pdf"):
+        (tmp_path / name).write_bytes(b"previous")
+    _crash_after(monkeypatch, Figure, "savefig")
+    with pytest.raises(_Crash):
+        viz.paper_figure(closed_loop, tmp_path / "f")
+    _only_previous_files(tmp_path, ["f.png", "f.pdf"])
+
+
+def test_gif_is_written_atomically(closed_loop, tmp_path, monkeypatch):
+    (tmp_path / "a.gif").write_bytes(b"previous")
+    _crash_after(monkeypatch, Image.Image, "save")
+    with pytest.raises(_Crash):
+        animation.animate(closed_loop, tmp_path / "a", mp4=False, max_frames=3, size_px=(120, 120))
+    _only_previous_files(tmp_path, ["a.gif"])
+
+
+def test_mp4_is_written_under_a_temporary_name(closed_loop, tmp_path, monkeypatch):
+    written = []
+
+    def fake_ffmpeg(cmd, **kwargs):  # what ffmpeg would do: write the file it is given last
+        written.append(cmd[-1])
+        open(cmd[-1], "wb").write(b"mp4")
+        return subprocess.CompletedProcess(cmd, 0, b"", b"")
+
+    monkeypatch.setattr(animation, "find_ffmpeg", lambda: ("ffmpeg", ""))
+    monkeypatch.setattr(animation.subprocess, "run", fake_ffmpeg)
+    files = animation.animate(closed_loop, tmp_path / "a", max_frames=3, size_px=(120, 120))
+    assert [f.name for f in files] == ["a.gif", "a.mp4"] and (tmp_path / "a.mp4").read_bytes() == b"mp4"
+    assert written[0] != str(tmp_path / "a.mp4") and written[0].endswith(".mp4")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.gif", "a.mp4"]
+
+
+def test_viewer_page_is_written_atomically(closed_loop, tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from cablequad.viz.viewer import write_viewer
+
+    (tmp_path / "v.html").write_bytes(b"previous")
+    _crash_after(monkeypatch, Path, "write_text")
+    with pytest.raises(_Crash):
+        write_viewer({"run": closed_loop}, tmp_path / "v.html")
+    _only_previous_files(tmp_path, ["v.html"])
+
+
+def test_paper_summary_is_written_atomically(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from cablequad.studies.paper import reproduce
+
+    (tmp_path / "summary.md").write_bytes(b"previous")
+    original = Path.write_text
+
+    def crash_on_markdown(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        if self.suffix == ".md":
+            raise _Crash
+
+    monkeypatch.setattr(Path, "write_text", crash_on_markdown)
+    with pytest.raises(_Crash):
+        reproduce(tmp_path, duration=0.05, animation=False)
+    assert (tmp_path / "summary.md").read_bytes() == b"previous"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left behind

@@ -16,7 +16,7 @@ from pathlib import Path
 from .. import __version__
 from ..analysis import metrics
 from ..scenario.schema import Scenario, load_scenario
-from ..simulation.io import write_json, write_trajectory
+from ..simulation.io import atomic_path, write_json, write_trajectory
 from ..simulation.loop import simulate
 
 #: The paper's snapshot times (Fig. 4), s.
@@ -123,7 +123,8 @@ def reproduce(out_dir="paper-results", scenario_path=None, duration: float | Non
     }
     files.append(write_json(summary, out / "summary.json"))
     md = out / "summary.md"
-    md.write_text(_markdown(summary))
+    with atomic_path(md) as tmp:
+        tmp.write_text(_markdown(summary))
     files.append(md)
     if bar is not None:
         bar.close()

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..simulation.io import atomic_path
 from .snapshots import DISPLAY, TRACE, Artists, Geometry, _params, setup_axes
 
 log = logging.getLogger(__name__)
@@ -118,8 +119,9 @@ def _write_gif(frames, path: Path, fps: float):
     sample = np.concatenate([frames[k] for k in np.linspace(0, len(frames) - 1, min(4, len(frames))).astype(int)])
     palette = Image.fromarray(sample).quantize(colors=64, method=Image.Quantize.MEDIANCUT)
     images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000.0 / fps)), loop=0,
-                   optimize=False, disposal=1)
+    with atomic_path(path) as tmp:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                       duration=int(round(1000.0 / fps)), loop=0, optimize=False, disposal=1)
 
 
 def _write_mp4(frames, path: Path, fps: float, exe: str):
@@ -127,11 +129,12 @@ def _write_mp4(frames, path: Path, fps: float, exe: str):
     cmd = [exe, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
            "-r", f"{fps:g}", "-i", "-", "-an", "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-preset", "fast",
            "-crf", "23", "-movflags", "+faststart",
-           "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2:color=white", str(path)]
-    proc = subprocess.run(cmd, input=b"".join(np.ascontiguousarray(f).tobytes() for f in frames),
-                          capture_output=True, check=False)
-    if proc.returncode != 0:
-        raise RuntimeError(proc.stderr.decode(errors="replace").strip() or f"ffmpeg exited {proc.returncode}")
+           "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2:color=white"]
+    raw = b"".join(np.ascontiguousarray(f).tobytes() for f in frames)
+    with atomic_path(path) as tmp:  # the suffix of tmp (.mp4) picks ffmpeg's container
+        proc = subprocess.run([*cmd, str(tmp)], input=raw, capture_output=True, check=False)
+        if proc.returncode != 0:
+            raise RuntimeError(proc.stderr.decode(errors="replace").strip() or f"ffmpeg exited {proc.returncode}")
 
 
 def animate(traj, path, fps=30, duration=None, mp4=True, *, params=None, size_px=(480, 480), dpi=100,

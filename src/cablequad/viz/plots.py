@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis import metrics
+from ..simulation.io import atomic_path
 
 BLUE, RED = "#1f4e9c", "#c8242b"  # actual / desired, as in the paper's panel (c)
 LOG_SPAN_DECADES = 10.0  # a log panel shows at most this many decades below its peak
@@ -33,7 +34,7 @@ def _stem(path_stem) -> Path:
 
 
 def save_png_pdf(fig, path_stem) -> list[Path]:
-    """Write ``fig`` to ``path_stem.png`` and ``path_stem.pdf`` (parent folders created)."""
+    """Write ``fig`` to ``path_stem.png`` and ``path_stem.pdf``, each atomically (parent folders created)."""
     stem = _stem(path_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
@@ -43,7 +44,8 @@ def save_png_pdf(fig, path_stem) -> list[Path]:
     try:
         for ext in (".png", ".pdf"):
             path = stem.parent / (stem.name + ext)
-            fig.savefig(path)
+            with atomic_path(path) as tmp:  # the suffix of tmp is the format's
+                fig.savefig(tmp)
             out.append(path)
             fig.set_layout_engine("none")  # keep the layout just computed: the next format need not redo it
     finally:

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from ..model.dynamics.energy import mass_positions
+from ..studies.paper import SNAPSHOT_TIMES
 from .plots import RC, save_png_pdf
 
-PAPER_TIMES = (0.0, 0.2, 0.35, 0.40, 0.42, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9, 1.3, 1.5, 2.0, 10.0)  # s, Fig. 4
 DISPLAY = np.array([1.0, -1.0, -1.0])  # model frame (e3 down) -> display frame (up is up)
 AXIS_LABELS = (r"$x_1$ (m)", r"$-x_2$ (m)", r"$-x_3$ (m, up)")
 REL_AXIS_LABELS = (r"$\Delta x_1$ (m)", r"$-\Delta x_2$ (m)", r"$-\Delta x_3$ (m, up)")  # relative to x(t)
@@ -171,7 +171,8 @@ def nearest_samples(t, times):
 
 def snapshot_figure(traj, times=None, path_stem="snapshots", *, params=None, ncols=5, arm_length=None,
                     x_desired=None, title=None, trace=True, view="auto") -> list[Path]:
-    """Fig. 4: a grid of small 3-D views of the quadrotor and cable at ``times`` (s; default the paper's).
+    """Fig. 4: a grid of small 3-D views of the quadrotor and cable at ``times`` (s; default the paper's,
+    :data:`cablequad.studies.paper.SNAPSHOT_TIMES`).
 
     Each view uses the nearest sample (its time is in the panel title); times beyond the run are skipped. All
     views share the same fixed limits (the whole motion) and equal scale, so they compare directly; the drawn
@@ -184,7 +185,7 @@ def snapshot_figure(traj, times=None, path_stem="snapshots", *, params=None, nco
     from matplotlib.figure import Figure
 
     p = _params(traj, params)
-    idx, kept = nearest_samples(traj.t, PAPER_TIMES if times is None else times)
+    idx, kept = nearest_samples(traj.t, SNAPSHOT_TIMES if times is None else times)
     if not idx:
         raise ValueError(f"no requested time lies within the run (0 .. {traj.t[-1]:.3g} s)")
     g = Geometry(traj, p, arm_length).choose(view)

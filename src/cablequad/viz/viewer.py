@@ -35,6 +35,7 @@ import numpy as np
 
 from ..analysis.metrics import link_direction_error, position_error
 from ..model.dynamics.energy import mass_positions
+from ..simulation.io import atomic_path
 
 __all__ = ["write_viewer", "viewer_html", "viewer_data"]
 
@@ -60,7 +61,8 @@ def write_viewer(cases, path, title: str = "cablequad", *, x_desired=None, param
     path = Path(path)
     if path.parent and not path.parent.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text, encoding="utf-8")
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
     return path
 
 
