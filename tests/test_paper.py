@@ -61,7 +61,7 @@ def test_integral_terms_remove_the_offset_in_the_paper_reproduction(paper_run):
     without = Trajectory.load_npz(out / "without_integral" / "trajectory.npz")
     assert with_i.t[-1] == 10.0 and without.t[-1] == 10.0
     assert np.linalg.norm(with_i.x[-1]) <= 5e-3  # the bound, x_d = 0
-    assert np.linalg.norm(without.x[-1]) > 0.02  # the offset of Delta_R remains (measured 41 mm)
+    assert np.linalg.norm(without.x[-1]) > 0.02  # the offset of Delta_R remains (41 mm)
 
 
 def test_paper_command_on_a_short_horizon_and_bad_duration(tmp_path):
@@ -69,6 +69,8 @@ def test_paper_command_on_a_short_horizon_and_bad_duration(tmp_path):
     assert r.returncode == 0, r.stderr
     t = Trajectory.load_npz(tmp_path / "short" / "with_integral" / "trajectory.npz").t
     assert t[-1] == 0.5 and (tmp_path / "short" / "fig4_snapshots.png").is_file()
+    s = read_json(tmp_path / "short" / "summary.json")  # strict: no NaN for the settling time 0.5 s never reaches
+    assert s["cases"]["with_integral"]["position_settling_time_s"] is None
     bad = cablequad("paper", "--out", tmp_path / "bad", "--duration", "-1")
     assert bad.returncode == 2 and bad.stderr.startswith("cablequad: --duration") and not (tmp_path / "bad").exists()
 
