@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import logging
+import os
+import signal
 
 from ...errors import CablequadInputError
 from .worker import _ignore_sigint, run_chunk
@@ -16,10 +18,24 @@ def _chunks(items: list, size: int) -> list:
     return [items[k:k + size] for k in range(0, len(items), size)]
 
 
+def _start_worker(pids) -> None:
+    """Pool initializer: the worker leaves Ctrl-C to the parent and reports its pid (see :func:`_run_local`)."""
+    _ignore_sigint()
+    pids.put(os.getpid())
+
+
 def _run_local(tasks, workers, submit_args, on_chunk):
+    """Run ``tasks`` on a local process pool, handing each chunk's result to ``on_chunk`` as it finishes.
+
+    On Ctrl-C the queued chunks are cancelled and the workers still running a chunk are stopped at once (the
+    executor has no public way to do that, so each worker reports its pid when it starts).
+    """
+    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    ex = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+    ctx = multiprocessing.get_context()
+    pids = ctx.SimpleQueue()
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker, initargs=(pids,))
     futures = [ex.submit(run_chunk, *submit_args, t) for t in tasks]
     try:
         for fut in as_completed(futures):
@@ -27,12 +43,20 @@ def _run_local(tasks, workers, submit_args, on_chunk):
     except KeyboardInterrupt:
         for f in futures:
             f.cancel()
-        procs = list(getattr(ex, "_processes", {}).values())
+        started = []
+        while not pids.empty():
+            started.append(pids.get())
         ex.shutdown(wait=False, cancel_futures=True)
-        for p in procs:  # stop the chunks in flight now rather than waiting for them
-            p.terminate()
+        for pid in started:  # stop the chunks in flight now rather than waiting for them
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:  # already gone
+                pass
         raise
-    ex.shutdown(wait=True)
+    else:
+        ex.shutdown(wait=True)
+    finally:
+        pids.close()  # after the workers' shutdown on a normal exit: a worker writes its pid when it starts
 
 
 def _run_dask(tasks, workers, submit_args, on_chunk, scheduler):
