@@ -11,7 +11,9 @@ Rows (targets of the performance issue):
 4. peak memory of a 10-minute flight at 1 kHz with output every 10 ms (target < 200 MB), in a fresh process;
 5. Monte Carlo throughput: 10 s closed-loop trajectories of the paper's example (scenarios/montecarlo_swing.toml:
    random swing angle, payload mass and disturbance) per minute on all local cores (target >= 2000 on 2 cores),
-   wall time of the whole campaign including the worker processes' start.
+   wall time of the whole campaign including the worker processes' start;
+6. ``cablequad paper`` in a fresh process with an empty cache, and again with it warm (target <= 20 s on 2 cores;
+   benchmarks/cold_start.py).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
+from cold_start import TARGET_S, measure  # noqa: E402
 from steps_per_second import chain, ours, theirs  # noqa: E402
 
 
@@ -128,6 +131,11 @@ def main(argv=None):
     per_min = res.summary["trajectories_per_minute"]
     rows.append((f"Monte Carlo, {workers} local workers", f"{res.summary['samples_finished']} samples of 10 s",
                  f"{per_min:.0f} per minute", ">= 2000", per_min >= 2000))
+
+    paper = measure(warm_runs=1)
+    rows.append(("cablequad paper, fresh process, empty cache", f"import {paper['import_s']:.1f} s",
+                 f"{paper['cold_s']:.1f} s", f"<= {TARGET_S:g} s", paper["cold_s"] <= TARGET_S))
+    rows.append(("cablequad paper, fresh process, cached", "", f"{paper['warm_s'][0]:.1f} s", "", None))
 
     w = [max(len(str(r[i])) for r in rows) for i in range(4)]
     print(f"{'measure':<{w[0]}}  {'detail':<{w[1]}}  {'value':>{w[2]}}  {'target':<{w[3]}}  met")
