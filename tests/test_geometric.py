@@ -33,7 +33,7 @@ def test_paper_example_integral_terms_remove_the_offset_of_the_disturbances():
     print(f"|x - x_d| at 10 s: with integral terms {err_with * 1e3:.2f} mm (Psi {psi:.1e}), "
           f"without {err_without * 1e3:.1f} mm")
     assert with_i.t[-1] == 10.0 and with_i.termination is TerminationReason.COMPLETED
-    assert err_with <= 5e-3 and psi <= 1e-4  # the figures for the paper example
+    assert err_with <= 5e-3 and psi <= 1e-4  # the acceptance bounds of the paper example: 5 mm, Psi <= 1e-4
     # Without them Delta_R tilts the thrust: e_R ~ Delta_R / k_R ~ 0.05 rad, about 4 cm of offset at k_x = 12.8.
     assert err_without > 0.02
     assert without.diagnostics["Psi"][-1] > 1e-3

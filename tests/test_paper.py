@@ -60,7 +60,7 @@ def test_integral_terms_remove_the_offset_in_the_paper_reproduction(paper_run):
     with_i = Trajectory.load_npz(out / "with_integral" / "trajectory.npz")
     without = Trajectory.load_npz(out / "without_integral" / "trajectory.npz")
     assert with_i.t[-1] == 10.0 and without.t[-1] == 10.0
-    assert np.linalg.norm(with_i.x[-1]) <= 5e-3  # the bound, x_d = 0
+    assert np.linalg.norm(with_i.x[-1]) <= 5e-3  # the acceptance bound of the paper example (5 mm), x_d = 0
     assert np.linalg.norm(without.x[-1]) > 0.02  # the offset of Delta_R remains (41 mm)
 
 

@@ -36,12 +36,11 @@ effect), and ``e_I`` stops integrating outward beyond ``integral_R_max``, as in 
 
 Gain defaults (SI): ``k_x = 12.8 N/m``, ``k_v = 4.22 N s/m``, ``k_R = 0.65 N m/rad``, ``k_Omega = 0.11 N m s/rad``,
 ``k_I = 1.5 N m/(rad s)``, ``c_1 = c_2 = 0.7 1/s`` are the paper's Sec. 5 values (which list ``c_1`` although the
-cable controller has no use for it; presumably inherited from the ECC design). On the Sec. 6 vehicle (``m = 0.791 kg``,
-``J_xx = 0.56e-2 kg m^2``) the position loop has ``w = sqrt(k_x/m) = 4.0 rad/s``, damping 0.66; the attitude loop
-``w = 10.8 rad/s``, damping 0.91. ``k_i = 4 N/m`` and ``sigma = 0.25 m`` are ours (the IJCAS paper gives none):
-per axis ``m s^3 + k_v s^2 + (k_x + k_i) s + k_i c_1`` has roots ``-2.58 +- 3.70i`` and ``-0.17 1/s`` at
-``m = 0.791 kg``, so the integral settles with a ~6 s time constant without disturbing the PD poles much, and
-``k_i sigma = 1 N`` bounds the compensable ``|Delta_x|_inf`` (the 36 g payload weighs 0.35 N).
+cable controller has no use for it; presumably inherited from the ECC design). ``k_i = 4 N/m`` and
+``sigma = 0.25 m`` are cablequad's (the IJCAS paper gives none): per axis the closed loop
+``m s^3 + k_v s^2 + (k_x + k_i) s + k_i c_1`` then keeps the PD pair close to where the PD gains alone put it and
+adds one slow real pole for the integral, and ``k_i sigma`` bounds the compensable ``|Delta_x|_inf`` (it exceeds
+the weight of the Sec. 6 payload). The poles and damping ratios on the Sec. 6 vehicle: ``docs/measurements.md``.
 """
 
 from __future__ import annotations

@@ -36,8 +36,8 @@ The rotation of a link body about its own axis does not move q_i and is free. Th
 deterministic *minimal-arc* relative rotation (the rotation taking the parent's +z to the link's direction about
 the axis ``e3 x d``) and sets the link body's world angular velocity to the tangent ``omega_i`` exactly, i.e. zero
 spin about the link axis. For a point mass with isotropic inertia and forces applied on its axis, that spin stays
-zero in exact dynamics; numerically it picks up round-off noise (up to ~1e-3 rad/s over 1 s on a whipping 8-link
-chain), which does not move q_i and is projected out when reading back.
+zero in exact dynamics; numerically it picks up round-off noise (its size: ``docs/measurements.md``), which does
+not move q_i and is projected out when reading back.
 """
 
 from __future__ import annotations
@@ -61,12 +61,9 @@ except ImportError:  # pragma: no cover - exercised only where MuJoCo is missing
 #: round-off in torques of the size of the subtree hanging from that joint divided by eps (noise ~1/eps, which then
 #: leaks into the positions through the RK4 stages). The round-off scales with the subtree inertia
 #: ``sum_{a>=i} m_a |x_a - x_{i-1}|^2``, which grows like n^3 for equal links, so a fixed absolute eps that is
-#: right for n = 2 is far too small for n = 16. Measured against a DOP853 (rtol 1e-12) solution of our equations,
-#: 1 s at h = 1e-4, random unequal chains with a spinning start: the error is minimal at ~1e-12 x subtree inertia
-#: for every n from 2 to 24 (max position error: n = 8 <= 7e-9 m, n = 24 <= 3e-7 m; a decade either way is 2-20x
-#: worse), while on one n = 8 chain an absolute 1e-9 gives 4e-5 m, and an absolute 1e-15 gives 9e-7 m with MuJoCo
-#: warning that its mass matrix is near singular. For the paper's chain (five 0.1 kg / 0.1 m links) the rule
-#: gives 5.5e-14 kg m^2 on link 1 down to the floor on link 5.
+#: right for n = 2 is far too small for n = 16. Against a DOP853 solution of cablequad's equations the error is
+#: smallest, for every chain length tried, with eps_i at this ratio times the subtree inertia; fixed absolute
+#: values are worse at one end or the other (the comparison, with its errors: ``docs/measurements.md``).
 POINT_INERTIA_RATIO = 1e-12
 #: Floor on the point-mass inertia (kg m^2): 10 x MuJoCo's ``mjMINVAL`` (1e-15), which the compiler rejects and at
 #: which MuJoCo's factorization reports a near-singular mass matrix.

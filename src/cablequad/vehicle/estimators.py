@@ -18,9 +18,8 @@ The attitude is the IMU's estimate and ``Omega`` the gyro reading (bias not remo
 Default process noise: ``accel_psd = 0.1 m^2/s^3`` for the quadrotor and ``link_accel_psd = 1 m^2/s^3`` for the
 cable vector. With 1 mm noise at 30 Hz a velocity estimate is noise-limited (a plain difference has
 ``sqrt(2) 1 mm x 30 Hz = 4 cm/s`` noise), and a larger ``accel_psd`` follows manoeuvres faster but passes more
-noise: on a straight line at constant velocity these defaults give about 2.7 cm/s RMS velocity error (the test
-asserts < 4 cm/s); in the closed-loop experiment the total (noise plus lag in manoeuvres) is about 7.5 cm/s,
-and a scan of ``accel_psd`` from 0.02 to 100 found none better (``docs/paper-notes.md``).
+noise: the defaults balance the two in the closed-loop experiment. The velocity errors they give, and the scan of
+``accel_psd`` they were chosen by, are in ``docs/measurements.md``.
 """
 
 from __future__ import annotations
