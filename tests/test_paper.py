@@ -1,23 +1,12 @@
 """`cablequad paper`, `plot` and `view` through the real command line, as a user runs them."""
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from cablequad.simulation.trajectory import Trajectory
+from helpers import ROOT, cablequad, read_json
 
-ROOT = Path(__file__).resolve().parents[1]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def cablequad(*args):
-    return subprocess.run([sys.executable, "-m", "cablequad.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=ROOT, env={**os.environ, "PYTHONWARNINGS": "ignore"})
 
 
 def _png_ok(path, min_size=(300, 300)):
@@ -56,7 +45,7 @@ def test_paper_command_writes_every_artefact(paper_run):
         assert gif.n_frames > 10
     html = (out / "viewer.html").read_text()
     assert "http://" not in html and "https://" not in html  # offline: nothing fetched
-    s = json.loads((out / "summary.json").read_text())
+    s = read_json(out / "summary.json")
     assert set(s["cases"]) == {"with_integral", "without_integral"}
     for case in s["cases"].values():
         assert {"position_error_m", "e_q", "e_omega_rad_s", "Psi", "position_settling_time_s",
@@ -71,8 +60,8 @@ def test_integral_terms_remove_the_offset_in_the_paper_reproduction(paper_run):
     with_i = Trajectory.load_npz(out / "with_integral" / "trajectory.npz")
     without = Trajectory.load_npz(out / "without_integral" / "trajectory.npz")
     assert with_i.t[-1] == 10.0 and without.t[-1] == 10.0
-    assert np.linalg.norm(with_i.x[-1]) <= 5e-3  # the issue's bound, x_d = 0
-    assert np.linalg.norm(without.x[-1]) > 0.02  # the offset of Delta_R remains (measured 41 mm)
+    assert np.linalg.norm(with_i.x[-1]) <= 5e-3  # the acceptance bound of the paper example (5 mm), x_d = 0
+    assert np.linalg.norm(without.x[-1]) > 0.02  # the offset of Delta_R remains (41 mm)
 
 
 def test_paper_command_on_a_short_horizon_and_bad_duration(tmp_path):
@@ -80,6 +69,8 @@ def test_paper_command_on_a_short_horizon_and_bad_duration(tmp_path):
     assert r.returncode == 0, r.stderr
     t = Trajectory.load_npz(tmp_path / "short" / "with_integral" / "trajectory.npz").t
     assert t[-1] == 0.5 and (tmp_path / "short" / "fig4_snapshots.png").is_file()
+    s = read_json(tmp_path / "short" / "summary.json")  # strict: no NaN for the settling time 0.5 s never reaches
+    assert s["cases"]["with_integral"]["position_settling_time_s"] is None
     bad = cablequad("paper", "--out", tmp_path / "bad", "--duration", "-1")
     assert bad.returncode == 2 and bad.stderr.startswith("cablequad: --duration") and not (tmp_path / "bad").exists()
 
