@@ -3,11 +3,6 @@
 Each test is named after what it proves; each tolerance carries a one-line reason.
 """
 
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -20,8 +15,8 @@ from cablequad.model.params import Params
 from cablequad.model.state import State
 from cablequad.scenario.schema import scenario_from_toml_text
 from cablequad.simulation.loop import run, simulate
+from helpers import cablequad
 
-ROOT = Path(__file__).resolve().parents[1]
 E1 = np.array([1.0, 0.0, 0.0])
 # The paper's experimental vehicle (Sec. 6): m = 0.791 kg, J = diag(0.56, 0.56, 1.05) 1e-2 kg m^2, one 0.7 m link.
 VEHICLE = dict(mass=0.791, inertia=[0.56e-2, 0.56e-2, 1.05e-2], link_lengths=[0.7])
@@ -57,7 +52,7 @@ def test_integral_terms_reject_constant_disturbances_that_leave_an_offset_withou
     on = run(p, offset_start(), GeometricPID(), duration=30.0, step=1e-3, output_interval=1e-2)
     off = run(p, offset_start(), GeometricPID(integral=False), duration=30.0, step=1e-3, output_interval=1e-2)
     assert on.termination == off.termination == "completed"
-    assert np.linalg.norm(on.x[-1]) <= 1e-3  # 1 mm: the brief's bar (measured ~0.2 mm at 30 s)
+    assert np.linalg.norm(on.x[-1]) <= 1e-3  # 1 mm: the integrals remove the offset (~0.2 mm at 30 s)
     assert np.linalg.norm(off.x[-1]) > 5e-3  # 5 mm: PD alone leaves |Delta_x|/k_x plus the Delta_R tilt (~70 mm)
     cfg = GeometricPID()
     # The integrals end up holding the disturbances: k_i sat(e_i) = Delta_x and k_I e_I = Delta_R (R = R_c at rest).
@@ -225,8 +220,7 @@ def test_bad_controller_input_exits_2_naming_the_field(case, tmp_path):
     text, expected = BAD[case]
     path = tmp_path / "s.toml"
     path.write_text(text)
-    r = subprocess.run([sys.executable, "-m", "cablequad.cli", "simulate", str(path), "--out", str(tmp_path / "out")],
-                       capture_output=True, text=True, cwd=ROOT, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    r = cablequad("simulate", path, "--out", tmp_path / "out")
     assert r.returncode == 2, (r.stdout, r.stderr)
     line = r.stderr.strip()
     assert len(line.splitlines()) == 1 and line.startswith("cablequad: "), r.stderr
