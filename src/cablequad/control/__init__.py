@@ -5,5 +5,8 @@ from .geometric import Geometric, LinearSimplified
 from .geometric_pid import GeometricPID
 from .open_loop import OpenLoop
 
-__all__ = ["CompiledController", "ControllerConfig", "Geometric", "GeometricPID", "LinearSimplified", "OpenLoop",
-           "compile_controller"]
+#: The configuration of each controller kind: together, the scenario's ``[controller]`` table.
+CONTROLLER_CONFIGS = (OpenLoop, Geometric, LinearSimplified, GeometricPID)
+
+__all__ = ["CONTROLLER_CONFIGS", "CompiledController", "ControllerConfig", "Geometric", "GeometricPID",
+           "LinearSimplified", "OpenLoop", "compile_controller"]

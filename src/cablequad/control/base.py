@@ -7,12 +7,21 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..schema import Config
 
-@dataclass(frozen=True)
-class ControllerConfig:
-    """Base of the controller configurations; ``kind`` names the controller (the scenario's ``kind``)."""
 
-    kind: ClassVar[str]
+class ControllerConfig(Config):
+    """Base of the controller configurations: each kind is one validated, frozen table whose ``kind`` field
+    names the controller (the scenario's ``[controller]`` table is the union of the kinds). Errors from Python
+    construction read ``controller.<key>: <what is wrong>``."""
+
+    error_root: ClassVar[str] = "controller"
+
+    def resolve(self, params) -> "ControllerConfig":
+        """This configuration with every default that depends on the model ``params`` filled in; the one place
+        such defaults are decided, used by the scenario and by every compile. Raises
+        :class:`~cablequad.errors.ScenarioError` naming ``controller.<key>`` when no default fits the model."""
+        return self
 
 
 @dataclass(frozen=True)

@@ -19,18 +19,21 @@ from ..model.arrays import readonly
 from ..model.linearization import HAT_E3_C, C, LinearModel, linearize
 from ..model.params import Params
 
-# Gains of the paper's numerical example (Sec. 5, n = 5).
-PAPER_KX = 12.8
-PAPER_KV = 4.22
-PAPER_KQ = (11.01, 6.67, 1.97, 0.41, 0.069)
-PAPER_KOMEGA = (0.93, 0.24, 0.032, 0.030, 0.025)
-
+# Gains of the paper's numerical example (Sec. 5, n = 5), SI units.
+PAPER_KX = 12.8  # N/m
+PAPER_KV = 4.22  # N s/m
+PAPER_KQ = (11.01, 6.67, 1.97, 0.41, 0.069)  # N per rad, one per link
+PAPER_KOMEGA = (0.93, 0.24, 0.032, 0.030, 0.025)  # N s per rad, one per link
+PAPER_KR = 0.65  # N m/rad, attitude
+PAPER_KOMEGA_R = 0.11  # N m s/rad, attitude rate
+PAPER_KI = 1.5  # N m/(rad s), attitude integral (eqn:Mi)
+PAPER_C1 = 0.7  # 1/s (listed in Sec. 5; used by the quadrotor-only PID of Sec. 6, Case I)
+PAPER_C2 = 0.7  # 1/s, e_I = int (e_Omega + c_2 e_R) dt (eqn:integralterm)
 
 
 def spectral_abscissa(A) -> float:
     """``max Re(lambda)`` over the eigenvalues of ``A``; negative iff ``A`` is Hurwitz."""
     return float(np.max(np.linalg.eigvals(np.asarray(A, dtype=float)).real))
-
 
 
 # ------------------------------------------------------------------------------------------------------------

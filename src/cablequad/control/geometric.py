@@ -36,16 +36,16 @@ has a horizontal link) and singular at ``q_i = -e3``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Annotated, Literal
 
 import numpy as np
 from numba import njit
 
-from ..errors import CablequadInputError
+from ..errors import CablequadInputError, ScenarioError
 from ..model.dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
 from ..model.linearization import linearize
 from ..model.state import LINKS_START
+from ..schema import Flag, Gains, Heading, NonNegative, Number, Positive, Vec3, exactly, setting
 from . import design
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
 from .base import CompiledController, ControllerConfig, register
@@ -271,57 +271,101 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
 # ------------------------------------------------------------------------------------------------------------
 # Configuration
 # ------------------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
 class Geometric(ControllerConfig):
-    """The full geometric controller of Sec. 4 (gains in SI units; defaults are the paper's Sec. 5 values).
+    """``[controller]`` with ``kind = "geometric"``: the full geometric controller of Sec. 4 (SI units; the gain
+    defaults are the paper's Sec. 5 values).
 
     ``gains``: ``"paper"`` uses ``k_x, k_v, k_q, k_omega`` in ``gain_structure`` (``"consistent"``: the link gains
     act through ``hat(e3) C``, Hurwitz with the paper's numbers; ``"printed"``: the literal ``C``, unstable, kept
     to reproduce the finding); ``"lqr"`` replaces them by LQR gains on the linear model with Bryson weights
-    (``lqr_position`` m, ``lqr_link_angle`` rad, ``lqr_velocity`` m/s, ``lqr_link_rate`` rad/s, ``lqr_force`` N;
-    see ``design.bryson_weights``), and then the attitude gains default to a loop 4x faster than the position
-    loop (see :func:`default_attitude_gains`).
+    (``lqr_*``, see ``design.bryson_weights``), and then the attitude gains default to a loop 4x faster than the
+    position loop (:func:`default_attitude_gains`). Model-dependent defaults are filled in by :meth:`resolve`.
     """
 
-    kind: ClassVar[str] = "geometric"
-    position_desired: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m
-    b1_desired: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
-    gains: str = "paper"  # "paper" or "lqr"
-    gain_structure: str = "consistent"  # "consistent" or "printed"
-    k_x: float = 12.8  # N/m
-    k_v: float = 4.22  # N s/m
-    k_q: tuple = (11.01, 6.67, 1.97, 0.41, 0.069)  # N per rad, one per link
-    k_omega: tuple = (0.93, 0.24, 0.032, 0.030, 0.025)  # N s per rad
-    k_R: float | None = 0.65  # N m/rad
-    k_Omega: float | None = 0.11  # N m s/rad
-    k_I: float = 1.5  # N m/(rad s)
-    c_2: float = 0.7  # 1/s
-    k_z: float = 0.2  # N per unit of e_x (the integral term's gain)
-    sigma: float = 0.3  # saturation level of sat_sigma(e_x); k_z sigma (N) bounds the compensable |Delta_x|_inf
-    # Q of A^T P + P A = -Q as diagonal block weights on z1 = [dx, link angles, dx rate, link rates]
-    lyapunov_Q: tuple = (1000.0, 1.0, 1.0, 1.0)
-    integral: bool = True  # both integral terms (e_x and e_I)
-    anti_windup: bool = True  # stop integrating e_x outward beyond sigma, and e_I beyond integral_R_max
-    integral_R_max: float = 0.1  # rad s, bound on |e_I| components with anti-windup (k_I e_I <= 0.15 N m)
-    max_link_angle: float = 170.0  # deg from e3; beyond it the run stops (links pointing up)
-    psi_max: float | None = None  # bound psi_1 on Psi (domain D1); None: no bound
-    rate: float | None = None  # Hz, zero-order-hold rate; None: evaluated at every integrator stage
-    derivative_model: str = "plant"  # accelerations behind dA/dt, d2A/dt2: "plant" or "nominal" (no disturbances)
-    lqr_position: float = 0.1
-    lqr_link_angle: float = 0.1
-    lqr_velocity: float = 0.5
-    lqr_link_rate: float = 1.0
-    lqr_force: float | None = None
+    kind: Literal["geometric"] = setting("geometric", doc="the controller", title="controller kind")
+    position_desired: Vec3 = setting((0.0, 0.0, 0.0), unit="m", doc="set point x_d, inertial frame")
+    b1_desired: Heading = setting((1.0, 0.0, 0.0), doc="desired direction b1d of the first body axis (Sec. 4.1)")
+    gains: Literal["paper", "lqr"] = setting("paper", doc="translational gains: the paper's structure from "
+                                             "k_x, k_v, k_q, k_omega, or LQR with Bryson weights")
+    gain_structure: Literal["consistent", "printed"] = setting(
+        "consistent", doc="how the link gains enter with gains = 'paper': through hat(e3) C, or the printed C")
+    k_x: Positive = setting(design.PAPER_KX, unit="N/m", doc="position gain")
+    k_v: Positive = setting(design.PAPER_KV, unit="N s/m", doc="velocity gain")
+    k_q: Gains | None = setting(None, unit="N/rad", doc="link angle gains, one per link; none: the paper's five "
+                                "(n = 5 only)")
+    k_omega: Gains | None = setting(None, unit="N s/rad", doc="link rate gains, one per link; none: the paper's "
+                                    "five (n = 5 only)")
+    k_R: Positive | None = setting(None, unit="N m/rad", doc="attitude gain; none: 0.65 with gains = 'paper', "
+                                   "derived with 'lqr'")
+    k_Omega: Positive | None = setting(None, unit="N m s/rad", doc="angular velocity gain; none: 0.11 with gains = "
+                                       "'paper', derived with 'lqr'")
+    k_I: NonNegative = setting(design.PAPER_KI, unit="N m/(rad s)", doc="gain of the attitude integral e_I "
+                               "(eqn:Mi)")
+    c_2: Positive = setting(design.PAPER_C2, unit="1/s", doc="e_I = int (e_Omega + c_2 e_R) dt "
+                            "(eqn:integralterm)")
+    k_z: NonNegative = setting(0.2, unit="N", doc="gain of the position integral sat_sigma(e_x) (eqn:A)")
+    sigma: Positive = setting(0.3, doc="saturation level of sat_sigma(e_x); k_z sigma bounds the compensable "
+                              "|Delta_x|_inf")
+    lyapunov_Q: Annotated[tuple[Positive, ...], exactly(4)] = setting(
+        (1000.0, 1.0, 1.0, 1.0), doc="block weights of Q in A^T P + P A = -Q on z1 = [dx, link angles, dx rate, "
+        "link rates]")
+    integral: Flag = setting(True, doc="both integral terms (e_x and e_I)")
+    anti_windup: Flag = setting(True, doc="stop integrating e_x outward beyond sigma, and e_I beyond "
+                                "integral_R_max")
+    integral_R_max: Positive = setting(0.1, unit="rad s", doc="bound on the |e_I| components with anti-windup")
+    max_link_angle: Number = setting(170.0, unit="deg", gt=0, le=180, doc="the run stops when a link is further "
+                                     "than this from e3 (links pointing up)")
+    psi_max: Number | None = setting(None, gt=0, lt=2, doc="bound psi_1 on Psi (domain D1); none: no bound")
+    rate: Positive | None = setting(None, unit="Hz", doc="zero-order-hold rate; none: evaluated at every "
+                                    "integrator stage")
+    derivative_model: Literal["plant", "nominal"] = setting(
+        "plant", doc="accelerations behind dA/dt, d2A/dt2: the plant's, or without the disturbances")
+    lqr_position: Positive = setting(0.1, unit="m", doc="Bryson weight: largest position error")
+    lqr_link_angle: Positive = setting(0.1, unit="rad", doc="Bryson weight: largest link angle")
+    lqr_velocity: Positive = setting(0.5, unit="m/s", doc="Bryson weight: largest velocity")
+    lqr_link_rate: Positive = setting(1.0, unit="rad/s", doc="Bryson weight: largest link rate")
+    lqr_force: Positive | None = setting(None, unit="N", doc="Bryson weight: largest force change; none: "
+                                         "0.3 M00 g")
+
+    def resolve(self, params) -> Geometric:
+        """With ``gains = "paper"``: ``k_q``, ``k_omega`` default to the paper's five values (n = 5 only; otherwise
+        they are required) and must have one entry per link, ``k_R``, ``k_Omega`` default to the paper's 0.65,
+        0.11. With ``"lqr"``: ``k_R``, ``k_Omega`` default to :func:`default_attitude_gains` of the LQR gains."""
+        n, changes = params.n, {}
+        if self.gains == "paper":
+            for name, paper in (("k_q", design.PAPER_KQ), ("k_omega", design.PAPER_KOMEGA)):
+                given = getattr(self, name)
+                if given is None and n != len(paper):
+                    raise ScenarioError(f"controller.{name}", f"required with gains = 'paper' for n = {n} links "
+                                        f"(one per link; the paper's defaults are for n = 5), or set gains = 'lqr'")
+                if given is not None and len(given) != n:
+                    raise ScenarioError(f"controller.{name}", f"must have one entry per link (n = {n}), "
+                                        f"got {len(given)}")
+                if given is None:
+                    changes[name] = paper
+            attitude = (design.PAPER_KR, design.PAPER_KOMEGA_R)
+        elif self.k_R is None or self.k_Omega is None:
+            try:
+                Kx, _ = translational_gains(self, params)
+            except ValueError as exc:  # LQR without a stabilising solution
+                raise ScenarioError("controller.gains", str(exc)) from None
+            attitude = default_attitude_gains(params, Kx)
+        else:
+            attitude = (self.k_R, self.k_Omega)
+        for name, value in zip(("k_R", "k_Omega"), attitude):
+            if getattr(self, name) is None:
+                changes[name] = value
+        return self.with_(**changes) if changes else self
 
 
-@dataclass(frozen=True)
 class LinearSimplified(Geometric):
-    """Sec. 3: the fictitious force ``u = A`` acts on the quadrotor directly (attitude assumed instantaneous).
+    """``[controller]`` with ``kind = "linear_simplified"``: Sec. 3, the fictitious force ``u = A`` acts on the
+    quadrotor directly (attitude assumed instantaneous), with the keys of ``geometric``.
 
     The attitude dynamics are not part of this model: the moment is zero and ``Delta_R`` is not applied.
     """
 
-    kind: ClassVar[str] = "linear_simplified"
+    kind: Literal["linear_simplified"] = setting("linear_simplified", doc="the controller", title="controller kind")
 
 
 def default_attitude_gains(params, Kx, ratio: float = 4.0, damping: float = 0.9):
@@ -361,6 +405,7 @@ def lyapunov_weight_matrix(weights, n: int) -> np.ndarray:
 
 
 def _pack(config: Geometric, params, simplified: bool):
+    config = config.resolve(params)
     n = params.n
     Kx, Kxd = translational_gains(config, params)
     if config.integral:

@@ -46,12 +46,13 @@ per axis ``m s^3 + k_v s^2 + (k_x + k_i) s + k_i c_1`` has roots ``-2.58 +- 3.70
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Literal
 
 import numpy as np
 from numba import njit
 
+from ..schema import Flag, Heading, NonNegative, Number, Positive, Vec3, setting
+from . import design
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
 from .base import CompiledController, ControllerConfig, register
 from .kinds import GEOMETRIC_PID
@@ -135,44 +136,44 @@ def geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag):
 # ------------------------------------------------------------------------------------------------------------
 # Configuration
 # ------------------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
 class GeometricPID(ControllerConfig):
-    """The quadrotor-only geometric PID controller (ECC 2013; the paper's Sec. 6, Case I). SI units.
+    """``[controller]`` with ``kind = "geometric_pid"``: the quadrotor-only geometric PID controller (ECC 2013; the
+    paper's Sec. 6, Case I). SI units.
 
     The module docstring gives the law and why each default was chosen. ``mass`` is the mass the controller
-    believes it carries (kg; None: the vehicle mass alone, so the cable and payload are a disturbance for
-    ``e_i``). ``integral`` switches both integral terms; ``anti_windup`` stops ``e_i`` integrating outward
-    beyond ``sigma`` and ``e_I`` beyond ``integral_R_max``. ``psi_max``: stop the run when ``Psi`` reaches it.
-    ``rate``: Hz, zero-order hold (None: evaluated at every integrator stage). ``disturbance_estimate``: the
-    model behind ``Omega_c`` and ``dOmega_c/dt`` includes the integral's force ``k_i sat(e_i)`` (False: the bare
-    quadrotor model).
+    believes it carries (None: the vehicle mass alone, so the cable and payload are a disturbance for ``e_i``).
+    ``disturbance_estimate``: the model behind ``Omega_c`` and ``dOmega_c/dt`` includes the integral's force
+    ``k_i sat(e_i)`` (False: the bare quadrotor model).
     """
 
-    kind: ClassVar[str] = "geometric_pid"
-    position_desired: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m
-    b1_desired: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
-    k_x: float = 12.8  # N/m
-    k_v: float = 4.22  # N s/m
-    k_i: float = 4.0  # N/m, gain of sat_sigma(e_i)
-    c_1: float = 0.7  # 1/s, e_i = int (e_v + c_1 e_x) dt
-    sigma: float = 0.25  # m, saturation of e_i; k_i sigma (N) bounds the compensable |Delta_x|_inf
-    k_R: float = 0.65  # N m/rad
-    k_Omega: float = 0.11  # N m s/rad
-    k_I: float = 1.5  # N m/(rad s)
-    c_2: float = 0.7  # 1/s, e_I = int (e_Omega + c_2 e_R) dt
-    mass: float | None = None  # kg, m_c; None: the vehicle mass m
-    integral: bool = True
-    anti_windup: bool = True
-    integral_R_max: float = 0.1  # rad s, bound on |e_I| components with anti-windup (k_I e_I <= 0.15 N m)
-    psi_max: float | None = None
-    rate: float | None = None  # Hz
-    disturbance_estimate: bool = True  # the model behind Omega_c includes k_i sat(e_i) (see the module docstring)
+    kind: Literal["geometric_pid"] = setting("geometric_pid", doc="the controller", title="controller kind")
+    position_desired: Vec3 = setting((0.0, 0.0, 0.0), unit="m", doc="set point x_d, inertial frame")
+    b1_desired: Heading = setting((1.0, 0.0, 0.0), doc="desired direction b1d of the first body axis")
+    k_x: Positive = setting(design.PAPER_KX, unit="N/m", doc="position gain")
+    k_v: Positive = setting(design.PAPER_KV, unit="N s/m", doc="velocity gain")
+    k_i: NonNegative = setting(4.0, unit="N/m", doc="gain of the position integral sat_sigma(e_i)")
+    c_1: Positive = setting(design.PAPER_C1, unit="1/s", doc="e_i = int (e_v + c_1 e_x) dt")
+    sigma: Positive = setting(0.25, unit="m", doc="saturation of e_i; k_i sigma bounds the compensable "
+                              "|Delta_x|_inf")
+    k_R: Positive = setting(design.PAPER_KR, unit="N m/rad", doc="attitude gain")
+    k_Omega: Positive = setting(design.PAPER_KOMEGA_R, unit="N m s/rad", doc="angular velocity gain")
+    k_I: NonNegative = setting(design.PAPER_KI, unit="N m/(rad s)", doc="gain of the attitude integral e_I")
+    c_2: Positive = setting(design.PAPER_C2, unit="1/s", doc="e_I = int (e_Omega + c_2 e_R) dt")
+    mass: Positive | None = setting(None, unit="kg", doc="the mass m_c the controller believes it carries; none: "
+                                    "the vehicle mass m")
+    integral: Flag = setting(True, doc="both integral terms (e_i and e_I)")
+    anti_windup: Flag = setting(True, doc="stop integrating e_i outward beyond sigma, and e_I beyond "
+                                "integral_R_max")
+    integral_R_max: Positive = setting(0.1, unit="rad s", doc="bound on the |e_I| components with anti-windup")
+    psi_max: Number | None = setting(None, gt=0, lt=2, doc="stop the run when Psi reaches it; none: no bound")
+    rate: Positive | None = setting(None, unit="Hz", doc="zero-order-hold rate; none: evaluated at every "
+                                    "integrator stage")
+    disturbance_estimate: Flag = setting(True, doc="the model behind Omega_c includes the integral's force "
+                                         "k_i sat(e_i)")
 
 
 def _pack(config: GeometricPID, params) -> CompiledController:
     mc = params.mass if config.mass is None else float(config.mass)
-    if not mc > 0.0:
-        raise ValueError(f"mass must be > 0, got {mc!r}")
     b1d = np.asarray(config.b1_desired, float)
     cp = np.zeros(SIZE)
     cp[H_KX], cp[H_KV], cp[H_KI], cp[H_C1], cp[H_SIGMA] = config.k_x, config.k_v, config.k_i, config.c_1, config.sigma
