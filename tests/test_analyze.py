@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from cablequad.analysis import stability as stab
 from cablequad.errors import CablequadInputError
-from cablequad.scenario.schema import scenario_from_toml_text
+from cablequad.scenario import scenario_from_toml_text
 
 ROOT = Path(__file__).resolve().parents[1]
 

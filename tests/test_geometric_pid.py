@@ -18,7 +18,7 @@ from cablequad.control.kinds import DIAG_SIZE
 from cablequad.model.geometry import sat, so3_exp, vee
 from cablequad.model.params import Params
 from cablequad.model.state import State
-from cablequad.scenario.schema import scenario_from_toml_text
+from cablequad.scenario import scenario_from_toml_text
 from cablequad.simulation.loop import run, simulate
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,7 +14,7 @@ import pytest
 
 from cablequad.control import OpenLoop
 from cablequad.errors import CablequadInputError, ScenarioError
-from cablequad.scenario.schema import (
+from cablequad.scenario import (
     Scenario,
     load_scenario,
     scenario_from_dict,
@@ -88,11 +88,14 @@ def load_written(tmp_path: Path, text: str) -> Scenario:
 
 
 def refusal(tmp_path: Path, text: str) -> str:
+    """The one-line message refusing ``text`` written to a file, without its ``<file>: `` prefix (checked)."""
     with pytest.raises(CablequadInputError) as info:
         load_written(tmp_path, text)
     message = str(info.value)
     assert "\n" not in message and not message.startswith("cablequad:")
-    return message
+    prefix = f"{tmp_path / 'scenario.toml'}: "
+    assert message.startswith(prefix), message
+    return message.removeprefix(prefix)
 
 
 # ---- the shipped scenarios ---------------------------------------------------------------------------------------
@@ -110,7 +113,7 @@ def test_paper_scenario_is_the_5_link_system_of_section_5():
     np.testing.assert_array_equal(s.R, np.eye(3))
     assert not s.v.any() and not s.Omega.any() and not s.omega.any()
     assert isinstance(sc.controller, OpenLoop)
-    assert sc.controller.thrust == 9.81 and not sc.controller.moment.any()
+    assert sc.controller.thrust == 9.81 and not np.any(sc.controller.moment)
     assert sc.controller.thrust == pytest.approx(p.hover_thrust, rel=1e-15)
     assert (sc.simulation.duration, sc.simulation.step, sc.simulation.output_interval) == (10.0, 1e-3, 1e-2)
     assert (sc.simulation.n_steps, sc.simulation.steps_per_output, sc.simulation.integrator) == (10000, 10, "rkmk4")
@@ -169,7 +172,7 @@ def test_minimal_scenario_starts_hanging_at_rest_in_open_loop_at_hover_thrust():
     assert sc.params.gravity == 9.81 and not sc.params.force_disturbance.any()
     assert not sc.params.moment_disturbance.any()
     assert isinstance(sc.controller, OpenLoop) and sc.controller.kind == "open_loop"
-    assert sc.controller.thrust == sc.params.hover_thrust == 1.75 * 9.81 and not sc.controller.moment.any()
+    assert sc.controller.thrust == sc.params.hover_thrust == 1.75 * 9.81 and not np.any(sc.controller.moment)
     sim = sc.simulation
     assert (sim.step, sim.output_interval, sim.integrator, sim.rtol, sim.atol) == (1e-3, 1e-2, "rkmk4", 1e-12, 1e-12)
     assert sc.data["controller"] == {"kind": "open_loop", "thrust": 1.75 * 9.81, "moment": [0.0, 0.0, 0.0]}
@@ -325,7 +328,7 @@ def test_first_error_in_file_order_is_reported(tmp_path):
 
 def test_toml_syntax_error_keeps_line_and_column(tmp_path):
     message = refusal(tmp_path, "[vehicle]\nmass = 0.5\ninertia [1, 2, 3]\n")
-    assert message.startswith(f"scenario: invalid TOML in '{tmp_path / 'scenario.toml'}': ")
+    assert message.startswith("scenario: invalid TOML: ")
     assert message.endswith("(at line 3, column 9)")
 
 

@@ -1,0 +1,173 @@
+"""The whole scenario: the file's schema with its checks across tables, and the validated :class:`Scenario`."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Union
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from ..control import CONTROLLER_CONFIGS, ControllerConfig, OpenLoop
+from ..errors import ScenarioError
+from ..model.params import Params
+from ..model.state import State
+from ..schema import Table, fail, input_error, multiple, setting
+from .tables import (
+    CableTable,
+    EnvironmentTable,
+    InitialTable,
+    MonteCarloPlaceholder,
+    SimulationTable,
+    VehicleTable,
+    per_link,
+)
+
+# |q_i . omega_i| allowed, relative to max(1, |omega_i|) (eqn:qidot asks for 0): 12-digit decimals of a unit
+# vector are unit to ~1e-12, so this forgives round-off and still refuses a real mistake.
+PERPENDICULAR_TOL = 1e-9
+
+ControllerTable = Annotated[Union[CONTROLLER_CONFIGS], Field(discriminator="kind")]
+
+
+class ScenarioModel(Table):
+    """The whole scenario file. Whole tables may be left out except ``[vehicle]``, ``[cable]`` and
+    ``[simulation]``; without ``[initial]`` the run starts at the hanging equilibrium, without ``[controller]`` in
+    open loop at hover thrust. When a ``[controller]`` table is given, its ``kind`` is required."""
+
+    vehicle: VehicleTable = setting(doc="the quadrotor")
+    cable: CableTable = setting(doc="the links")
+    environment: EnvironmentTable = Field(default_factory=EnvironmentTable, description="gravity, disturbances")
+    initial: InitialTable = Field(default_factory=InitialTable, description="the initial state")
+    controller: ControllerTable = Field(default_factory=OpenLoop, description="the controller")
+    simulation: SimulationTable = setting(doc="the integration")
+    montecarlo: MonteCarloPlaceholder = Field(default_factory=MonteCarloPlaceholder,
+                                              description="distributions for cablequad montecarlo")
+
+    @model_validator(mode="after")
+    def _initial_links_fit_cable(self) -> ScenarioModel:
+        n = len(self.cable.link_masses)
+        for name in ("link_directions", "link_angular_velocities"):
+            given = getattr(self.initial, name)
+            if given is not None and len(given) != n:
+                raise fail(per_link(n, len(given)), at=("initial", name))
+        rate = getattr(self.controller, "rate", None)
+        if rate is not None and not multiple(1.0 / rate, self.simulation.step):
+            raise fail(f"the control period 1/rate = {1.0 / rate!r} s must be an integer multiple of "
+                       f"simulation.step = {self.simulation.step!r} s", at=("controller", "rate"))
+        for i, (q, w) in enumerate(zip(*self.initial.links(n))):
+            along = float(np.dot(q, w))
+            if abs(along) > PERPENDICULAR_TOL * max(1.0, float(np.linalg.norm(w))):
+                raise fail(f"must be perpendicular to link_directions[{i}] (q . omega = 0, eqn:qidot), "
+                           f"got q . omega = {along!r}", at=("initial", "link_angular_velocities", i))
+        return self
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """How to integrate: times in s; ``output_interval`` is a whole number of steps, ``duration`` a whole
+    number of output intervals (checked when the scenario is validated).
+
+    Attributes:
+        duration: simulated time, s.
+        step: integrator step, s (fixed for ``rkmk4``).
+        output_interval: time between recorded samples, s.
+        integrator: ``"rkmk4"`` (fixed-step Lie-group RK4) or ``"dop853"`` (high-accuracy reference).
+        rtol, atol: relative and absolute tolerances of ``dop853``.
+    """
+
+    duration: float
+    step: float
+    output_interval: float
+    integrator: str
+    rtol: float
+    atol: float
+
+    @property
+    def n_steps(self) -> int:
+        """Number of integrator steps in ``duration``."""
+        return round(self.duration / self.step)
+
+    @property
+    def steps_per_output(self) -> int:
+        """Number of integrator steps between recorded samples."""
+        return round(self.output_interval / self.step)
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario.
+
+    Attributes:
+        params: the model parameters (m, J, m_i, l_i, g, Delta_x, Delta_R).
+        initial: the initial state (x, v, R, Omega, q_i, omega_i).
+        controller: the controller configuration, e.g. :class:`~cablequad.control.OpenLoop`, with its
+            model-dependent defaults resolved (:meth:`~cablequad.control.ControllerConfig.resolve`).
+        simulation: the integration settings.
+        source: the file it was read from, if any (it prefixes error messages).
+        data: the validated scenario with every default filled in, as plain JSON-serialisable Python (dicts,
+            lists, floats, strings; ``vehicle.inertia`` always as a 3x3 list); ``scenario_from_dict(data)``
+            gives this scenario back. Two scenarios are equal when their ``data`` are.
+        raw: the input as given, before defaults; :meth:`with_overrides` edits it, so that defaults computed
+            from other keys (hover thrust, output interval) follow the change.
+    """
+
+    params: Params
+    initial: State
+    controller: ControllerConfig
+    simulation: SimulationConfig
+    source: Path | None
+    data: dict
+    raw: dict = field(repr=False)
+
+    def __eq__(self, other):
+        if not isinstance(other, Scenario):
+            return NotImplemented
+        return self.data == other.data
+
+    def with_overrides(self, **dotted: Any) -> Scenario:
+        """A copy with some keys replaced and validated again, e.g. ``with_overrides(simulation__duration=1.0)``
+        or ``with_overrides(**{"simulation.duration": 1.0})`` (``__`` stands for ``.``); values are plain
+        Python (floats, lists), as in a TOML file."""
+        from .load import scenario_from_dict
+
+        raw = copy.deepcopy(self.raw)
+        for key, value in dotted.items():
+            *tables, leaf = key.replace("__", ".").split(".")
+            node = raw
+            for name in tables:
+                node = node.setdefault(name, {})
+            node[leaf] = value
+        return scenario_from_dict(raw, source=self.source)
+
+
+def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
+    """The :class:`Scenario` of a validated file; the controller's model-dependent defaults are resolved here
+    (a default that does not fit the model is reported as ``scenario.controller.<key>``)."""
+    vehicle, cable, env, ini, sim = model.vehicle, model.cable, model.environment, model.initial, model.simulation
+    params = Params(
+        mass=vehicle.mass, inertia=vehicle.inertia_matrix(), link_masses=cable.link_masses,
+        link_lengths=cable.link_lengths, gravity=env.gravity, force_disturbance=env.force_disturbance,
+        moment_disturbance=env.moment_disturbance,
+    )
+    q, w = ini.links(params.n)
+    initial = State(x=ini.position, v=ini.velocity, R=ini.attitude, Omega=ini.angular_velocity, q=q, omega=w)
+    try:
+        controller = model.controller.resolve(params)
+    except ScenarioError as exc:
+        raise input_error(f"scenario.{exc.field}", exc.reason, source) from None
+    simulation = SimulationConfig(duration=sim.duration, step=sim.step, output_interval=sim.output_interval,
+                                  integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol)
+    data = {
+        "vehicle": {"mass": vehicle.mass, "inertia": params.inertia.tolist()},
+        "cable": cable.model_dump(mode="json"),
+        "environment": env.model_dump(mode="json"),
+        "initial": {**ini.model_dump(mode="json"), "link_directions": q, "link_angular_velocities": w},
+        "controller": controller.model_dump(mode="json"),
+        "simulation": dataclasses.asdict(simulation),
+    }
+    return Scenario(params=params, initial=initial, controller=controller, simulation=simulation,
+                    source=source, data=copy.deepcopy(data), raw=raw)

@@ -1,0 +1,141 @@
+"""The tables of a scenario file other than ``[controller]`` (whose kinds are
+:data:`cablequad.control.CONTROLLER_CONFIGS`): each key declared once, with its unit, default, bounds and meaning
+(``docs/scenario-keys.md`` lists them).
+
+Frames and units are the paper's (Sec. 2): inertial frame with e3 pointing down (along gravity), SI units.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import AfterValidator, model_validator
+
+from ..model.geometry import is_rotation
+from ..schema import (
+    Inertia,
+    LinkValues,
+    Mat3,
+    NonNegative,
+    Note,
+    Positive,
+    Table,
+    UnitVec3,
+    Vec3,
+    fail,
+    multiple,
+    setting,
+    tol,
+)
+
+# max|R^T R - I| and |det R - 1| allowed for R(0): 12-digit decimals of a rotation are orthogonal to ~1e-12.
+ROTATION_TOL = 1e-9
+ZERO3 = (0.0, 0.0, 0.0)
+
+
+def _rotation(R: tuple) -> tuple:
+    if not is_rotation(R, ROTATION_TOL):
+        A = np.array(R)
+        orth = np.max(np.abs(A.T @ A - np.eye(3)))
+        raise fail(f"must be a rotation matrix (R^T R = I and det R = +1 to {tol(ROTATION_TOL)}), "
+                   f"got max|R^T R - I| = {orth:.3g}, det R = {np.linalg.det(A):.12g}")
+    return R
+
+
+Rotation = Annotated[Mat3, AfterValidator(_rotation), Note(f"rotation matrix (to {tol(ROTATION_TOL)})")]
+
+
+def per_link(n: int, got: int) -> str:
+    """The reason for a per-link list of the wrong length."""
+    return f"must have one entry per link (n = {n}, the length of scenario.cable.link_masses), got {got}"
+
+
+class VehicleTable(Table):
+    """``[vehicle]``: the quadrotor, mass m and inertia J (body frame) of ``eqn:TQ``."""
+
+    mass: Positive = setting(unit="kg", doc="quadrotor mass m")
+    inertia: Inertia = setting(unit="kg m^2", doc="inertia J, body frame: the diagonal or the whole matrix")
+
+    def inertia_matrix(self) -> np.ndarray:
+        J = np.array(self.inertia, dtype=float)
+        return np.diag(J) if J.ndim == 1 else J
+
+
+class CableTable(Table):
+    """``[cable]``: the n links, point masses m_i at their outboard ends (``link_masses[-1]`` is the payload) and
+    lengths l_i."""
+
+    link_masses: LinkValues = setting(unit="kg", doc="m_i, one per link, n >= 1")
+    link_lengths: LinkValues = setting(unit="m", doc="l_i, one per link")
+
+    @model_validator(mode="after")
+    def _one_length_per_mass(self) -> CableTable:
+        if len(self.link_lengths) != len(self.link_masses):
+            raise fail(per_link(len(self.link_masses), len(self.link_lengths)), at=("link_lengths",))
+        return self
+
+
+class EnvironmentTable(Table):
+    """``[environment]``: gravity and the fixed disturbances of ``eqn:xddot`` and ``eqn:Wdot``."""
+
+    gravity: NonNegative = setting(9.81, unit="m/s^2", doc="g, along +e3")
+    force_disturbance: Vec3 = setting(ZERO3, unit="N", doc="Delta_x, inertial frame (eqn:xddot)")
+    moment_disturbance: Vec3 = setting(ZERO3, unit="N m", doc="Delta_R, body frame (eqn:Wdot)")
+
+
+class InitialTable(Table):
+    """``[initial]``: the state at t = 0; each key defaults to the hanging equilibrium at rest."""
+
+    position: Vec3 = setting(ZERO3, unit="m", doc="x(0), inertial frame")
+    velocity: Vec3 = setting(ZERO3, unit="m/s", doc="v(0), inertial frame")
+    attitude: Rotation = setting(((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), doc="R(0), body to inertial")
+    angular_velocity: Vec3 = setting(ZERO3, unit="rad/s", doc="Omega(0), body frame")
+    link_directions: tuple[UnitVec3, ...] | None = setting(None, doc="q_i(0), one unit vector per link; none: "
+                                                           "all e3 (hanging)")
+    link_angular_velocities: tuple[Vec3, ...] | None = setting(None, unit="rad/s", doc="omega_i(0), inertial, "
+                                                               "each perpendicular to q_i; none: all 0")
+
+    def links(self, n: int) -> tuple[list[list[float]], list[list[float]]]:
+        """(q_i, omega_i) for n links, defaults (all e3, all 0) filled in, as lists."""
+        q = self.link_directions if self.link_directions is not None else [(0.0, 0.0, 1.0)] * n
+        w = self.link_angular_velocities if self.link_angular_velocities is not None else [ZERO3] * n
+        return [list(v) for v in q], [list(v) for v in w]
+
+
+class SimulationTable(Table):
+    """``[simulation]``: duration, step and output interval, and the integrator."""
+
+    duration: Positive = setting(unit="s", doc="simulated time, an integer multiple of output_interval")
+    step: Positive = setting(1e-3, unit="s", doc="integrator step (fixed for rkmk4)")
+    output_interval: Positive | None = setting(None, unit="s", doc="time between recorded samples, an integer "
+                                               "multiple of step; none: 10 steps if that divides duration, else "
+                                               "one step")
+    integrator: Literal["rkmk4", "dop853"] = setting("rkmk4", doc="fixed-step Lie-group RK4, or the "
+                                                     "high-accuracy reference")
+    rtol: Positive = setting(1e-12, doc="relative tolerance of dop853 (unused by rkmk4)")
+    atol: Positive = setting(1e-12, doc="absolute tolerance of dop853 (unused by rkmk4)")
+
+    @model_validator(mode="after")
+    def _whole_steps(self) -> SimulationTable:
+        given = self.output_interval is not None
+        if not given:
+            ten = 10.0 * self.step
+            self.output_interval = ten if multiple(self.duration, ten) else self.step
+        if not multiple(self.output_interval, self.step):
+            r = self.output_interval / self.step
+            raise fail(f"must be an integer multiple of step = {self.step!r} s, got {self.output_interval!r} s "
+                       f"({r:.6g} steps)", at=("output_interval",))
+        if not multiple(self.duration, self.output_interval):
+            unit, name = (self.output_interval, "output_interval") if given else (self.step, "step")
+            raise fail(f"must be an integer multiple of {name} = {unit!r} s, got {self.duration!r} s "
+                       f"({self.duration / unit:.6g} {name.replace('_', ' ')}s)", at=("duration",))
+        return self
+
+
+class MonteCarloPlaceholder(Table):
+    """``[montecarlo]``: read only by ``cablequad montecarlo``, which validates it (its keys are listed with the
+    other tables); a single run ignores it."""
+
+    parameters: dict[str, Any] = setting({}, doc="the sampled keys and their distributions")
+    convergence: dict[str, Any] = setting({}, doc="the convergence criterion")
