@@ -1,6 +1,5 @@
 """The Sec. 6 experiment in software: rotors, sensors, estimators, the 120 Hz loop, Case I vs Case II, CLI."""
 
-import dataclasses
 import json
 import subprocess
 import sys
@@ -161,7 +160,7 @@ def test_link_estimate_from_a_known_swing():
 
 # ---- the closed loop -------------------------------------------------------------------------------------
 def test_reproducible_with_a_seed():
-    cfg = dataclasses.replace(ExperimentConfig(), duration=1.0)
+    cfg = ExperimentConfig(timing={"duration": 1.0})
     a = run_experiment(cfg, cfg.case_II, seed=7)
     b = run_experiment(cfg, cfg.case_II, seed=7)
     c = run_experiment(cfg, cfg.case_II, seed=8)
@@ -225,11 +224,10 @@ def test_cli_experiment(tmp_path):
 
 
 def test_flexible_cable_plant_with_one_link_design_still_damps_the_swing():
-    import dataclasses
 
     from cablequad.studies.experiment import ExperimentConfig, run_cases, summary
 
-    cfg = dataclasses.replace(ExperimentConfig(), cable_links=5, cable_mass=0.01, duration=6.0)
+    cfg = ExperimentConfig(cable={"links": 5, "cable_mass": 0.01}, timing={"duration": 6.0})
     plant = cfg.plant_params()
     assert plant.n == 5 and np.isclose(plant.link_lengths.sum(), 0.7) and plant.link_masses[-1] == 0.036
     runs = run_cases(cfg)

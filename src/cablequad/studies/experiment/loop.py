@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,17 +65,16 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
     n_ticks = int(round(config.duration * config.control_rate_hz))
     K = n_ticks * every
     dt = every * h
-    mocap = MotionCapture(**dataclasses.asdict(config.mocap), h=h, rng=rng)
-    imu = IMU(**dataclasses.asdict(config.imu), h=h, rng=rng)
+    mocap = MotionCapture(**config.mocap.model_dump(), h=h, rng=rng)
+    imu = IMU(**config.imu.model_dump(), h=h, rng=rng)
     if mocap.every % every or imu.every % every:
         raise ValueError("mocap and IMU sample periods must be multiples of the control period")
     est = MocapEstimator(config.mocap.noise_std, config.estimator.accel_psd, config.estimator.link_accel_psd)
-    controller = dataclasses.replace(controller, rate=None, position_desired=np.asarray(config.manoeuvre.hover,
-                                                                                       float))
+    controller = controller.with_(rate=None, position_desired=config.manoeuvre.hover)
     ctrl = compile_controller(controller, params)
     ccp = ctrl.cp.copy()
     ixd = _xd_offset(ctrl.kind)
-    rotors = config.rotors
+    rotors = config.rotors.build()
     rcp = rotors.make_cp(np.full(4, plant.hover_thrust / 4.0), t_0=0.0)
     P = pack_params(plant)
     P_design = pack_params(params)
