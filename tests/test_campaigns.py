@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from cablequad import cli
-from cablequad.scenario.schema import scenario_from_dict
+from cablequad.scenario import scenario_from_dict
 from cablequad.studies.campaigns import (
     OUTCOME_COLUMNS,
     CampaignError,
@@ -149,7 +149,7 @@ def test_schema_errors_exit_2_naming_the_field(tmp_path, capsys, param, expected
     path = write_toml(tmp_path / "s.toml", paper_dict(montecarlo={"parameters": param}))
     code = cli.main(["montecarlo", str(path), "--samples", "50", "--seed", "0", "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
-    assert code == 2 and err.startswith("cablequad: " + expected), err
+    assert code == 2 and err.startswith(f"cablequad: {path}: " + expected), err
     assert len(err.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
@@ -278,7 +278,7 @@ def test_sigint_stops_a_cli_campaign_and_keeps_finished_samples(tmp_path):
 
 
 def test_shipped_campaign_scenario_draws_valid_samples():
-    from cablequad.scenario.schema import load_scenario
+    from cablequad.scenario import load_scenario
 
     base = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "montecarlo_swing.toml")
     spec = parse_montecarlo(base)

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import ScenarioError
-from .spec import SWING_KEY, CampaignError, MonteCarloSpec, ParameterSpec, _where
+from ...schema import input_error, path
+from .spec import SWING_KEY, CampaignError, MonteCarloSpec, ParameterSpec
 
 
 # ---- drawing samples ---------------------------------------------------------------------------------------------
@@ -43,7 +44,7 @@ def _draw(p: ParameterSpec, rng: np.random.Generator):
 @dataclass(frozen=True)
 class Samples:
     """The drawn samples: ``values[i]`` maps each column to sample ``i``'s value; ``overrides[i]`` is what
-    :meth:`~cablequad.scenario.schema.Scenario.with_overrides` receives for it."""
+    :meth:`~cablequad.scenario.Scenario.with_overrides` receives for it."""
 
     columns: list
     values: list
@@ -75,18 +76,20 @@ def _culprit(spec: MonteCarloSpec, err: ScenarioError) -> str:
     for p in spec.parameters:
         targets = ("initial.link_directions", "initial.link_angular_velocities") if p.key == SWING_KEY else (p.key,)
         if any(where == t or where.startswith(t + "[") or where.startswith(t + ".") for t in targets):
-            return _where(p.key)
+            return path("scenario.montecarlo.parameters", (p.key,))
     return "scenario.montecarlo.parameters"
 
 
 def validate_samples(spec: MonteCarloSpec, base, samples: Samples) -> None:
-    """Every sampled scenario through ``with_overrides``; the first invalid one is a :class:`CampaignError`."""
+    """Every sampled scenario through ``with_overrides``; the first invalid one is a :class:`CampaignError`
+    (prefixed by the scenario's file, as every input error)."""
     for i, ov in enumerate(samples.overrides):
         try:
             base.with_overrides(**ov)
         except ScenarioError as e:
             clip = " (give clip = [low, high] to keep a normal distribution in range)" \
                 if any(p.dist == "normal" and "clip" not in p.args for p in spec.parameters) else ""
-            raise CampaignError(f"{_culprit(spec, e)}: sample {i} gives an invalid scenario: {e}{clip}") from None
+            raise input_error(_culprit(spec, e), f"sample {i} gives an invalid scenario: {e.field}: {e.reason}{clip}",
+                              base.source, CampaignError) from None
 
 

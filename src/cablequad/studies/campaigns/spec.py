@@ -4,19 +4,17 @@ criterion.
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
+from pydantic import AfterValidator, Field, PrivateAttr, ValidationInfo, model_validator
 
-from ...errors import CablequadInputError
+from ...errors import ScenarioError
+from ...schema import Note, Number, Positive, Table, did_you_mean, exactly, fail, setting, validate
 
 SWING_KEY = "initial.swing_angle_deg"
-DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
-OPTIONAL = {"normal": ("clip",)}
-CONVERGENCE_DEFAULTS = {"position_tolerance": 0.01, "deflection_tolerance_deg": 2.0}
 SETTLING_QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 #: The outcome columns of the samples table, after ``sample`` and the sampled columns, with their types.
@@ -37,7 +35,7 @@ OUTCOME_COLUMNS = {
 }
 
 
-class CampaignError(CablequadInputError):
+class CampaignError(ScenarioError):
     """A ``[montecarlo]`` table that cannot be used; ``str()`` is one line naming the field."""
 
 
@@ -69,12 +67,95 @@ class MonteCarloSpec:
         return [c for p in self.parameters for c in p.columns]
 
 
-def _where(key: str, arg: str | None = None) -> str:
-    return f'scenario.montecarlo.parameters["{key}"]' + (f".{arg}" if arg else "")
-
-
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _number_or_numbers(value: Any) -> Any:
+    """A finite number, or an array of them (one per entry of a list-valued key; the count is checked with the
+    key)."""
+    if _is_number(value):
+        return value
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            if not _is_number(v):
+                raise fail(f"expected a finite number, got {v!r}", at=(i,))
+        return list(value)
+    raise fail(f"expected a finite number or an array of them, got {value!r}")
+
+
+def _low_high(clip: tuple) -> tuple:
+    if not clip[0] <= clip[1]:
+        raise fail(f"expected [low, high] with low <= high, got {list(clip)!r}")
+    return clip
+
+
+def _not_empty(values: tuple) -> tuple:
+    if not values:
+        raise fail("expected a non-empty array, got []")
+    return values
+
+
+Numbers = Annotated[Any, AfterValidator(_number_or_numbers), Note("a number, or one per entry of the key")]
+
+
+class Uniform(Table):
+    """``{ dist = "uniform", low, high }``: uniform on [low, high]."""
+
+    dist: Literal["uniform"] = setting("uniform", doc="the distribution", title="distribution")
+    low: Numbers = setting(doc="lower bound (same unit as the key)")
+    high: Numbers = setting(doc="upper bound, >= low")
+
+
+class Normal(Table):
+    """``{ dist = "normal", mean, std, clip }``: Gaussian, optionally clipped to [lo, hi]."""
+
+    dist: Literal["normal"] = setting("normal", doc="the distribution", title="distribution")
+    mean: Numbers = setting(doc="mean (same unit as the key)")
+    std: Numbers = setting(doc="standard deviation, >= 0")
+    clip: Annotated[tuple[Number, ...], exactly(2), AfterValidator(_low_high)] | None = setting(
+        None, doc="[low, high] every draw is clipped to; none: not clipped")
+
+
+class Choice(Table):
+    """``{ dist = "choice", values }``: one of the values, equally likely."""
+
+    dist: Literal["choice"] = setting("choice", doc="the distribution", title="distribution")
+    values: Annotated[tuple[Any, ...], AfterValidator(_not_empty)] = setting(
+        doc="numbers, booleans or strings of one type; for a list-valued key also whole lists")
+
+
+Distribution = Annotated[Union[Uniform, Normal, Choice], Field(discriminator="dist")]
+
+
+class Convergence(Table):
+    """``[montecarlo.convergence]``: when a run counts as converged."""
+
+    position_tolerance: Positive = setting(0.01, unit="m", doc="|x - x_d| at the end (and the band of the "
+                                           "settling time)")
+    deflection_tolerance_deg: Positive = setting(2.0, unit="deg", doc="largest link deflection from e3 at the end")
+
+
+class MonteCarloTable(Table):
+    """``[montecarlo]``: which scenario keys to sample from which distributions (dotted keys, as in
+    ``Scenario.with_overrides``), and the convergence criterion; read by ``cablequad montecarlo``."""
+
+    parameters: dict[str, Distribution] = setting({}, doc="dotted scenario key -> distribution")
+    convergence: Convergence = setting(Convergence(), doc="the convergence criterion")
+    _specs: tuple = PrivateAttr(())
+
+    @model_validator(mode="after")
+    def _fit_the_scenario(self, info: ValidationInfo) -> MonteCarloTable:
+        if not self.parameters:
+            raise fail("missing; name at least one key to sample, e.g. "
+                       f'"{SWING_KEY}" = {{ dist = "uniform", low = 0.0, high = 60.0 }}', at=("parameters",))
+        if SWING_KEY in self.parameters:
+            for other in ("initial.link_directions", "initial.link_angular_velocities"):
+                if other in self.parameters:
+                    raise fail(f"cannot be sampled together with {SWING_KEY!r}, which sets it",
+                               at=("parameters", other))
+        self._specs = tuple(_parameter(key, p, info.context) for key, p in self.parameters.items())
+        return self
 
 
 def _leaf_keys(d: dict, prefix: str = "") -> list[str]:
@@ -89,68 +170,42 @@ def _lookup(data: dict, key: str):
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:
             keys = _leaf_keys(data) + [SWING_KEY]
-            close = difflib.get_close_matches(key, keys, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise CampaignError(f"{_where(key)}: unknown scenario key{hint}")
+            raise fail(f"unknown scenario key{did_you_mean(key, keys)}", at=("parameters", key))
         node = node[part]
     return node
 
 
-def _numbers(key, arg, value, size) -> np.ndarray:
+def _numbers(key: str, arg: str, value: Any, size: int | None) -> np.ndarray:
     """A number, or (for a list-valued key) one number per entry, as an array broadcastable to ``(size,)``."""
-    if _is_number(value):
+    if not isinstance(value, list):
         return np.array(float(value))
-    if size is not None and isinstance(value, list):
-        if len(value) != size:
-            raise CampaignError(f"{_where(key, arg)}: must have one entry per entry of the key ({size}), "
-                                f"got {len(value)}")
-        for i, v in enumerate(value):
-            if not _is_number(v):
-                raise CampaignError(f"{_where(key, arg)}[{i}]: expected a finite number, got {v!r}")
-        return np.array(value, dtype=float)
-    what = "a finite number" if size is None else f"a finite number or {size} of them"
-    raise CampaignError(f"{_where(key, arg)}: expected {what}, got {value!r}")
+    if size is None:
+        raise fail(f"expected a finite number, got {value!r}", at=("parameters", key, arg))
+    if len(value) != size:
+        raise fail(f"must have one entry per entry of the key ({size}), got {len(value)}",
+                   at=("parameters", key, arg))
+    return np.array(value, dtype=float)
 
 
-def _parameter(key: str, table: Any, data: dict) -> ParameterSpec:
-    if not isinstance(table, dict):
-        raise CampaignError(f"{_where(key)}: expected a table such as {{ dist = \"uniform\", low = 0, high = 1 }}, "
-                            f"got {table!r}")
-    dist = table.get("dist")
-    if dist is None:
-        raise CampaignError(f"{_where(key, 'dist')}: missing required key; known: {', '.join(DISTRIBUTIONS)}")
-    if dist not in DISTRIBUTIONS:
-        close = difflib.get_close_matches(str(dist), list(DISTRIBUTIONS), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise CampaignError(f"{_where(key, 'dist')}: unknown distribution {dist!r}; known: "
-                            f"{', '.join(DISTRIBUTIONS)}{hint}")
-    allowed = ("dist", *DISTRIBUTIONS[dist], *OPTIONAL.get(dist, ()))
-    for arg in table:
-        if arg not in allowed:
-            raise CampaignError(f"{_where(key, arg)}: unknown key for dist = {dist!r}; expected one of "
-                                f"{', '.join(allowed)}")
-    for arg in DISTRIBUTIONS[dist]:
-        if arg not in table:
-            raise CampaignError(f"{_where(key, arg)}: missing required key for dist = {dist!r}")
+def _parameter(key: str, p: Uniform | Normal | Choice, data: dict) -> ParameterSpec:
+    """The sampled key ``key`` checked against the scenario ``data`` (its validated values)."""
+    at = ("parameters", key)
     if key == SWING_KEY:
         size, current = None, 0.0
     else:
         current = _lookup(data, key)
         if isinstance(current, dict):
-            raise CampaignError(f"{_where(key)}: is a table; name one of its keys, e.g. "
-                                f"{key}.{next(iter(current), 'key')}")
+            raise fail(f"is a table; name one of its keys, e.g. {key}.{next(iter(current), 'key')}", at=at)
         if isinstance(current, list) and any(isinstance(c, list) for c in current):
-            raise CampaignError(f"{_where(key)}: nested arrays are not sampled (sample a derived quantity such as "
-                                f"{SWING_KEY!r} instead)")
+            raise fail(f"nested arrays are not sampled (sample a derived quantity such as {SWING_KEY!r} instead)",
+                       at=at)
         size = len(current) if isinstance(current, list) else None
-    if dist == "choice":
-        values = table["values"]
-        if not isinstance(values, list) or not values:
-            raise CampaignError(f"{_where(key, 'values')}: expected a non-empty array, got {values!r}")
+    if isinstance(p, Choice):
+        values = list(p.values)
         whole = size is not None and all(isinstance(v, list) for v in values)
         flat = [x for v in values for x in v] if whole else values
         if whole and any(len(v) != size for v in values):
-            raise CampaignError(f"{_where(key, 'values')}: each array must have {size} entries")
+            raise fail(f"each array must have {size} entries", at=(*at, "values"))
         if all(isinstance(v, bool) for v in flat):
             kind = "bool"
         elif all(_is_number(v) for v in flat):
@@ -158,51 +213,32 @@ def _parameter(key: str, table: Any, data: dict) -> ParameterSpec:
         elif all(isinstance(v, str) for v in flat):
             kind = "string"
         else:
-            raise CampaignError(f"{_where(key, 'values')}: expected finite numbers, booleans or strings of one "
-                                f"type, got {values!r}")
-        return ParameterSpec(key, dist, {"values": values}, size, kind, whole)
+            raise fail(f"expected finite numbers, booleans or strings of one type, got {values!r}",
+                       at=(*at, "values"))
+        return ParameterSpec(key, p.dist, {"values": values}, size, kind, whole)
     if isinstance(current, (bool, str)):
-        raise CampaignError(f"{_where(key, 'dist')}: {key} is not a number; only dist = 'choice' applies")
-    if dist == "uniform":
-        low, high = (_numbers(key, a, table[a], size) for a in ("low", "high"))
+        raise fail(f"{key} is not a number; only dist = 'choice' applies", at=(*at, "dist"))
+    if isinstance(p, Uniform):
+        low, high = (_numbers(key, a, getattr(p, a), size) for a in ("low", "high"))
         if np.any(low > high):
-            raise CampaignError(f"{_where(key, 'high')}: must be >= low, got low = {table['low']!r}, "
-                                f"high = {table['high']!r}")
-        return ParameterSpec(key, dist, {"low": low, "high": high}, size, "float64")
-    mean, std = (_numbers(key, a, table[a], size) for a in ("mean", "std"))
+            raise fail(f"must be >= low, got low = {p.low!r}, high = {p.high!r}", at=(*at, "high"))
+        return ParameterSpec(key, p.dist, {"low": low, "high": high}, size, "float64")
+    mean, std = (_numbers(key, a, getattr(p, a), size) for a in ("mean", "std"))
     if np.any(std < 0):
-        raise CampaignError(f"{_where(key, 'std')}: must be >= 0, got {table['std']!r}")
+        raise fail(f"must be >= 0, got {p.std!r}", at=(*at, "std"))
     args = {"mean": mean, "std": std}
-    if "clip" in table:
-        clip = table["clip"]
-        if not (isinstance(clip, list) and len(clip) == 2 and all(_is_number(c) for c in clip)
-                and clip[0] <= clip[1]):
-            raise CampaignError(f"{_where(key, 'clip')}: expected [low, high] with low <= high, got {clip!r}")
-        args["clip"] = (float(clip[0]), float(clip[1]))
-    return ParameterSpec(key, dist, args, size, "float64")
+    if p.clip is not None:
+        args["clip"] = (float(p.clip[0]), float(p.clip[1]))
+    return ParameterSpec(key, p.dist, args, size, "float64")
 
 
 def parse_montecarlo(scenario) -> MonteCarloSpec:
-    """The scenario's ``[montecarlo]`` table, checked (raises :class:`CampaignError` naming the field)."""
-    table = scenario.raw.get("montecarlo") or {}
-    params = table.get("parameters") or {}
-    if not params:
-        raise CampaignError("scenario.montecarlo.parameters: missing; name at least one key to sample, e.g. "
-                            f'"{SWING_KEY}" = {{ dist = "uniform", low = 0.0, high = 60.0 }}')
-    if SWING_KEY in params:
-        for other in ("initial.link_directions", "initial.link_angular_velocities"):
-            if other in params:
-                raise CampaignError(f"{_where(other)}: cannot be sampled together with {SWING_KEY!r}, which sets it")
-    specs = tuple(_parameter(k, v, scenario.data) for k, v in params.items())
-    conv = dict(CONVERGENCE_DEFAULTS)
-    for k, v in (table.get("convergence") or {}).items():
-        if k not in conv:
-            raise CampaignError(f"scenario.montecarlo.convergence.{k}: unknown key; expected one of "
-                                f"{', '.join(CONVERGENCE_DEFAULTS)}")
-        if not _is_number(v) or v <= 0:
-            raise CampaignError(f"scenario.montecarlo.convergence.{k}: must be a number > 0, got {v!r}")
-        conv[k] = float(v)
-    return MonteCarloSpec(specs, conv["position_tolerance"], conv["deflection_tolerance_deg"])
+    """The scenario's ``[montecarlo]`` table, checked against the scenario through
+    :func:`cablequad.schema.validate` (raises :class:`CampaignError` naming the field)."""
+    table = validate(MonteCarloTable, scenario.raw.get("montecarlo") or {}, root="scenario.montecarlo",
+                     source=scenario.source, context=scenario.data, error=CampaignError)
+    conv = table.convergence
+    return MonteCarloSpec(table._specs, conv.position_tolerance, conv.deflection_tolerance_deg)
 
 
 def column_types(spec: MonteCarloSpec) -> dict:
