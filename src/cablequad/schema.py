@@ -159,8 +159,8 @@ class Table(BaseModel):
 
 
 class Config(Table):
-    """A table that is also a runtime configuration: frozen, and every construction is validated through
-    :func:`validate` (so ``Geometric(k_x=-1)`` raises the one-line error)."""
+    """A table that is also a runtime configuration: frozen, and a construction from Python reports a problem
+    as :func:`validate` does (so ``Geometric(k_x=-1)`` raises ``controller.k_x: must be > 0, got -1``)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -171,7 +171,8 @@ class Config(Table):
         try:
             super().__init__(**data)
         except ValidationError as exc:
-            raise _first_error(exc, type(self), data, _root_of(type(self)), None, ScenarioError) from None
+            root = type(self).error_root or type(self).__name__
+            raise _first_error(exc, type(self), data, root, None, ScenarioError) from None
 
     # Validation only translates the error, as pydantic's own __init__ would raise it: tell pydantic so, so that
     # it keeps validating nested tables without calling this (a nested error must stay a ValidationError).
@@ -180,10 +181,6 @@ class Config(Table):
     def with_(self, **changes: Any):
         """A validated copy with some settings replaced."""
         return type(self)(**{**{k: getattr(self, k) for k in type(self).model_fields}, **changes})
-
-
-def _root_of(model: type) -> str:
-    return getattr(model, "error_root", "") or model.__name__
 
 
 # ---- the validation entry point -------------------------------------------------------------------------------------
