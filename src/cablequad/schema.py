@@ -429,6 +429,8 @@ def type_name(tp: Any, metadata=()) -> str:
         return "table"
     if get_origin(tp) in (list, tuple):
         return "array of " + type_name(get_args(tp)[0])
+    if hasattr(tp, "_fields"):  # a named tuple, written as an inline table
+        return "{ " + ", ".join(tp._fields) + " } table"
     return {float: "number", int: "integer", bool: "boolean", str: "string"}.get(tp, str(tp))
 
 
@@ -466,20 +468,20 @@ def keys(model: type[BaseModel]) -> list[Key]:
     return out
 
 
-def _subtables(model: type[BaseModel]) -> list[tuple[str, str, type[BaseModel]]]:
-    """(key, which member, model) of each key of ``model`` whose value is a table; a tagged union gives one per
-    member, named by its tag."""
+def _subtables(model: type[BaseModel]) -> list[tuple[str, str, str, type[BaseModel]]]:
+    """(key, which member, the key's doc, model) of each key of ``model`` whose value is a table; a tagged union
+    gives one per member, named by its tag."""
     out = []
     for name, info in model.model_fields.items():
-        tp = _unwrap(info.annotation)
+        tp, doc = _unwrap(info.annotation), info.description or ""
         if get_origin(tp) is dict:
             name, tp = f'{name}."<key>"', _unwrap(get_args(tp)[1])
         if _is_model(tp):
-            out.append((name, "", tp))
+            out.append((name, "", doc, tp))
         elif _is_union(tp) and all(_is_model(_unwrap(m)) for m in get_args(tp)):
             fields = _unwrap(get_args(tp)[0]).model_fields
             disc = next(k for k, f in fields.items() if get_origin(f.annotation) is Literal)
-            out.extend((name, f"{disc} = {_toml(_tag_of(m))}", _unwrap(m)) for m in get_args(tp))
+            out.extend((name, f"{disc} = {_toml(_tag_of(m))}", doc, _unwrap(m)) for m in get_args(tp))
     return out
 
 
@@ -489,11 +491,11 @@ def reference(sections: list[tuple[str, str, type[BaseModel]]]) -> str:
     named by its path below the table path."""
     lines: list[str] = []
 
-    def table(heading: str, model: type[BaseModel], name: str) -> None:
+    def table(heading: str, model: type[BaseModel], name: str, key_doc: str = "") -> None:
         doc = " ".join((model.__doc__ or "").strip().split("\n\n")[0].split())
-        lines.extend([heading, "", doc, ""])
+        lines.extend([heading, ""] + ([key_doc[0].upper() + key_doc[1:] + ".", ""] if key_doc else []) + [doc, ""])
         subtables = _subtables(model)
-        tables = {key.split(".")[0] for key, _, _ in subtables}
+        tables = {key.split(".")[0] for key, _, _, _ in subtables}
         plain = [k for k in keys(model) if k.name not in tables and k.default != "(defaults)"]
         if plain:
             lines.extend(["| key | type | default | unit | bounds | meaning |", "|---|---|---|---|---|---|"])
@@ -501,9 +503,9 @@ def reference(sections: list[tuple[str, str, type[BaseModel]]]) -> str:
                                                                               k.bounds, k.doc)) + " |"
                          for k in plain)
             lines.append("")
-        for key, member, sub in subtables:
+        for key, member, key_doc, sub in subtables:
             child = f"{name}.{key}" if name else key
-            table(f"### `[{child}]`" + (f" with `{member}`" if member else ""), sub, child)
+            table(f"### `[{child}]`" + (f" with `{member}`" if member else ""), sub, child, key_doc)
 
     for title, name, model in sections:
         table(f"## {title}", model, name)

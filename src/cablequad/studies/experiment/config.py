@@ -213,11 +213,14 @@ class ExperimentConfig(Config):
     imu: ImuConfig = setting(ImuConfig(), doc="the IMU")
     estimator: EstimatorConfig = setting(EstimatorConfig(), doc="the Vicon thread's filters")
     manoeuvre: Manoeuvre = setting(Manoeuvre(), doc="the set point and the release")
-    case_I: GeometricPID = setting(GeometricPID(), doc="Case I: the quadrotor-only geometric PID (Sec. 6)")
+    case_I: GeometricPID = setting(GeometricPID(), doc="Case I: the quadrotor-only geometric PID (Sec. 6); kind, "
+                                   "position_desired and rate are set by the experiment")
     # Paper-structure gains with the same k_x, k_v as Case I plus the first link's k_q, k_omega of Sec. 5
     # (Hurwitz for n = 1: spectral abscissa -0.51 1/s, against -0.06 without the link terms).
     case_II: Geometric = setting(Geometric(k_q=PAPER_KQ[:1], k_omega=PAPER_KOMEGA[:1]),
-                                 doc="Case II: the proposed controller, designed for one link")
+                                 doc="Case II: the proposed controller, designed for one link "
+                                 "(k_q, k_omega default to the first link's of Sec. 5); kind, position_desired and "
+                                 "rate are set by the experiment")
 
     @field_validator("case_I", mode="before")
     @classmethod
