@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from cablequad.analysis import stability as stab
 from cablequad.errors import CablequadInputError
-from cablequad.scenario.schema import scenario_from_toml_text
+from cablequad.scenario import scenario_from_toml_text
 from helpers import ROOT, cablequad, strict_json
 
 # The paper's Sec. 5 example under the geometric controller (2 s: the transient that sets max|Omega_c| and max Psi
