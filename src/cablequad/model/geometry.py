@@ -28,19 +28,39 @@ _SMALL_ANGLE = 1e-3
 _SERIES_ANGLE_SQ = 1e-2
 
 
-@njit(cache=True)
-def cross(a, b):
-    """Cross product of two 3-vectors (no allocation beyond the result)."""
-    out = np.empty(3)
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-    return out
-
-
+# Scalar kernels on 3-vectors (tuples or arrays): results are tuples of floats, so compiled callers allocate
+# nothing. Inlined where they are called.
 @njit(cache=True)
 def dot3(a, b):
+    """``a . b``."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True)
+def cross3(a, b):
+    """``a x b`` as a tuple."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+# Link kinematics (``eqn:qidot``): dq/dt = omega x q and its time derivatives, on tuples.
+@njit(inline="always")
+def link_velocity(q, w):
+    """``dq/dt = omega x q`` (rad/s times a unit vector; ``omega`` inertial)."""
+    return cross3(w, q)
+
+
+@njit(inline="always")
+def link_acceleration(q, w, dw, dq):
+    """``d2q/dt2 = domega x q + omega x dq`` from ``dq = dq/dt`` and ``dw = domega/dt``."""
+    a, b = cross3(dw, q), cross3(w, dq)
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@njit(inline="always")
+def link_jerk(q, w, dw, ddw, dq, ddq):
+    """``d3q/dt3 = d2omega x q + 2 domega x dq + omega x d2q``."""
+    a, b, c = cross3(ddw, q), cross3(dw, dq), cross3(w, ddq)
+    return (a[0] + 2.0 * b[0] + c[0], a[1] + 2.0 * b[1] + c[1], a[2] + 2.0 * b[2] + c[2])
 
 
 @njit(cache=True)
@@ -136,28 +156,42 @@ def _dexpinv_coefficient(t2):
     return 1.0 / t2 - (1.0 + np.cos(theta)) / (2.0 * theta * np.sin(theta))
 
 
+@njit(inline="always")
+def dexpinv3(sign, p, v):
+    """``v + sign/2 p x v + c(p) p x (p x v)`` on tuples: ``Jr(p)^-1 v`` for ``sign = 1``, ``Jl(p)^-1 v`` for
+    ``sign = -1`` (valid for |p| < pi)."""
+    c = _dexpinv_coefficient(dot3(p, p))
+    u = cross3(p, v)
+    w = cross3(p, u)
+    return (v[0] + sign * 0.5 * u[0] + c * w[0], v[1] + sign * 0.5 * u[1] + c * w[1],
+            v[2] + sign * 0.5 * u[2] + c * w[2])
+
+
 @njit(cache=True)
 def dexpinv_right(theta, v):
     """``Jr(theta)^-1 v = v + 1/2 theta x v + c(theta) theta x (theta x v)`` (valid for |theta| < pi)."""
-    c = _dexpinv_coefficient(dot3(theta, theta))
-    tv = cross(theta, v)
-    return v + 0.5 * tv + c * cross(theta, tv)
+    return np.array(dexpinv3(1.0, theta, v))
 
 
 @njit(cache=True)
 def dexpinv_left(phi, v):
     """``Jl(phi)^-1 v = v - 1/2 phi x v + c(phi) phi x (phi x v)`` (valid for |phi| < pi)."""
-    c = _dexpinv_coefficient(dot3(phi, phi))
-    pv = cross(phi, v)
-    return v - 0.5 * pv + c * cross(phi, pv)
+    return np.array(dexpinv3(-1.0, phi, v))
+
+
+@njit(inline="always")
+def rotate3(w, q):
+    """``exp(hat(w)) q = q + a w x q + b w x (w x q)`` on tuples (Rodrigues on a vector): the S^2 retraction."""
+    a, b = _rodrigues_coefficients(dot3(w, w))
+    c = cross3(w, q)
+    d = cross3(w, c)
+    return (q[0] + a * c[0] + b * d[0], q[1] + a * c[1] + b * d[1], q[2] + a * c[2] + b * d[2])
 
 
 @njit(cache=True)
 def rotate(w, q):
-    """``exp(hat(w)) q`` without forming the matrix (Rodrigues on a vector): the S^2 retraction."""
-    a, b = _rodrigues_coefficients(dot3(w, w))
-    wq = cross(w, q)
-    return q + a * wq + b * cross(w, wq)
+    """``exp(hat(w)) q`` without forming the matrix: :func:`rotate3` on arrays."""
+    return np.array(rotate3(w, q))
 
 
 @njit(cache=True)

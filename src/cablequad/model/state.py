@@ -15,16 +15,38 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .arrays import readonly
 
-X, V, R_, OMEGA = slice(0, 3), slice(3, 6), slice(6, 15), slice(15, 18)
-LINKS_START = 18
+# Where each part starts in y (compiled code reads these as constants).
+X_AT, V_AT, R_AT, OMEGA_AT = 0, 3, 6, 15
+LINKS_START = 18  # q_i at LINKS_START + 3 i, omega_i at LINKS_START + 3 n + 3 i (links counted from 0)
 
 
-def flat_size(n: int) -> int:
-    """Length of the flat state for n links."""
-    return LINKS_START + 6 * n
+@njit(inline="always")
+def vec3(y, o):
+    """The 3-vector ``y[o:o + 3]`` as a tuple (compiled code: no allocation)."""
+    return (y[o], y[o + 1], y[o + 2])
+
+
+@njit(inline="always")
+def link_vectors(y, n, i):
+    """``(q_i, omega_i)`` of link ``i`` (counted from 0) as tuples."""
+    return vec3(y, LINKS_START + 3 * i), vec3(y, LINKS_START + 3 * n + 3 * i)
+
+
+@njit(inline="always")
+def thrust_axis(y):
+    """``R e3`` (the third column of the row-major ``R`` in ``y``) as a tuple: the thrust acts along ``-R e3``."""
+    return (y[R_AT + 2], y[R_AT + 5], y[R_AT + 8])
+
+
+@njit(inline="always")
+def thrust_axis_rate(y):
+    """``d(R e3)/dt = R hat(Omega) e3 = R (Omega_2, -Omega_1, 0)`` (``eqn:Rdot``) as a tuple."""
+    Ox, Oy = y[OMEGA_AT], y[OMEGA_AT + 1]
+    return (y[R_AT] * Oy - y[R_AT + 1] * Ox, y[R_AT + 3] * Oy - y[R_AT + 4] * Ox, y[R_AT + 6] * Oy - y[R_AT + 7] * Ox)
 
 
 def q_slice(n: int) -> slice:
@@ -64,7 +86,7 @@ class State:
     def unpack(cls, y: np.ndarray, n: int) -> "State":
         y = np.asarray(y, dtype=float)
         return cls(
-            x=y[X], v=y[V], R=y[R_].reshape(3, 3), Omega=y[OMEGA],
+            x=y[X_AT:V_AT], v=y[V_AT:R_AT], R=y[R_AT:OMEGA_AT].reshape(3, 3), Omega=y[OMEGA_AT:LINKS_START],
             q=y[q_slice(n)].reshape(n, 3), omega=y[omega_slice(n)].reshape(n, 3),
         )
 

@@ -14,10 +14,6 @@ from ..params import Params
 E3 = np.array([0.0, 0.0, 1.0])
 
 
-def _tangent(q, w):
-    return w - np.sum(w * q, axis=-1, keepdims=True) * q
-
-
 def mass_positions(s, params: Params) -> np.ndarray:
     """``x_i = x + sum_{a<=i} l_a q_a`` (``posvec33``), shape (..., n, 3)."""
     return np.asarray(s.x)[..., None, :] + np.cumsum(params.link_lengths[:, None] * np.asarray(s.q), axis=-2)

@@ -31,8 +31,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..geometry import cross3, dot3, link_velocity
 from ..params import Params
-from ..state import LINKS_START, State
+from ..state import LINKS_START, OMEGA_AT, State, link_vectors, vec3
 
 # Offsets into the packed parameter array.
 P_MASS, P_G, P_J, P_JINV, P_DX, P_DR, P_INVM, P_LINKS = 0, 1, 2, 11, 20, 23, 26, 27
@@ -68,41 +69,41 @@ def accelerations_into(y, Fth, M, P, n, out):
     accelerations_ws(y, Fth, M, P, n, out, np.empty(3 * n))
 
 
+@njit(inline="always")
+def _quadrotor_force(Fth, P):
+    """Force on the quadrotor other than the rod (N, inertial): ``F0 = Fth + m g e3 + Delta_x``."""
+    return (Fth[0] + P[P_DX], Fth[1] + P[P_DX + 1], Fth[2] + P[P_DX + 2] + P[P_MASS] * P[P_G])
+
+
+@njit(inline="always")
+def _tension_system(Fth, P, n, ws):
+    """``F0`` (:func:`_quadrotor_force`) and the workspace slices ``e, r, T`` of the tension system."""
+    return _quadrotor_force(Fth, P), ws[0:n], ws[n:2 * n], ws[2 * n:3 * n]
+
+
+@njit(inline="always")
+def _link(y, n, i):
+    """``(q_i, omega_i, dq_i/dt)`` of link ``i`` (tuples)."""
+    q, w = link_vectors(y, n, i)
+    return q, w, link_velocity(q, w)
+
+
 @njit(cache=True)
 def accelerations_ws(y, Fth, M, P, n, out, ws):
     """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``3 n`` floats.
 
     Written in scalar arithmetic with no allocation: it is the innermost loop of every simulation.
     """
-    m = P[P_MASS]
-    g = P[P_G]
-    inv_m = P[P_INVM]
+    g, inv_m = P[P_G], P[P_INVM]
     _, ll0, im0, il0, dd0 = _link_offsets(n)
-    qb = LINKS_START
-    wb = LINKS_START + 3 * n
-    # Force on the quadrotor other than the rod: F0 = Fth + m g e3 + Delta_x.
-    F0x = Fth[0] + P[P_DX]
-    F0y = Fth[1] + P[P_DX + 1]
-    F0z = Fth[2] + P[P_DX + 2] + m * g
     # Tridiagonal system  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (d_i constant, in P; workspace: e, r, T).
-    e = ws[0:n]
-    r = ws[n:2 * n]
-    T = ws[2 * n:3 * n]
+    F0, e, r, T = _tension_system(Fth, P, n, ws)
     for i in range(n):
-        j = qb + 3 * i
-        k = wb + 3 * i
-        qx, qy, qz = y[j], y[j + 1], y[j + 2]
-        wx, wy, wz = y[k], y[k + 1], y[k + 2]
-        # |dq/dt|^2 = |omega x q|^2
-        cx = wy * qz - wz * qy
-        cy = wz * qx - wx * qz
-        cz = wx * qy - wy * qx
-        r[i] = P[ll0 + i] * (cx * cx + cy * cy + cz * cz)
-        if i + 1 < n:
-            e[i] = (qx * y[j + 3] + qy * y[j + 4] + qz * y[j + 5]) * P[im0 + i]
-        else:
-            e[i] = 0.0
-    r[0] += g * y[qb + 2] - (y[qb] * F0x + y[qb + 1] * F0y + y[qb + 2] * F0z) * inv_m
+        q, _, c = _link(y, n, i)
+        r[i] = P[ll0 + i] * dot3(c, c)  # l_i |dq/dt|^2
+        e[i] = dot3(q, vec3(y, LINKS_START + 3 * i + 3)) * P[im0 + i] if i + 1 < n else 0.0
+    q1 = vec3(y, LINKS_START)
+    r[0] += g * q1[2] - dot3(q1, F0) * inv_m
     # Thomas algorithm (SPD tridiagonal: no pivoting needed). e is overwritten by the modified upper diagonal.
     iden = 1.0 / P[dd0]
     T[0] = r[0] * iden
@@ -117,12 +118,12 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
         T[i] -= e[i] * T[i + 1]
 
     # Quadrotor acceleration a_0 = (F0 + T_1 q_1) / m, then each link: ddq_i = (a_i - a_{i-1}) / l_i.
-    apx = (F0x + T[0] * y[qb]) * inv_m
-    apy = (F0y + T[0] * y[qb + 1]) * inv_m
-    apz = (F0z + T[0] * y[qb + 2]) * inv_m
+    apx = (F0[0] + T[0] * q1[0]) * inv_m
+    apy = (F0[1] + T[0] * q1[1]) * inv_m
+    apz = (F0[2] + T[0] * q1[2]) * inv_m
     out[0], out[1], out[2] = apx, apy, apz
     for i in range(n):
-        j = qb + 3 * i
+        j = LINKS_START + 3 * i
         inv_mi = P[im0 + i]
         qx, qy, qz = y[j], y[j + 1], y[j + 2]
         aix = -T[i] * qx * inv_mi
@@ -133,24 +134,20 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
             aiy += T[i + 1] * y[j + 4] * inv_mi
             aiz += T[i + 1] * y[j + 5] * inv_mi
         inv_l = P[il0 + i]
-        ddx = (aix - apx) * inv_l
-        ddy = (aiy - apy) * inv_l
-        ddz = (aiz - apz) * inv_l
+        dd = ((aix - apx) * inv_l, (aiy - apy) * inv_l, (aiz - apz) * inv_l)
         # domega_i = q_i x ddq_i
         o = 6 + 3 * i
-        out[o] = qy * ddz - qz * ddy
-        out[o + 1] = qz * ddx - qx * ddz
-        out[o + 2] = qx * ddy - qy * ddx
+        out[o], out[o + 1], out[o + 2] = cross3((qx, qy, qz), dd)
         apx, apy, apz = aix, aiy, aiz
 
     # Attitude, eqn:Wdot: J dOmega = M + Delta_R - Omega x J Omega.
-    Ox, Oy, Oz = y[15], y[16], y[17]
-    Jx = P[P_J] * Ox + P[P_J + 1] * Oy + P[P_J + 2] * Oz
-    Jy = P[P_J + 3] * Ox + P[P_J + 4] * Oy + P[P_J + 5] * Oz
-    Jz = P[P_J + 6] * Ox + P[P_J + 7] * Oy + P[P_J + 8] * Oz
-    tx = M[0] + P[P_DR] - (Oy * Jz - Oz * Jy)
-    ty = M[1] + P[P_DR + 1] - (Oz * Jx - Ox * Jz)
-    tz = M[2] + P[P_DR + 2] - (Ox * Jy - Oy * Jx)
+    Om = vec3(y, OMEGA_AT)
+    JO = (P[P_J] * Om[0] + P[P_J + 1] * Om[1] + P[P_J + 2] * Om[2], P[P_J + 3] * Om[0] + P[P_J + 4] * Om[1]
+          + P[P_J + 5] * Om[2], P[P_J + 6] * Om[0] + P[P_J + 7] * Om[1] + P[P_J + 8] * Om[2])
+    g3 = cross3(Om, JO)
+    tx = M[0] + P[P_DR] - g3[0]
+    ty = M[1] + P[P_DR + 1] - g3[1]
+    tz = M[2] + P[P_DR + 2] - g3[2]
     for a in range(3):
         out[3 + a] = P[P_JINV + 3 * a] * tx + P[P_JINV + 3 * a + 1] * ty + P[P_JINV + 3 * a + 2] * tz
 
@@ -165,56 +162,31 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     is zeroed, unused) by differentiating the tension solve (Thomas algorithm) exactly, step by step; the result
     is the complex-step derivative's, to round-off. Workspace ``ws``: at least ``6 n`` floats.
     """
-    m = P[P_MASS]
-    g = P[P_G]
-    inv_m = P[P_INVM]
+    g, inv_m = P[P_G], P[P_INVM]
     _, ll0, im0, il0, dd0 = _link_offsets(n)
-    qb = LINKS_START
-    wb = LINKS_START + 3 * n
-    F0x = Fth[0] + P[P_DX]
-    F0y = Fth[1] + P[P_DX + 1]
-    F0z = Fth[2] + P[P_DX + 2] + m * g
-    dF0x, dF0y, dF0z = dF[0], dF[1], dF[2]
-    e = ws[0:n]
-    r = ws[n:2 * n]
-    T = ws[2 * n:3 * n]
+    F0, e, r, T = _tension_system(Fth, P, n, ws)
     de = ws[3 * n:4 * n]
     dr = ws[4 * n:5 * n]
     dT = ws[5 * n:6 * n]
+    # The sums below keep the order of terms of the derivation, so that the jerk (and every closed-loop result
+    # of the geometric controller) stays the same to the last bit.
     for i in range(n):
-        j = qb + 3 * i
-        k = wb + 3 * i
-        qx, qy, qz = y[j], y[j + 1], y[j + 2]
-        wx, wy, wz = y[k], y[k + 1], y[k + 2]
-        vx, vy, vz = acc[6 + 3 * i], acc[7 + 3 * i], acc[8 + 3 * i]  # d omega / dt
-        # c = dq/dt = omega x q; dc = domega x q + omega x dq
-        cx = wy * qz - wz * qy
-        cy = wz * qx - wx * qz
-        cz = wx * qy - wy * qx
-        dcx = vy * qz - vz * qy + wy * cz - wz * cy
-        dcy = vz * qx - vx * qz + wz * cx - wx * cz
-        dcz = vx * qy - vy * qx + wx * cy - wy * cx
-        r[i] = P[ll0 + i] * (cx * cx + cy * cy + cz * cz)
-        dr[i] = P[ll0 + i] * (2.0 * (cx * dcx + cy * dcy + cz * dcz))
+        q, w, c = _link(y, n, i)
+        # dc = d2q/dt2 = domega x q + omega x dq
+        vq = cross3(vec3(acc, 6 + 3 * i), q)
+        dc = (vq[0] + w[1] * c[2] - w[2] * c[1], vq[1] + w[2] * c[0] - w[0] * c[2], vq[2] + w[0] * c[1] - w[1] * c[0])
+        r[i] = P[ll0 + i] * dot3(c, c)
+        dr[i] = P[ll0 + i] * (2.0 * dot3(c, dc))
         if i + 1 < n:
-            inv_mi = P[im0 + i]
-            px, py, pz = y[j + 3], y[j + 4], y[j + 5]
-            ux, uy, uz = y[k + 3], y[k + 4], y[k + 5]
-            dpx = uy * pz - uz * py
-            dpy = uz * px - ux * pz
-            dpz = ux * py - uy * px
-            e[i] = (qx * px + qy * py + qz * pz) * inv_mi
-            de[i] = (cx * px + cy * py + cz * pz + qx * dpx + qy * dpy + qz * dpz) * inv_mi
+            p, _, dp = _link(y, n, i + 1)
+            e[i] = dot3(q, p) * P[im0 + i]
+            de[i] = (dot3(c, p) + q[0] * dp[0] + q[1] * dp[1] + q[2] * dp[2]) * P[im0 + i]
         else:
             e[i] = 0.0
             de[i] = 0.0
-    q1x, q1y, q1z = y[qb], y[qb + 1], y[qb + 2]
-    w1x, w1y, w1z = y[wb], y[wb + 1], y[wb + 2]
-    d1x = w1y * q1z - w1z * q1y
-    d1y = w1z * q1x - w1x * q1z
-    d1z = w1x * q1y - w1y * q1x
-    r[0] += g * q1z - (q1x * F0x + q1y * F0y + q1z * F0z) * inv_m
-    dr[0] += g * d1z - (d1x * F0x + d1y * F0y + d1z * F0z + q1x * dF0x + q1y * dF0y + q1z * dF0z) * inv_m
+    q1, _, d1 = _link(y, n, 0)
+    r[0] += g * q1[2] - dot3(q1, F0) * inv_m
+    dr[0] += g * d1[2] - (dot3(d1, F0) + q1[0] * dF[0] + q1[1] * dF[1] + q1[2] * dF[2]) * inv_m
     # Thomas algorithm and its tangent (d is constant along the motion).
     iden = 1.0 / P[dd0]
     T[0] = r[0] * iden
@@ -236,55 +208,34 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
         dT[i] -= de[i] * T[i + 1] + e[i] * dT[i + 1]
         T[i] -= e[i] * T[i + 1]
 
-    apx = (F0x + T[0] * q1x) * inv_m
-    apy = (F0y + T[0] * q1y) * inv_m
-    apz = (F0z + T[0] * q1z) * inv_m
-    dapx = (dF0x + dT[0] * q1x + T[0] * d1x) * inv_m
-    dapy = (dF0y + dT[0] * q1y + T[0] * d1y) * inv_m
-    dapz = (dF0z + dT[0] * q1z + T[0] * d1z) * inv_m
-    dout[0], dout[1], dout[2] = dapx, dapy, dapz
+    ap = ((F0[0] + T[0] * q1[0]) * inv_m, (F0[1] + T[0] * q1[1]) * inv_m, (F0[2] + T[0] * q1[2]) * inv_m)
+    dap = ((dF[0] + dT[0] * q1[0] + T[0] * d1[0]) * inv_m, (dF[1] + dT[0] * q1[1] + T[0] * d1[1]) * inv_m,
+           (dF[2] + dT[0] * q1[2] + T[0] * d1[2]) * inv_m)
+    dout[0], dout[1], dout[2] = dap
     dout[3] = dout[4] = dout[5] = 0.0
     for i in range(n):
-        j = qb + 3 * i
-        k = wb + 3 * i
         inv_mi = P[im0 + i]
-        qx, qy, qz = y[j], y[j + 1], y[j + 2]
-        wx, wy, wz = y[k], y[k + 1], y[k + 2]
-        cx = wy * qz - wz * qy
-        cy = wz * qx - wx * qz
-        cz = wx * qy - wy * qx
-        aix = -T[i] * qx * inv_mi
-        aiy = -T[i] * qy * inv_mi
-        aiz = -T[i] * qz * inv_mi + g
-        daix = (-dT[i] * qx - T[i] * cx) * inv_mi
-        daiy = (-dT[i] * qy - T[i] * cy) * inv_mi
-        daiz = (-dT[i] * qz - T[i] * cz) * inv_mi
+        q, _, c = _link(y, n, i)
+        ai = (-T[i] * q[0] * inv_mi, -T[i] * q[1] * inv_mi, -T[i] * q[2] * inv_mi + g)
+        dai = ((-dT[i] * q[0] - T[i] * c[0]) * inv_mi, (-dT[i] * q[1] - T[i] * c[1]) * inv_mi,
+               (-dT[i] * q[2] - T[i] * c[2]) * inv_mi)
         if i + 1 < n:
-            px, py, pz = y[j + 3], y[j + 4], y[j + 5]
-            ux, uy, uz = y[k + 3], y[k + 4], y[k + 5]
-            dpx = uy * pz - uz * py
-            dpy = uz * px - ux * pz
-            dpz = ux * py - uy * px
-            aix += T[i + 1] * px * inv_mi
-            aiy += T[i + 1] * py * inv_mi
-            aiz += T[i + 1] * pz * inv_mi
-            daix += (dT[i + 1] * px + T[i + 1] * dpx) * inv_mi
-            daiy += (dT[i + 1] * py + T[i + 1] * dpy) * inv_mi
-            daiz += (dT[i + 1] * pz + T[i + 1] * dpz) * inv_mi
+            p, _, dp = _link(y, n, i + 1)
+            ai = (ai[0] + T[i + 1] * p[0] * inv_mi, ai[1] + T[i + 1] * p[1] * inv_mi,
+                  ai[2] + T[i + 1] * p[2] * inv_mi)
+            dai = (dai[0] + (dT[i + 1] * p[0] + T[i + 1] * dp[0]) * inv_mi,
+                   dai[1] + (dT[i + 1] * p[1] + T[i + 1] * dp[1]) * inv_mi,
+                   dai[2] + (dT[i + 1] * p[2] + T[i + 1] * dp[2]) * inv_mi)
         inv_l = P[il0 + i]
-        ddx = (aix - apx) * inv_l
-        ddy = (aiy - apy) * inv_l
-        ddz = (aiz - apz) * inv_l
-        dddx = (daix - dapx) * inv_l
-        dddy = (daiy - dapy) * inv_l
-        dddz = (daiz - dapz) * inv_l
+        dd = ((ai[0] - ap[0]) * inv_l, (ai[1] - ap[1]) * inv_l, (ai[2] - ap[2]) * inv_l)
+        ddd = ((dai[0] - dap[0]) * inv_l, (dai[1] - dap[1]) * inv_l, (dai[2] - dap[2]) * inv_l)
         # d/dt (q x ddq) = dq x ddq + q x dddq
+        u = cross3(c, dd)
         o = 6 + 3 * i
-        dout[o] = cy * ddz - cz * ddy + qy * dddz - qz * dddy
-        dout[o + 1] = cz * ddx - cx * ddz + qz * dddx - qx * dddz
-        dout[o + 2] = cx * ddy - cy * ddx + qx * dddy - qy * dddx
-        apx, apy, apz = aix, aiy, aiz
-        dapx, dapy, dapz = daix, daiy, daiz
+        dout[o] = u[0] + q[1] * ddd[2] - q[2] * ddd[1]
+        dout[o + 1] = u[1] + q[2] * ddd[0] - q[0] * ddd[2]
+        dout[o + 2] = u[2] + q[0] * ddd[1] - q[1] * ddd[0]
+        ap, dap = ai, dai
 
 
 def thrust_force(f: float, R) -> np.ndarray:
