@@ -13,7 +13,8 @@ PROBE = textwrap.dedent("""
     from cablequad.control.geometric import geometric_law
     from cablequad.model.params import Params
     from cablequad.simulation.loop import run, steps_for
-    from cablequad.control.kinds import GEOMETRIC_PID, OPEN_LOOP
+    from cablequad.control.geometric_pid import GEOMETRIC_PID
+    from cablequad.control.open_loop import OPEN_LOOP
     from cablequad.model.state import State
 
     p = Params(mass=0.5, inertia=[0.006, 0.006, 0.01], link_masses=[0.1, 0.1], link_lengths=[0.2, 0.2])
@@ -24,7 +25,7 @@ PROBE = textwrap.dedent("""
     print(json.dumps({
         "open_loop": a.x[-1].tolist() + a.q[-1].ravel().tolist(),
         "pid": b.x[-1].tolist() + b.q[-1].ravel().tolist(),
-        "hits": [sum(steps_for(k).stats.cache_hits.values()) for k in (OPEN_LOOP, GEOMETRIC_PID)],
+        "hits": [sum(steps_for(k.code).stats.cache_hits.values()) for k in (OPEN_LOOP, GEOMETRIC_PID)],
         "geometric_law_compiled": len(geometric_law.signatures),
     }))
 """)

@@ -8,15 +8,16 @@ import sys
 import numpy as np
 import pytest
 
-from cablequad.control.kinds import DIAG_SIZE, ROTOR_INPUT
 from cablequad.errors import CablequadInputError
 from cablequad.model.dynamics.fast import pack_params
 from cablequad.model.state import State
 from cablequad.simulation.integrators import make_workspace
-from cablequad.simulation.loop import steps_for
+from cablequad.simulation.kinds import DIAG_SIZE
+from cablequad.simulation.loop import HOLD_SIZE, steps_for
+from cablequad.simulation.samples import Samples
 from cablequad.studies.experiment import ExperimentConfig, load_experiment, paper_vehicle, run_cases, run_experiment
 from cablequad.vehicle import IMU, ConstantVelocityKF, MocapEstimator, MotionCapture, Rotors
-from cablequad.vehicle.rotors import rotor_thrusts, set_command
+from cablequad.vehicle.rotors import ROTOR_INPUT, rotor_thrusts, set_command
 
 H = 1.0 / 1200
 
@@ -58,14 +59,13 @@ def _fly_rotor_input(h, tau, commands, tick=1.0 / 120):
     y = State(x=np.zeros(3), v=np.zeros(3), R=np.eye(3), Omega=np.zeros(3), q=q0[None], omega=np.zeros((1, 3))).pack()
     every = int(round(tick / h))
     P, ws = pack_params(p), make_workspace(1, 0, 0)
-    outs = (np.zeros((2, y.size)), np.zeros((2, 0)), np.zeros(2), np.zeros(2), np.zeros((2, 3)), np.zeros((2, 3)),
-            np.zeros((2, DIAG_SIZE)))
+    outs = Samples.empty(2, 1, 0)
     K = every * len(commands)
     for j, T in enumerate(commands):
         set_command(cp, rotors.saturate(T), j * tick)
         k = j * every
-        st, _ = steps_for(ROTOR_INPUT)(k, k + every, K, h, y, np.zeros(0), np.zeros(1), P, 1, cp, 0, 10 ** 9,
-                                       np.zeros(7), np.full(DIAG_SIZE, np.nan), ws, outs)
+        st, _ = steps_for(ROTOR_INPUT.code)(k, k + every, K, h, y, np.zeros(0), np.zeros(1), P, 1, cp, 0, 10 ** 9,
+                                            np.zeros(HOLD_SIZE), np.full(DIAG_SIZE, np.nan), ws, outs)
         assert st == 0
     return y, cp
 

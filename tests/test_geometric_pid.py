@@ -14,11 +14,11 @@ import pytest
 from cablequad.control import GeometricPID, compile_controller
 from cablequad.control.attitude import commanded_attitude
 from cablequad.control.geometric_pid import geometric_pid_law
-from cablequad.control.kinds import DIAG_SIZE
 from cablequad.model.geometry import sat, so3_exp, vee
 from cablequad.model.params import Params
 from cablequad.model.state import State
 from cablequad.scenario.schema import scenario_from_toml_text
+from cablequad.simulation.kinds import DIAG_SIZE
 from cablequad.simulation.loop import run, simulate
 
 ROOT = Path(__file__).resolve().parents[1]

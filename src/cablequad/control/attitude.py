@@ -15,6 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..model.geometry import cross3, dot3
+from ..model.state import OMEGA_AT, R_AT, vec3
+from ..simulation.kinds import DIAG_DOMEGA_C, DIAG_E_OMEGA, DIAG_E_R, DIAG_OMEGA_C, DIAG_PSI
+
 STATUS_THRUST_VANISHES = 10  # |A| -> 0: no thrust direction to align with
 STATUS_B1D_PARALLEL = 11  # b1d parallel to b3c: the heading is undefined
 STATUS_PSI_BOUND = 13  # Psi reached the bound psi_1 of the domain D1
@@ -32,23 +36,13 @@ STATUS_MESSAGES = {
 
 # Scalar kernels: 3-vectors are tuples of floats, so the hot path allocates nothing.
 @njit(cache=True)
-def _dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@njit(cache=True)
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-@njit(cache=True)
 def _unit_s(u, ud, udd):
     """``n = u / |u|`` and its first two time derivatives from those of ``u`` (tuples)."""
-    nu = np.sqrt(_dot(u, u))
+    nu = np.sqrt(dot3(u, u))
     r1 = 1.0 / nu
-    uud = _dot(u, ud)
+    uud = dot3(u, ud)
     c1 = uud * r1 ** 3
-    c2 = (_dot(ud, ud) + _dot(u, udd)) * r1 ** 3
+    c2 = (dot3(ud, ud) + dot3(u, udd)) * r1 ** 3
     c3 = 3.0 * uud * uud * r1 ** 5
     n = (u[0] * r1, u[1] * r1, u[2] * r1)
     nd = (ud[0] * r1 - u[0] * c1, ud[1] * r1 - u[1] * c1, ud[2] * r1 - u[2] * c1)
@@ -61,34 +55,34 @@ def _unit_s(u, ud, udd):
 @njit(cache=True)
 def _vee_skew(a0, a1, a2, b0, b1, b2):
     """``vee`` of the 3x3 matrix ``X[i, j] = a_i . b_j`` (its skew part)."""
-    return (0.5 * (_dot(a2, b1) - _dot(a1, b2)), 0.5 * (_dot(a0, b2) - _dot(a2, b0)),
-            0.5 * (_dot(a1, b0) - _dot(a0, b1)))
+    return (0.5 * (dot3(a2, b1) - dot3(a1, b2)), 0.5 * (dot3(a0, b2) - dot3(a2, b0)),
+            0.5 * (dot3(a1, b0) - dot3(a0, b1)))
 
 
 @njit(cache=True)
 def _commanded_s(A, Ad, Add, b1d, thrust_scale):
     """:func:`commanded_attitude` on tuples: ``(status, b1, b2, b3, Omega_c, dOmega_c)`` (``R_c = [b1 b2 b3]``)."""
     z3 = (0.0, 0.0, 0.0)
-    if np.sqrt(_dot(A, A)) < MIN_THRUST_FRACTION * thrust_scale:
+    if np.sqrt(dot3(A, A)) < MIN_THRUST_FRACTION * thrust_scale:
         return STATUS_THRUST_VANISHES, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), z3, z3
     n3, n3d, n3dd = _unit_s(A, Ad, Add)
     b3 = (-n3[0], -n3[1], -n3[2])
     b3d = (-n3d[0], -n3d[1], -n3d[2])
     b3dd = (-n3dd[0], -n3dd[1], -n3dd[2])
-    c = _cross(b3, b1d)
-    if np.sqrt(_dot(c, c)) < MIN_HEADING_SINE:
+    c = cross3(b3, b1d)
+    if np.sqrt(dot3(c, c)) < MIN_HEADING_SINE:
         return STATUS_B1D_PARALLEL, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), z3, z3
-    b2, b2d, b2dd = _unit_s(c, _cross(b3d, b1d), _cross(b3dd, b1d))
-    b1 = _cross(b2, b3)
-    u1, u2 = _cross(b2d, b3), _cross(b2, b3d)
+    b2, b2d, b2dd = _unit_s(c, cross3(b3d, b1d), cross3(b3dd, b1d))
+    b1 = cross3(b2, b3)
+    u1, u2 = cross3(b2d, b3), cross3(b2, b3d)
     b1d_ = (u1[0] + u2[0], u1[1] + u2[1], u1[2] + u2[2])
-    v1, v2, v3 = _cross(b2dd, b3), _cross(b2d, b3d), _cross(b2, b3dd)
+    v1, v2, v3 = cross3(b2dd, b3), cross3(b2d, b3d), cross3(b2, b3dd)
     b1dd = (v1[0] + 2.0 * v2[0] + v3[0], v1[1] + 2.0 * v2[1] + v3[1], v1[2] + 2.0 * v2[2] + v3[2])
     # What = R_c^T dR_c/dt, entries b_i . db_j/dt; Omega_c = vee(What), dOmega_c = vee(R_c^T d2R_c - What^2).
     Wc = _vee_skew(b1, b2, b3, b1d_, b2d, b3d)
-    W00, W01, W02 = _dot(b1, b1d_), _dot(b1, b2d), _dot(b1, b3d)
-    W10, W11, W12 = _dot(b2, b1d_), _dot(b2, b2d), _dot(b2, b3d)
-    W20, W21, W22 = _dot(b3, b1d_), _dot(b3, b2d), _dot(b3, b3d)
+    W00, W01, W02 = dot3(b1, b1d_), dot3(b1, b2d), dot3(b1, b3d)
+    W10, W11, W12 = dot3(b2, b1d_), dot3(b2, b2d), dot3(b2, b3d)
+    W20, W21, W22 = dot3(b3, b1d_), dot3(b3, b2d), dot3(b3, b3d)
     S = _vee_skew(b1, b2, b3, b1dd, b2dd, b3dd)
     # vee(What^2): (What^2)[i, j] = sum_k W[i, k] W[k, j]
     q21 = W20 * W01 + W21 * W11 + W22 * W21
@@ -99,11 +93,6 @@ def _commanded_s(A, Ad, Add, b1d, thrust_scale):
     q01 = W00 * W01 + W01 * W11 + W02 * W21
     Wcd = (S[0] - 0.5 * (q21 - q12), S[1] - 0.5 * (q02 - q20), S[2] - 0.5 * (q10 - q01))
     return 0, b1, b2, b3, Wc, Wcd
-
-
-@njit(cache=True)
-def _t3(v):
-    return (v[0], v[1], v[2])
 
 
 @njit(cache=True)
@@ -124,7 +113,7 @@ def commanded_attitude(A, Ad, Add, b1d, thrust_scale):
     ``R_c`` of Sec. 4.1, whose first column ``-hat(b3c)^2 b1d / |.|`` equals ``b2c x b3c``). ``thrust_scale`` (N)
     sets the threshold below which ``|A|`` counts as vanished.
     """
-    status, b1, b2, b3, Wc, Wcd = _commanded_s(_t3(A), _t3(Ad), _t3(Add), _t3(b1d), thrust_scale)
+    status, b1, b2, b3, Wc, Wcd = _commanded_s(vec3(A, 0), vec3(Ad, 0), vec3(Add, 0), vec3(b1d, 0), thrust_scale)
     return status, _columns(b1, b2, b3), np.array(Wc), np.array(Wcd)
 
 
@@ -135,12 +124,12 @@ def _errors_s(R, Om, b1, b2, b3, Wc):
     r1 = (R[1], R[4], R[7])
     r2 = (R[2], R[5], R[8])
     # X = R_c^T R, X[i, j] = b_i . r_j; e_R = vee(X - X^T) / 2
-    eR = (0.5 * (_dot(b3, r1) - _dot(b2, r2)), 0.5 * (_dot(b1, r2) - _dot(b3, r0)),
-          0.5 * (_dot(b2, r0) - _dot(b1, r1)))
-    psi = 0.5 * (3.0 - (_dot(b1, r0) + _dot(b2, r1) + _dot(b3, r2)))
+    eR = (0.5 * (dot3(b3, r1) - dot3(b2, r2)), 0.5 * (dot3(b1, r2) - dot3(b3, r0)),
+          0.5 * (dot3(b2, r0) - dot3(b1, r1)))
+    psi = 0.5 * (3.0 - (dot3(b1, r0) + dot3(b2, r1) + dot3(b3, r2)))
     a = (b1[0] * Wc[0] + b2[0] * Wc[1] + b3[0] * Wc[2], b1[1] * Wc[0] + b2[1] * Wc[1] + b3[1] * Wc[2],
          b1[2] * Wc[0] + b2[2] * Wc[1] + b3[2] * Wc[2])  # R_c Omega_c
-    ab = (_dot(r0, a), _dot(r1, a), _dot(r2, a))  # R^T R_c Omega_c
+    ab = (dot3(r0, a), dot3(r1, a), dot3(r2, a))  # R^T R_c Omega_c
     eW = (Om[0] - ab[0], Om[1] - ab[1], Om[2] - ab[2])
     return eR, eW, psi, ab
 
@@ -153,11 +142,11 @@ def _moment_s(R, Om, b1, b2, b3, ab, Wcd, J, kR, kW, kI, eI, eR, eW):
     r2 = (R[2], R[5], R[8])
     c = (b1[0] * Wcd[0] + b2[0] * Wcd[1] + b3[0] * Wcd[2], b1[1] * Wcd[0] + b2[1] * Wcd[1] + b3[1] * Wcd[2],
          b1[2] * Wcd[0] + b2[2] * Wcd[1] + b3[2] * Wcd[2])  # R_c dOmega_c
-    cb = (_dot(r0, c), _dot(r1, c), _dot(r2, c))
+    cb = (dot3(r0, c), dot3(r1, c), dot3(r2, c))
     JO = (J[0] * Om[0] + J[1] * Om[1] + J[2] * Om[2], J[3] * Om[0] + J[4] * Om[1] + J[5] * Om[2],
           J[6] * Om[0] + J[7] * Om[1] + J[8] * Om[2])
-    g = _cross(Om, JO)
-    h = _cross(Om, ab)
+    g = cross3(Om, JO)
+    h = cross3(Om, ab)
     u = (h[0] - cb[0], h[1] - cb[1], h[2] - cb[2])
     Ju = (J[0] * u[0] + J[1] * u[1] + J[2] * u[2], J[3] * u[0] + J[4] * u[1] + J[5] * u[2],
           J[6] * u[0] + J[7] * u[1] + J[8] * u[2])
@@ -180,8 +169,8 @@ def attitude_loop(A, Ad, Add, b1d, thrust_scale, y, J, kR, kW, kI, c2, z, zdot, 
     """The attitude half of every geometric controller, from the ideal thrust ``A`` and its derivatives.
 
     Vectors are tuples of floats (``J`` a row-major 9-tuple); ``R`` and ``Omega`` are read from the flat state
-    ``y`` (``y[6:15]``, ``y[15:18]``). Commanded attitude and its exact rates, errors, the moment of ``eqn:Mi``
-    into ``M`` and the attitude integral ``d e_I/dt = e_Omega + c2 e_R`` into ``zdot[io:io + 3]``
+    ``y`` (layout of :mod:`cablequad.model.state`). Commanded attitude and its exact rates, errors, the moment of
+    ``eqn:Mi`` into ``M`` and the attitude integral ``d e_I/dt = e_Omega + c2 e_R`` into ``zdot[io:io + 3]``
     (``e_I = z[io:io + 3]``; bounded by ``eI_max`` with ``antiwindup``); fills the attitude diagnostics
     (``Psi, e_R, e_Omega, Omega_c, dOmega_c``). ``psi_max > 0`` stops at ``Psi >= psi_max``. Returns the status
     (0 or a ``STATUS_*`` code).
@@ -189,15 +178,16 @@ def attitude_loop(A, Ad, Add, b1d, thrust_scale, y, J, kR, kW, kI, c2, z, zdot, 
     status, b1, b2, b3, Wc, Wcd = _commanded_s(A, Ad, Add, b1d, thrust_scale)
     if status != 0:
         return status
-    R = (y[6], y[7], y[8], y[9], y[10], y[11], y[12], y[13], y[14])
-    Om = (y[15], y[16], y[17])
+    R = (y[R_AT], y[R_AT + 1], y[R_AT + 2], y[R_AT + 3], y[R_AT + 4], y[R_AT + 5], y[R_AT + 6], y[R_AT + 7],
+         y[R_AT + 8])
+    Om = vec3(y, OMEGA_AT)
     eR, eW, psi, ab = _errors_s(R, Om, b1, b2, b3, Wc)
-    diag[0] = psi
+    diag[DIAG_PSI] = psi
     for k in range(3):
-        diag[1 + k] = eR[k]
-        diag[4 + k] = eW[k]
-        diag[7 + k] = Wc[k]
-        diag[10 + k] = Wcd[k]
+        diag[DIAG_E_R + k] = eR[k]
+        diag[DIAG_E_OMEGA + k] = eW[k]
+        diag[DIAG_OMEGA_C + k] = Wc[k]
+        diag[DIAG_DOMEGA_C + k] = Wcd[k]
     if psi_max > 0.0 and psi >= psi_max:
         return STATUS_PSI_BOUND
     eI = (z[io], z[io + 1], z[io + 2]) if use_i else (0.0, 0.0, 0.0)

@@ -44,12 +44,13 @@ from numba import njit
 
 from ..errors import CablequadInputError
 from ..model.dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
+from ..model.geometry import dot3, link_acceleration, link_jerk, link_velocity
 from ..model.linearization import linearize
-from ..model.state import LINKS_START
+from ..model.state import LINKS_START, V_AT, X_AT, link_vectors, thrust_axis, thrust_axis_rate, vec3
+from ..simulation.kinds import DIAG_A, CompiledController, KindRecord, register_kind
 from . import design
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
-from .base import CompiledController, ControllerConfig, register
-from .kinds import GEOMETRIC, LINEAR_SIMPLIFIED
+from .base import ControllerConfig
 
 STATUS_LINK_UP = 12
 GEOMETRIC_STATUS = {
@@ -75,60 +76,46 @@ def _offsets(n):
     return N, o_kx, o_kxd, o_pb, o_p
 
 
-@njit(cache=True)
-def _link_coordinates(y, n, xs, xd):
-    """``x`` and ``dx/dt`` of the linear state: ``[dx; C^T(e3 x q_i)]`` and ``[v; C^T(e3 x dq_i/dt)]``."""
-    qb = LINKS_START
-    wb = LINKS_START + 3 * n
-    for i in range(n):
-        qx, qy, qz = y[qb + 3 * i], y[qb + 3 * i + 1], y[qb + 3 * i + 2]
-        wx, wy, wz = y[wb + 3 * i], y[wb + 3 * i + 1], y[wb + 3 * i + 2]
-        # dq/dt = omega x q
-        dqx = wy * qz - wz * qy
-        dqy = wz * qx - wx * qz
-        xs[3 + 2 * i] = -qy
-        xs[4 + 2 * i] = qx
-        xd[3 + 2 * i] = -dqy
-        xd[4 + 2 * i] = dqx
+@njit(inline="always")
+def _set_link_coordinates(out, i, d):
+    """The link entries ``C^T(e3 x d) = (-d_y, d_x)`` of link ``i`` (``d``: ``q_i`` or one of its derivatives)."""
+    out[3 + 2 * i] = -d[1]
+    out[4 + 2 * i] = d[0]
+
+
+@njit(inline="always")
+def _gain_row(cp, o_kx, o_kxd, N, u, v, kz, s, a):
+    """Row ``a`` of ``-K_x u - K_xd v - k_z s`` for the 3 x N row-major blocks of ``cp`` at ``o_kx``, ``o_kxd``."""
+    s1 = 0.0
+    for b in range(N):
+        s1 += cp[o_kx + a * N + b] * u[b]
+    s2 = 0.0
+    for b in range(N):
+        s2 += cp[o_kxd + a * N + b] * v[b]
+    return -s1 - s2 - kz * s[a]
 
 
 @njit(cache=True)
 def _gain_terms(cp, o_kx, o_kxd, N, u, v, kz, s):
-    """``-K_x u - K_xd v - k_z s`` (a tuple) for the 3 x N row-major blocks of ``cp`` at ``o_kx``, ``o_kxd``."""
-    r0 = r1 = r2 = 0.0
-    for a in range(3):
-        s1 = 0.0
-        for b in range(N):
-            s1 += cp[o_kx + a * N + b] * u[b]
-        s2 = 0.0
-        for b in range(N):
-            s2 += cp[o_kxd + a * N + b] * v[b]
-        val = -s1 - s2 - kz * s[a]
-        if a == 0:
-            r0 = val
-        elif a == 1:
-            r1 = val
-        else:
-            r2 = val
-    return (r0, r1, r2)
+    """``-K_x u - K_xd v - k_z s`` (a tuple; see :func:`_gain_row`)."""
+    return (_gain_row(cp, o_kx, o_kxd, N, u, v, kz, s, 0), _gain_row(cp, o_kx, o_kxd, N, u, v, kz, s, 1),
+            _gain_row(cp, o_kx, o_kxd, N, u, v, kz, s, 2))
+
+
+@njit(inline="always")
+def _pb_row(cp, o_pb, N, xs, xd, a):
+    """Row ``a`` of ``(P BB)^T z1`` with ``z1 = [x; xdot]`` (the rows at ``o_pb``: 3 x 2N, row-major)."""
+    s = 0.0
+    base = o_pb + a * 2 * N
+    for b in range(N):
+        s += cp[base + b] * xs[b] + cp[base + N + b] * xd[b]
+    return s
 
 
 @njit(cache=True)
 def _rate_pb(cp, o_pb, N, xs, xd):
-    """First three components of ``(P BB)^T z1`` with ``z1 = [x; xdot]`` (a tuple)."""
-    r0 = r1 = r2 = 0.0
-    for a in range(3):
-        s = 0.0
-        base = o_pb + a * 2 * N
-        for b in range(N):
-            s += cp[base + b] * xs[b] + cp[base + N + b] * xd[b]
-        if a == 0:
-            r0 = s
-        elif a == 1:
-            r1 = s
-        else:
-            r2 = s
-    return (r0, r1, r2)
+    """First three components of ``(P BB)^T z1`` (a tuple; see :func:`_pb_row`)."""
+    return (_pb_row(cp, o_pb, N, xs, xd, 0), _pb_row(cp, o_pb, N, xs, xd, 1), _pb_row(cp, o_pb, N, xs, xd, 2))
 
 
 def workspace_size(n: int) -> int:
@@ -149,10 +136,8 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     kz, sigma = cp[H_KZ], cp[H_SIGMA]
     use_ex, use_ei = cp[H_USE_EX] > 0.5, cp[H_USE_EI] > 0.5
     antiwindup = cp[H_ANTIWINDUP] > 0.5
-    qb = LINKS_START
-    wb = LINKS_START + 3 * n
     for i in range(n):
-        if y[qb + 3 * i + 2] < cp[H_COS_LINK]:
+        if y[LINKS_START + 3 * i + 2] < cp[H_COS_LINK]:
             return STATUS_LINK_UP, 0.0
 
     na = 6 + 3 * n
@@ -164,11 +149,14 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     jerk = buf[4 * N + na:4 * N + 2 * na]
     ws = buf[4 * N + 2 * na:]
 
-    # Linear state and its rate.
+    # Linear state [dx; C^T(e3 x q_i)] and its rate [v; C^T(e3 x dq_i/dt)].
     for k in range(3):
-        xs[k] = y[k] - cp[H_XD + k]
-        xd[k] = y[3 + k]
-    _link_coordinates(y, n, xs, xd)
+        xs[k] = y[X_AT + k] - cp[H_XD + k]
+        xd[k] = y[V_AT + k]
+    for i in range(n):
+        q, w = link_vectors(y, n, i)
+        _set_link_coordinates(xs, i, q)
+        _set_link_coordinates(xd, i, link_velocity(q, w))
 
     # Integral e_x (first three components) and its saturated value.
     rate = _rate_pb(cp, o_pb, N, xs, xd)
@@ -189,9 +177,9 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     A0 = _gain_terms(cp, o_kx, o_kxd, N, xs, xd, kz, s)
     A = (A0[0], A0[1], A0[2] - cp[H_M00G])
 
-    b3 = (y[8], y[11], y[14])  # R e3
+    b3 = thrust_axis(y)
     for k in range(3):
-        diag[13 + k] = A[k]
+        diag[DIAG_A + k] = A[k]
     if simplified:
         for k in range(3):
             Fth[k] = A[k]
@@ -199,7 +187,7 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
         for k in range(3, 6):
             zdot[k] = 0.0
         return 0, np.sqrt(A[0] ** 2 + A[1] ** 2 + A[2] ** 2)
-    f = -(A[0] * b3[0] + A[1] * b3[1] + A[2] * b3[2])
+    f = -dot3(A, b3)
     for k in range(3):
         Fth[k] = -f * b3[k]
 
@@ -211,48 +199,24 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     for k in range(3):
         xdd[k] = acc[k]
     for i in range(n):
-        j = qb + 3 * i
-        k = wb + 3 * i
-        qx, qy, qz = y[j], y[j + 1], y[j + 2]
-        wx, wy, wz = y[k], y[k + 1], y[k + 2]
-        vx, vy, vz = acc[6 + 3 * i], acc[7 + 3 * i], acc[8 + 3 * i]
-        dqx = wy * qz - wz * qy
-        dqy = wz * qx - wx * qz
-        dqz = wx * qy - wy * qx
-        # d2q/dt2 = domega x q + omega x dq (x and y components)
-        qddx = (vy * qz - vz * qy) + (wy * dqz - wz * dqy)
-        qddy = (vz * qx - vx * qz) + (wz * dqx - wx * dqz)
-        xdd[3 + 2 * i] = -qddy
-        xdd[4 + 2 * i] = qddx
+        q, w = link_vectors(y, n, i)
+        dq = link_velocity(q, w)
+        _set_link_coordinates(xdd, i, link_acceleration(q, w, vec3(acc, 6 + 3 * i), dq))
     sd = (inside[0] * zdot[0], inside[1] * zdot[1], inside[2] * zdot[2])
     Ad = _gain_terms(cp, o_kx, o_kxd, N, xd, xdd, kz, sd)
 
     # Jerk of the model: forward-mode derivative of the accelerations along (dq/dt, domega/dt, dFth/dt).
-    Ox, Oy = y[15], y[16]
-    b3d = (y[6] * Oy - y[7] * Ox, y[9] * Oy - y[10] * Ox, y[12] * Oy - y[13] * Ox)  # R hat(Omega) e3
-    fd = -(Ad[0] * b3[0] + Ad[1] * b3[1] + Ad[2] * b3[2]) - (A[0] * b3d[0] + A[1] * b3d[1] + A[2] * b3d[2])
+    b3d = thrust_axis_rate(y)
+    fd = -dot3(Ad, b3) - dot3(A, b3d)
     dF = (-fd * b3[0] - f * b3d[0], -fd * b3[1] - f * b3d[1], -fd * b3[2] - f * b3d[2])
     accelerations_tangent(y, Fth, dF, acc, Pm, n, jerk, ws)
     for k in range(3):
         xddd[k] = jerk[k]
     for i in range(n):
-        j = qb + 3 * i
-        k = wb + 3 * i
-        qx, qy, qz = y[j], y[j + 1], y[j + 2]
-        wx, wy, wz = y[k], y[k + 1], y[k + 2]
-        vx, vy, vz = acc[6 + 3 * i], acc[7 + 3 * i], acc[8 + 3 * i]
-        ax, ay, az = jerk[6 + 3 * i], jerk[7 + 3 * i], jerk[8 + 3 * i]
-        dqx = wy * qz - wz * qy
-        dqy = wz * qx - wx * qz
-        dqz = wx * qy - wy * qx
-        qddx = (vy * qz - vz * qy) + (wy * dqz - wz * dqy)
-        qddy = (vz * qx - vx * qz) + (wz * dqx - wx * dqz)
-        qddz = (vx * qy - vy * qx) + (wx * dqy - wy * dqx)
-        # d3q/dt3 = domega2 x q + 2 domega x dq + omega x d2q (x and y components)
-        qdddx = (ay * qz - az * qy) + 2.0 * (vy * dqz - vz * dqy) + (wy * qddz - wz * qddy)
-        qdddy = (az * qx - ax * qz) + 2.0 * (vz * dqx - vx * dqz) + (wz * qddx - wx * qddz)
-        xddd[3 + 2 * i] = -qdddy
-        xddd[4 + 2 * i] = qdddx
+        q, w = link_vectors(y, n, i)
+        dw, ddw = vec3(acc, 6 + 3 * i), vec3(jerk, 6 + 3 * i)
+        dq = link_velocity(q, w)
+        _set_link_coordinates(xddd, i, link_jerk(q, w, dw, ddw, dq, link_acceleration(q, w, dw, dq)))
     if use_ex:
         rate_d = _rate_pb(cp, o_pb, N, xd, xdd)
         sdd = (inside[0] * rate_d[0], inside[1] * rate_d[1], inside[2] * rate_d[2])
@@ -394,16 +358,25 @@ def _pack(config: Geometric, params, simplified: bool):
     head[H_J:H_J + 9] = params.inertia.ravel()
     head[H_EI_MAX] = config.integral_R_max
     cp = np.concatenate([head, Kx.ravel(), Kxd.ravel(), PBt.ravel(), pack_params(model_params)])
-    return CompiledController(kind=LINEAR_SIMPLIFIED if simplified else GEOMETRIC, cp=cp, z0=np.zeros(6),
-                              rate_hz=config.rate, simplified=simplified, status_messages=GEOMETRIC_STATUS,
-                              workspace=workspace_size(n))
+    return CompiledController(kind=(LINEAR_SIMPLIFIED if simplified else GEOMETRIC).code, cp=cp, z0=np.zeros(6),
+                              rate_hz=config.rate, simplified=simplified, workspace=workspace_size(n))
 
 
-@register("geometric")
-def compile_geometric(config, params) -> CompiledController:
-    return _pack(config, params, simplified=False)
+@njit(cache=True, inline="always")
+def _geometric_call(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    return geometric_law(cp, t, y, z, n, zdot, Fth, M, False, diag, ws)
 
 
-@register("linear_simplified")
-def compile_linear_simplified(config, params) -> CompiledController:
-    return _pack(config, params, simplified=True)
+@njit(cache=True, inline="always")
+def _linear_simplified_call(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    return geometric_law(cp, t, y, z, n, zdot, Fth, M, True, diag, ws)
+
+
+GEOMETRIC = register_kind(KindRecord(
+    name="geometric", code=1, law=_geometric_call, config=Geometric,
+    compile=lambda config, params: _pack(config, params, simplified=False), status_messages=GEOMETRIC_STATUS,
+    setpoint=H_XD))
+LINEAR_SIMPLIFIED = register_kind(KindRecord(
+    name="linear_simplified", code=2, law=_linear_simplified_call, config=LinearSimplified,
+    compile=lambda config, params: _pack(config, params, simplified=True), status_messages=GEOMETRIC_STATUS,
+    setpoint=H_XD))

@@ -52,9 +52,11 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
+from ..model.geometry import dot3
+from ..model.state import V_AT, X_AT, thrust_axis, thrust_axis_rate, vec3
+from ..simulation.kinds import DIAG_A, CompiledController, KindRecord, register_kind
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
-from .base import CompiledController, ControllerConfig, register
-from .kinds import GEOMETRIC_PID
+from .base import ControllerConfig
 
 GEOMETRIC_PID_STATUS = STATUS_MESSAGES
 
@@ -77,8 +79,9 @@ def geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag):
     use_i = cp[H_USE_I] > 0.5
     antiwindup = cp[H_ANTIWINDUP] > 0.5
     # Scalar arithmetic on 3-vectors (tuples): nothing is allocated.
-    ex = (y[0] - cp[H_XD], y[1] - cp[H_XD + 1], y[2] - cp[H_XD + 2])
-    ev = (y[3], y[4], y[5])
+    x = vec3(y, X_AT)
+    ex = (x[0] - cp[H_XD], x[1] - cp[H_XD + 1], x[2] - cp[H_XD + 2])
+    ev = vec3(y, V_AT)
 
     # Position integral e_i, its saturated value and which components are inside the saturation.
     if use_i:
@@ -99,11 +102,10 @@ def geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag):
     A = (-kx * ex[0] - kv * ev[0] - ki * s[0], -kx * ex[1] - kv * ev[1] - ki * s[1],
          -kx * ex[2] - kv * ev[2] - ki * s[2] - mg)
     for k in range(3):
-        diag[13 + k] = A[k]
+        diag[DIAG_A + k] = A[k]
 
-    Ox, Oy = y[15], y[16]
-    b3 = (y[8], y[11], y[14])  # R e3
-    f = -(A[0] * b3[0] + A[1] * b3[1] + A[2] * b3[2])
+    b3 = thrust_axis(y)
+    f = -dot3(A, b3)
     for k in range(3):
         Fth[k] = -f * b3[k]
 
@@ -115,9 +117,8 @@ def geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag):
     sd = (inside[0] * (ev[0] + c1 * ex[0]), inside[1] * (ev[1] + c1 * ex[1]), inside[2] * (ev[2] + c1 * ex[2]))
     Ad = (-kx * ev[0] - kv * xdd[0] - ki * sd[0], -kx * ev[1] - kv * xdd[1] - ki * sd[1],
           -kx * ev[2] - kv * xdd[2] - ki * sd[2])
-    # d(R e3)/dt = R hat(Omega) e3 = R (Omega_y, -Omega_x, 0)
-    b3d = (y[6] * Oy - y[7] * Ox, y[9] * Oy - y[10] * Ox, y[12] * Oy - y[13] * Ox)
-    fd = -(Ad[0] * b3[0] + Ad[1] * b3[1] + Ad[2] * b3[2]) - (A[0] * b3d[0] + A[1] * b3d[1] + A[2] * b3d[2])
+    b3d = thrust_axis_rate(y)
+    fd = -dot3(Ad, b3) - dot3(A, b3d)
     xddd = (-(fd * b3[0] + f * b3d[0]) / mc + est * sd[0], -(fd * b3[1] + f * b3d[1]) / mc + est * sd[1],
             -(fd * b3[2] + f * b3d[2]) / mc + est * sd[2])
     sdd = (inside[0] * (xdd[0] + c1 * ev[0]), inside[1] * (xdd[1] + c1 * ev[1]), inside[2] * (xdd[2] + c1 * ev[2]))
@@ -186,10 +187,13 @@ def _pack(config: GeometricPID, params) -> CompiledController:
     cp[H_XD:H_XD + 3] = config.position_desired
     cp[H_B1D:H_B1D + 3] = b1d / np.linalg.norm(b1d)
     cp[H_J:H_J + 9] = params.inertia.ravel()
-    return CompiledController(kind=GEOMETRIC_PID, cp=cp, z0=np.zeros(6), rate_hz=config.rate,
-                              status_messages=GEOMETRIC_PID_STATUS)
+    return CompiledController(kind=GEOMETRIC_PID.code, cp=cp, z0=np.zeros(6), rate_hz=config.rate)
 
 
-@register("geometric_pid")
-def compile_geometric_pid(config, params) -> CompiledController:
-    return _pack(config, params)
+@njit(cache=True, inline="always")
+def _geometric_pid_call(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    return geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag)
+
+
+GEOMETRIC_PID = register_kind(KindRecord(name="geometric_pid", code=3, law=_geometric_pid_call, config=GeometricPID,
+                                         compile=_pack, status_messages=GEOMETRIC_PID_STATUS, setpoint=H_XD))

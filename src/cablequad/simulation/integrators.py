@@ -23,27 +23,29 @@ Flat layouts: the state ``y`` as in :mod:`cablequad.model.state`; the algebra ve
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from ..control.compiled import control_law
-from ..control.kinds import DIAG_SIZE
 from ..model.dynamics.fast import P_DR, P_DX, accelerations_ws
-from ..model.geometry import _dexpinv_coefficient, _rodrigues_coefficients, reorthonormalize_flat
-from ..model.state import LINKS_START
+from ..model.geometry import _rodrigues_coefficients, dexpinv3, reorthonormalize_flat, rotate3
+from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, vec3
+from .kinds import DIAG_SIZE, control_law
 
-
-def algebra_size(n: int, nz: int) -> int:
-    return 13 + 6 * n + nz
+# Where each part starts in an algebra vector: phi_i at A_PHI + 3 i, omega_i at A_PHI + 3 n + 3 i, then z at
+# A_PHI + 6 n and W last.
+A_X, A_V, A_THETA, A_OMEGA, A_PHI = 0, 3, 6, 9, 12
 
 
 @njit(cache=True)
 def retract(y0, z0, th, n, nz, ys, zs):
     """Stage point ``y0 (+) th``: translate the Euclidean parts, rotate R and every q_i by exponentials."""
-    for k in range(6):
-        ys[k] = y0[k] + th[k]
+    for k in range(3):
+        ys[X_AT + k] = y0[X_AT + k] + th[A_X + k]
+        ys[V_AT + k] = y0[V_AT + k] + th[A_V + k]
     # R = R0 exp(hat(theta)), exp by Rodrigues: E = I + a W + b W^2 (scalar arithmetic, no allocation)
-    tx, ty, tz = th[6], th[7], th[8]
+    tx, ty, tz = vec3(th, A_THETA)
     sa, sb = _rodrigues_coefficients(tx * tx + ty * ty + tz * tz)
     e00 = 1.0 - sb * (ty * ty + tz * tz)
     e11 = 1.0 - sb * (tx * tx + tz * tz)
@@ -55,31 +57,20 @@ def retract(y0, z0, th, n, nz, ys, zs):
     e12 = -sa * tx + sb * ty * tz
     e21 = sa * tx + sb * ty * tz
     for a in range(3):
-        r0, r1, r2 = y0[6 + 3 * a], y0[7 + 3 * a], y0[8 + 3 * a]
-        ys[6 + 3 * a] = r0 * e00 + r1 * e10 + r2 * e20
-        ys[7 + 3 * a] = r0 * e01 + r1 * e11 + r2 * e21
-        ys[8 + 3 * a] = r0 * e02 + r1 * e12 + r2 * e22
+        r0, r1, r2 = vec3(y0, R_AT + 3 * a)
+        ys[R_AT + 3 * a] = r0 * e00 + r1 * e10 + r2 * e20
+        ys[R_AT + 3 * a + 1] = r0 * e01 + r1 * e11 + r2 * e21
+        ys[R_AT + 3 * a + 2] = r0 * e02 + r1 * e12 + r2 * e22
     for k in range(3):
-        ys[15 + k] = y0[15 + k] + th[9 + k]
-    qb = LINKS_START
-    wb = LINKS_START + 3 * n
+        ys[OMEGA_AT + k] = y0[OMEGA_AT + k] + th[A_OMEGA + k]
+    wb, ab = LINKS_START + 3 * n, A_PHI + 3 * n  # omega_1 in y, in th
     for i in range(n):
-        a0 = 12 + 3 * i
-        px, py, pz = th[a0], th[a0 + 1], th[a0 + 2]
-        sa, sb = _rodrigues_coefficients(px * px + py * py + pz * pz)
-        j = qb + 3 * i
-        qx, qy, qz = y0[j], y0[j + 1], y0[j + 2]
-        # exp(hat(phi)) q = q + a phi x q + b phi x (phi x q)
-        cx = py * qz - pz * qy
-        cy = pz * qx - px * qz
-        cz = px * qy - py * qx
-        ys[j] = qx + sa * cx + sb * (py * cz - pz * cy)
-        ys[j + 1] = qy + sa * cy + sb * (pz * cx - px * cz)
-        ys[j + 2] = qz + sa * cz + sb * (px * cy - py * cx)
+        j = LINKS_START + 3 * i
+        ys[j], ys[j + 1], ys[j + 2] = rotate3(vec3(th, A_PHI + 3 * i), vec3(y0, j))  # q_i <- exp(hat(phi_i)) q_i
         for k in range(3):
-            ys[wb + 3 * i + k] = y0[wb + 3 * i + k] + th[12 + 3 * n + 3 * i + k]
+            ys[wb + 3 * i + k] = y0[wb + 3 * i + k] + th[ab + 3 * i + k]
     for k in range(nz):
-        zs[k] = z0[k] + th[12 + 6 * n + k]
+        zs[k] = z0[k] + th[A_PHI + 6 * n + k]
 
 
 @njit(cache=True)
@@ -89,37 +80,20 @@ def algebra_field(th, ys, acc, n, nz, zdot, K):
     ``acc`` holds ``[ddx, dOmega, domega_i]`` at ``ys``; ``zdot`` the controller-state derivative.
     """
     for k in range(3):
-        K[k] = ys[3 + k]
-        K[3 + k] = acc[k]
-        K[9 + k] = acc[3 + k]
+        K[A_X + k] = ys[V_AT + k]
+        K[A_V + k] = acc[k]
+        K[A_OMEGA + k] = acc[3 + k]
     # theta: Jr(theta)^-1 Omega = Omega + 1/2 theta x Omega + c theta x (theta x Omega)
-    tx, ty, tz = th[6], th[7], th[8]
-    Ox, Oy, Oz = ys[15], ys[16], ys[17]
-    c = _dexpinv_coefficient(tx * tx + ty * ty + tz * tz)
-    ux = ty * Oz - tz * Oy
-    uy = tz * Ox - tx * Oz
-    uz = tx * Oy - ty * Ox
-    K[6] = Ox + 0.5 * ux + c * (ty * uz - tz * uy)
-    K[7] = Oy + 0.5 * uy + c * (tz * ux - tx * uz)
-    K[8] = Oz + 0.5 * uz + c * (tx * uy - ty * ux)
-    wb = LINKS_START + 3 * n
+    K[A_THETA], K[A_THETA + 1], K[A_THETA + 2] = dexpinv3(1.0, vec3(th, A_THETA), vec3(ys, OMEGA_AT))
+    wb, ab = LINKS_START + 3 * n, A_PHI + 3 * n  # omega_1 in y, in K
     for i in range(n):
-        a0 = 12 + 3 * i
-        px, py, pz = th[a0], th[a0 + 1], th[a0 + 2]
-        j = wb + 3 * i
-        wx, wy, wz = ys[j], ys[j + 1], ys[j + 2]
-        c = _dexpinv_coefficient(px * px + py * py + pz * pz)
+        a0 = A_PHI + 3 * i
         # phi: Jl(phi)^-1 omega = omega - 1/2 phi x omega + c phi x (phi x omega)
-        ux = py * wz - pz * wy
-        uy = pz * wx - px * wz
-        uz = px * wy - py * wx
-        K[a0] = wx - 0.5 * ux + c * (py * uz - pz * uy)
-        K[a0 + 1] = wy - 0.5 * uy + c * (pz * ux - px * uz)
-        K[a0 + 2] = wz - 0.5 * uz + c * (px * uy - py * ux)
+        K[a0], K[a0 + 1], K[a0 + 2] = dexpinv3(-1.0, vec3(th, a0), vec3(ys, wb + 3 * i))
         for k in range(3):
-            K[12 + 3 * n + 3 * i + k] = acc[6 + 3 * i + k]
+            K[ab + 3 * i + k] = acc[6 + 3 * i + k]
     for k in range(nz):
-        K[12 + 6 * n + k] = zdot[k]
+        K[A_PHI + 6 * n + k] = zdot[k]
 
 
 @njit(cache=True)
@@ -127,19 +101,17 @@ def input_power(y, Fth, M, P):
     """Power (W) of the control force, the moment and the disturbances at state ``y``."""
     p = 0.0
     for k in range(3):
-        p += (Fth[k] + P[P_DX + k]) * y[3 + k] + (M[k] + P[P_DR + k]) * y[15 + k]
+        p += (Fth[k] + P[P_DX + k]) * y[V_AT + k] + (M[k] + P[P_DR + k]) * y[OMEGA_AT + k]
     return p
 
 
 @njit(cache=True)
 def project(y, n):
     """Remove round-off from R and |q_i|, and the normal component of omega_i (see the module docstring)."""
-    reorthonormalize_flat(y, 6)
-    qb = LINKS_START
-    wb = LINKS_START + 3 * n
+    reorthonormalize_flat(y, R_AT)
     for i in range(n):
-        j = qb + 3 * i
-        k = wb + 3 * i
+        j = LINKS_START + 3 * i
+        k = LINKS_START + 3 * n + 3 * i
         nq = np.sqrt(y[j] * y[j] + y[j + 1] * y[j + 1] + y[j + 2] * y[j + 2])
         qx, qy, qz = y[j] / nq, y[j + 1] / nq, y[j + 2] / nq
         y[j], y[j + 1], y[j + 2] = qx, qy, qz
@@ -149,14 +121,30 @@ def project(y, n):
         y[k + 2] -= s * qz
 
 
-def make_workspace(n, nz, n_law):
-    """Scratch arrays for :func:`rkmk4_step` (the last, ``n_law`` floats, the control law's), allocated once
-    per run so that the step allocates nothing."""
+class Workspace(NamedTuple):
+    """Scratch arrays of :func:`rkmk4_step`, allocated once per run (:func:`make_workspace`) so that the step
+    allocates nothing. ``na = 13 + 6 n + nz`` is the length of an algebra vector."""
+
+    ys: np.ndarray  # (ny,) the stage point
+    zs: np.ndarray  # (max(nz, 1),) its controller states
+    th: np.ndarray  # (na,) the increment to the stage point
+    K: np.ndarray  # (4, na) the stage slopes
+    acc: np.ndarray  # (6 + 3n,) accelerations at the stage point
+    zdot: np.ndarray  # (max(nz, 1),) dz/dt at the stage point
+    tension: np.ndarray  # (3n,) workspace of accelerations_ws
+    Fth: np.ndarray  # (3,) control force at the stage point, N
+    M: np.ndarray  # (3,) body moment at the stage point, N m
+    diag: np.ndarray  # (DIAG_SIZE,) the law's diagnostics at the stage point (not recorded)
+    law: np.ndarray  # (max(n_law, 1),) the control law's scratch space
+
+
+def make_workspace(n, nz, n_law) -> Workspace:
+    """A :class:`Workspace` for ``n`` links, ``nz`` controller states and a law needing ``n_law`` floats."""
     ny = LINKS_START + 6 * n
-    na = 13 + 6 * n + nz
-    return (np.empty(ny), np.empty(max(nz, 1)), np.empty(na), np.empty((4, na)), np.empty(6 + 3 * n),
-            np.empty(max(nz, 1)), np.empty(3 * n), np.empty(3), np.empty(3), np.empty(DIAG_SIZE),
-            np.empty(max(n_law, 1)))
+    na = A_PHI + 6 * n + nz + 1
+    return Workspace(ys=np.empty(ny), zs=np.empty(max(nz, 1)), th=np.empty(na), K=np.empty((4, na)),
+                     acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(3 * n), Fth=np.empty(3),
+                     M=np.empty(3), diag=np.empty(DIAG_SIZE), law=np.empty(max(n_law, 1)))
 
 
 @njit(cache=True)
@@ -164,12 +152,12 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
     """Advance ``(y, z, work[0])`` in place by one RKMK4 step of size ``h`` (s) from time ``t``.
 
     With ``hold`` the inputs ``(Fh, Mh)`` are held (zero-order hold) and ``z`` is left alone; otherwise the
-    control law is evaluated at every stage and ``z`` integrated with the plant. Returns the control status
-    (``0`` = ok); on a non-zero status ``y`` and ``z`` are unchanged.
+    control law is evaluated at every stage and ``z`` integrated with the plant. ``ws`` is a :class:`Workspace`.
+    Returns the control status (``0`` = ok); on a non-zero status ``y`` and ``z`` are unchanged.
     """
-    ys, zs, th, K, acc, zdot, tws, Fth, M, diag, cws = ws
+    ys, zs, th, K, Fth, M, zdot = ws.ys, ws.zs, ws.th, ws.K, ws.Fth, ws.M, ws.zdot
     c_stage = (0.0, 0.5, 0.5, 1.0)
-    na = 13 + 6 * n + nz
+    na = A_PHI + 6 * n + nz + 1
     for s in range(4):
         if s == 0:
             for k in range(na):
@@ -185,11 +173,11 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
             for k in range(nz):
                 zdot[k] = 0.0
         else:
-            status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M, diag, cws)
+            status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M, ws.diag, ws.law)
             if status != 0:
                 return status
-        accelerations_ws(ys, Fth, M, P, n, acc, tws)
-        algebra_field(th, ys, acc, n, nz, zdot, K[s])
+        accelerations_ws(ys, Fth, M, P, n, ws.acc, ws.tension)
+        algebra_field(th, ys, ws.acc, n, nz, zdot, K[s])
         K[s, na - 1] = input_power(ys, Fth, M, P)
     for k in range(na):
         th[k] = h / 6.0 * (K[0, k] + 2.0 * K[1, k] + 2.0 * K[2, k] + K[3, k])

@@ -1,4 +1,6 @@
-"""Writing runs to disk: the trajectory (npz, csv or mat) and ``summary.json``, each written atomically.
+"""Reading and writing runs: the trajectory (npz, csv or mat; read back from npz) and ``summary.json``, each
+written atomically. The trajectory is any object with the fields of :class:`~cablequad.simulation.trajectory.Trajectory`
+(this module does not import that class, which imports this one).
 
 A file is first written next to its destination under a temporary name and then renamed into place, so a
 reader never sees a half-written file and an interrupted write leaves the previous file (or none).
@@ -17,9 +19,13 @@ import numpy as np
 
 from ..model.dynamics import energies
 from ..model.params import Params
-from .trajectory import ARRAY_FIELDS, Trajectory
+from .kinds import DIAG_LAYOUT, DIAG_SIZE
 
 FORMATS = ("npz", "csv", "mat")
+# The arrays of the simulate format, with their shapes (N samples, n links).
+ARRAY_FIELDS = ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u")
+_PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
+                 "moment_disturbance")
 
 
 @contextmanager
@@ -49,20 +55,62 @@ def csv_columns(n: int) -> list[str]:
     return cols
 
 
-def _csv_table(traj: Trajectory) -> np.ndarray:
+def params_arrays(params: Params) -> dict:
+    """The model as ``param_<field>`` arrays, stored next to a trajectory's samples."""
+    return {f"param_{k}": np.asarray(getattr(params, k), dtype=float) for k in _PARAM_FIELDS}
+
+
+def params_from_arrays(d) -> Params:
+    return Params(**{k: (float(d[f"param_{k}"]) if np.ndim(d[f"param_{k}"]) == 0 else np.array(d[f"param_{k}"]))
+                     for k in _PARAM_FIELDS})
+
+
+def trajectory_arrays(traj) -> dict:
+    """The arrays of the simulate file format: :data:`ARRAY_FIELDS`, ``z``, ``work``, the diagnostics by name,
+    the model (:func:`params_arrays`) and ``x_desired`` where the run has one."""
+    d = {k: getattr(traj, k) for k in ARRAY_FIELDS}
+    d["z"] = traj.z
+    d["work"] = traj.work
+    d.update(traj.diagnostics)
+    if traj.params is not None:
+        d.update(params_arrays(traj.params))
+    if "x_desired" in traj.extra:
+        d["x_desired"] = np.asarray(traj.extra["x_desired"], dtype=float)
+    return d
+
+
+def read_npz(path: Path) -> dict:
+    """The fields of a trajectory from a file of :func:`write_trajectory` (``termination`` as its string);
+    files from older versions lack some arrays: ``z`` is then empty, ``work`` and the diagnostics NaN."""
+    with np.load(Path(path), allow_pickle=False) as d:
+        arrays = {k: d[k] for k in ARRAY_FIELDS}
+        N = len(arrays["t"])
+        z = d["z"] if "z" in d else np.zeros((N, 0))
+        work = d["work"] if "work" in d else np.full(N, np.nan)
+        diag = (np.column_stack([d[name].reshape(N, -1) for name, _ in DIAG_LAYOUT])
+                if all(name in d for name, _ in DIAG_LAYOUT) else np.full((N, DIAG_SIZE), np.nan))
+        term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
+        t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
+        params = params_from_arrays(d) if "param_mass" in d else None
+        extra = {"x_desired": d["x_desired"]} if "x_desired" in d else {}
+    return dict(**arrays, z=z, work=work, diag=diag, params=params, termination=term, message=msg, t_end=t_end,
+                extra=extra)
+
+
+def _csv_table(traj) -> np.ndarray:
     N = len(traj)
     return np.column_stack([traj.t, traj.x, traj.v, traj.R.reshape(N, 9), traj.Omega, traj.q.reshape(N, -1),
                             traj.omega.reshape(N, -1), traj.f, traj.M, traj.u])
 
 
-def write_trajectory(traj: Trajectory, path: Path, fmt: str = "npz") -> Path:
+def write_trajectory(traj, path: Path, fmt: str = "npz") -> Path:
     """Write ``traj`` to ``path`` in ``fmt`` (``npz``: the arrays of :data:`ARRAY_FIELDS`; ``csv``: one row
     per sample, columns :func:`csv_columns`; ``mat``: MATLAB v5 with the same array names as npz)."""
     path = Path(path)
     with atomic_path(path) as tmp:
         if fmt == "npz":
             with open(tmp, "wb") as fh:
-                np.savez_compressed(fh, **traj.arrays(), termination=np.array([traj.termination.value,
+                np.savez_compressed(fh, **trajectory_arrays(traj), termination=np.array([traj.termination.value,
                                                                              traj.message]),
                                     t_end=np.array(traj.t_end))
         elif fmt == "csv":
@@ -70,13 +118,13 @@ def write_trajectory(traj: Trajectory, path: Path, fmt: str = "npz") -> Path:
                        fmt="%.17g")
         elif fmt == "mat":
             from scipy.io import savemat
-            savemat(tmp, {k: v for k, v in traj.arrays().items()}, do_compression=True, oned_as="column")
+            savemat(tmp, trajectory_arrays(traj), do_compression=True, oned_as="column")
         else:
             raise ValueError(f"unknown format {fmt!r}; known: {FORMATS}")
     return path
 
 
-def energy_report(traj: Trajectory, params: Params) -> dict:
+def energy_report(traj, params: Params) -> dict:
     """Energy bookkeeping of a run: ``E(t) - E(0) - W(t)`` is the integrator's error (W: work of the inputs)."""
     if len(traj) == 0:
         return {}
@@ -115,5 +163,5 @@ def _finite(obj) -> bool:
     return True
 
 
-__all__ = ["ARRAY_FIELDS", "FORMATS", "atomic_path", "csv_columns", "energy_report", "write_json",
-           "write_trajectory"]
+__all__ = ["ARRAY_FIELDS", "FORMATS", "atomic_path", "csv_columns", "energy_report", "params_arrays",
+           "params_from_arrays", "read_npz", "trajectory_arrays", "write_json", "write_trajectory"]

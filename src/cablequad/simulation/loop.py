@@ -12,33 +12,22 @@ import time
 import numpy as np
 from numba import njit
 
-from ..control import OpenLoop, compile_controller
-from ..control.compiled import control_law
-from ..control.kinds import DIAG_SIZE, GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, OPEN_LOOP, ROTOR_INPUT
 from ..model.dynamics.fast import accelerations_into, pack_params
+from ..model.geometry import hat
 from ..model.params import Params
-from ..model.state import LINKS_START, State
+from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, State
 from .integrators import input_power, make_workspace, rkmk4_step
+from .kinds import DIAG_SIZE, compile_controller, control_law, kind_by_code, kind_by_name
+from .samples import Samples, record
 from .trajectory import TerminationReason, Trajectory
 
 NONFINITE = 1  # status code of the compiled loop: NaN/inf in the state
 INTERRUPTED = -2  # status of a run stopped by Ctrl-C between chunks
-
-
-@njit(cache=True)
-def _record(i, y, z, work, f, Fth, M, diag, outs):
-    out_y, out_z, out_w, out_f, out_u, out_M, out_d = outs
-    for k in range(y.shape[0]):
-        out_y[i, k] = y[k]
-    for k in range(diag.shape[0]):
-        out_d[i, k] = diag[k]
-    out_w[i] = work
-    for k in range(z.shape[0]):
-        out_z[i, k] = z[k]
-    out_f[i] = f
-    for k in range(3):
-        out_u[i, k] = Fth[k]
-        out_M[i, k] = M[k]
+# The kind of run(controller=None): constant hover inputs. Its record (cablequad.control.open_loop) is registered
+# whenever cablequad is imported, because the package imports cablequad.control before this module.
+DEFAULT_KIND = "open_loop"
+# The inputs a sampled controller holds between samples: [f, Fth (3), M (3)].
+HOLD_F, HOLD_FTH, HOLD_M, HOLD_SIZE = 0, 1, 4, 7
 
 
 def _steps_entry(kind: int):
@@ -49,35 +38,34 @@ def _steps_entry(kind: int):
     @njit(cache=True)
     def steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
         nz = z.shape[0]
-        cws = ws[10]
         zdot = np.empty(max(nz, 1))
         Fth = np.empty(3)
         M = np.empty(3)
         diag = np.full(hold_diag.shape[0], np.nan)
-        Fh = hold[1:4]
-        Mh = hold[4:7]
+        Fh = hold[HOLD_FTH:HOLD_FTH + 3]
+        Mh = hold[HOLD_M:HOLD_M + 3]
         last = min(k1, k_final)
         for k in range(k0, last + 1):
             t = k * h
             if ctrl_every > 0:
                 if k % ctrl_every == 0:
-                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, cws)
+                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, ws.law)
                     if status != 0:
                         return status, k
-                    hold[0] = f
+                    hold[HOLD_F] = f
                     for j in range(3):
-                        hold[1 + j] = Fth[j]
-                        hold[4 + j] = M[j]
+                        Fh[j] = Fth[j]
+                        Mh[j] = M[j]
                     for j in range(nz):
                         z[j] += ctrl_every * h * zdot[j]
             if k % spo == 0:
                 if ctrl_every > 0:
-                    _record(k // spo, y, z, work[0], hold[0], Fh, Mh, hold_diag, outs)
+                    record(k // spo, y, z, work[0], hold[HOLD_F], Fh, Mh, hold_diag, outs)
                 else:
-                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, cws)
+                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws.law)
                     if status != 0:
                         return status, k
-                    _record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
+                    record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
             if k == k1 or k == k_final:
                 break
             status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
@@ -94,25 +82,25 @@ def _steps_entry(kind: int):
     return steps
 
 
-_STEPPERS = {kind: _steps_entry(kind) for kind in (OPEN_LOOP, GEOMETRIC, LINEAR_SIMPLIFIED, GEOMETRIC_PID,
-                                                    ROTOR_INPUT)}
+_STEPPERS: dict = {}  # code -> compiled loop, built on first use
 
 
 def steps_for(kind: int):
-    """The compiled simulation loop of controller ``kind``:
+    """The compiled simulation loop of the kind with code ``kind``:
     ``steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs) -> (status, k)``.
 
     It runs steps ``k0 .. k1-1`` (time ``k h``), recording every ``spo``-th step (and ``k_final`` when reached)
-    into ``outs = (out_y, out_z, out_w, out_f, out_u, out_M, out_d)``. ``ctrl_every > 0`` samples the controller
-    every ``ctrl_every`` steps with zero-order hold (``hold`` keeps ``[f, Fth (3), M (3)]`` across calls, and
-    ``z`` takes a forward-Euler step per sample); ``0`` evaluates it at every stage. Returns ``(status, k)``:
-    ``status`` 0 when steps up to ``k1`` are done, otherwise the control status or :data:`NONFINITE`, with ``k``
-    the step at whose start the run stopped.
+    into ``outs`` (:class:`~cablequad.simulation.samples.Samples`). ``ctrl_every > 0`` samples the controller
+    every ``ctrl_every`` steps with zero-order hold (``hold`` keeps ``[f, Fth (3), M (3)]`` across calls, see
+    ``HOLD_*``, and ``z`` takes a forward-Euler step per sample); ``0`` evaluates it at every stage. ``ws`` is
+    the integrator's :class:`~cablequad.simulation.integrators.Workspace`. Returns ``(status, k)``: ``status`` 0
+    when steps up to ``k1`` are done, otherwise the control status or :data:`NONFINITE`, with ``k`` the step at
+    whose start the run stopped.
     """
-    try:
-        return _STEPPERS[int(kind)]
-    except KeyError:
-        raise ValueError(f"unknown controller kind code {kind}") from None
+    code = kind_by_code(kind).code
+    if code not in _STEPPERS:
+        _STEPPERS[code] = _steps_entry(code)
+    return _STEPPERS[code]
 
 
 def _timing(duration, step, output_interval):
@@ -122,16 +110,6 @@ def _timing(duration, step, output_interval):
             or abs(spo * step - output_interval) > 1e-9 * output_interval or n_steps % spo:
         raise ValueError("duration must be a multiple of output_interval, itself a multiple of step")
     return n_steps, spo
-
-
-def _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, out_d, count, n, output_interval, **meta) -> Trajectory:
-    """The trajectory as views into the output buffers (no copy: a long run's samples are held once)."""
-    Y = out_y[:count]
-    return Trajectory(
-        t=np.arange(count) * output_interval, x=Y[:, 0:3], v=Y[:, 3:6], R=Y[:, 6:15].reshape(-1, 3, 3),
-        Omega=Y[:, 15:18], q=Y[:, LINKS_START:LINKS_START + 3 * n].reshape(-1, n, 3),
-        omega=Y[:, LINKS_START + 3 * n:].reshape(-1, n, 3), f=out_f[:count], M=out_M[:count], u=out_u[:count],
-        z=out_z[:count], work=out_w[:count], diag=out_d[:count], **meta)
 
 
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
@@ -148,7 +126,9 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
     output_interval = step if output_interval is None else output_interval
     n_steps, spo = _timing(duration, step, output_interval)
-    ctrl = compile_controller(controller if controller is not None else OpenLoop(), params)
+    if controller is None:
+        controller = kind_by_name(DEFAULT_KIND).config()
+    ctrl = compile_controller(controller, params)
     if ctrl.rate_hz is not None:
         ctrl_every = int(round(1.0 / (ctrl.rate_hz * step)))
         if ctrl_every < 1 or abs(ctrl_every * step * ctrl.rate_hz - 1.0) > 1e-9:
@@ -157,25 +137,19 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         ctrl_every = 0
     if ctrl.simplified:  # the simplified model has no attitude dynamics to disturb (eqn:xddot_sim)
         params = params.with_(moment_disturbance=np.zeros(3))
-    n, nz = params.n, ctrl.nz
+    n = params.n
     N = n_steps // spo + 1
-    out_y = np.full((N, LINKS_START + 6 * n), np.nan)
-    out_z = np.zeros((N, nz))
-    out_w = np.full(N, np.nan)
-    out_d = np.full((N, DIAG_SIZE), np.nan)
-    out_f, out_u, out_M = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3))
+    outs = Samples.empty(N, n, ctrl.nz)
     y = initial.pack()
     z = np.array(ctrl.z0, dtype=float)
     P = pack_params(params)
     t0 = time.perf_counter()
     if integrator == "rkmk4":
-        status, k_stop = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress,
-                                    (out_y, out_z, out_w, out_f, out_u, out_M, out_d))
+        status, k_stop = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress, outs)
     elif integrator == "dop853":
         if ctrl_every:
             raise ValueError("the dop853 reference integrates continuous-time controllers only")
-        status, k_stop = _run_dop853(y, z, P, n, ctrl, step, n_steps, spo, rtol, atol,
-                                     out_y, out_z, out_w, out_f, out_u, out_M, out_d)
+        status, k_stop = _run_dop853(y, z, P, n, ctrl, step, n_steps, spo, rtol, atol, outs)
     else:
         raise ValueError(f"unknown integrator {integrator!r}; known: 'rkmk4', 'dop853'")
     wall = time.perf_counter() - t0
@@ -190,11 +164,11 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         elif status == NONFINITE:
             reason, msg = TerminationReason.NONFINITE_STATE, f"non-finite state at t = {t_stop:.6g} s"
         else:
-            why = ctrl.status_messages.get(int(status), f"control law status {status}")
-            reason, msg = TerminationReason.CONTROLLER_DOMAIN, f"{why} at t = {t_stop:.6g} s"
-    return _trajectory(out_y, out_z, out_w, out_f, out_u, out_M, out_d, count, n, output_interval, termination=reason,
-                       message=msg, t_end=t_stop if status else duration, wall_time=wall, params=params,
-                       extra=_extra(controller))
+            reason = TerminationReason.CONTROLLER_DOMAIN
+            msg = f"{ctrl.record.message(status)} at t = {t_stop:.6g} s"
+    return outs.trajectory(count, output_interval, n, termination=reason, message=msg,
+                           t_end=t_stop if status else duration, wall_time=wall, params=params,
+                           extra=_extra(controller))
 
 
 def _extra(controller) -> dict:
@@ -206,7 +180,7 @@ def _extra(controller) -> dict:
 def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, outs):
     ws = make_workspace(n, ctrl.nz, ctrl.workspace)
     steps = steps_for(ctrl.kind)
-    hold = np.zeros(7)
+    hold = np.zeros(HOLD_SIZE)
     hold_diag = np.full(DIAG_SIZE, np.nan)
     work = np.zeros(1)
     # Chunks of whole output intervals: about 1 % of the run each, for the progress bar and Ctrl-C.
@@ -248,19 +222,20 @@ def _embedded_field(P, n, ctrl):
     diag = np.empty(DIAG_SIZE)
     cws = ctrl.scratch()
     wb = LINKS_START + 3 * n
+    ny = LINKS_START + 6 * n
 
     def field(t, yz):
-        y, z = yz[:LINKS_START + 6 * n], yz[LINKS_START + 6 * n:-1]
+        y, z = yz[:ny], yz[ny:-1]
         status, _ = control_law(ctrl.kind, ctrl.cp, t, y, z, P, n, zdot, Fth, M, diag, cws)
         if status != 0:
             raise _ControlStop(status, t)
         accelerations_into(y, Fth, M, P, n, acc)
-        R = y[6:15].reshape(3, 3)
-        Om = y[15:18]
+        R = y[R_AT:OMEGA_AT].reshape(3, 3)
+        Om = y[OMEGA_AT:LINKS_START]
         q = y[LINKS_START:wb].reshape(n, 3)
         w = y[wb:].reshape(n, 3)
-        Rdot = R @ np.array([[0.0, -Om[2], Om[1]], [Om[2], 0.0, -Om[0]], [-Om[1], Om[0], 0.0]])
-        return np.concatenate([y[3:6], acc[0:3], Rdot.ravel(), acc[3:6], np.cross(w, q).ravel(), acc[6:],
+        Rdot = R @ hat(Om)  # eqn:Rdot
+        return np.concatenate([y[V_AT:R_AT], acc[0:3], Rdot.ravel(), acc[3:6], np.cross(w, q).ravel(), acc[6:],
                                zdot[:nz], [input_power(y, Fth, M, P)]])
     return field
 
@@ -271,7 +246,7 @@ class _ControlStop(Exception):
         self.status, self.t = status, t
 
 
-def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out_w, out_f, out_u, out_M, out_d):
+def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs):
     from scipy.integrate import solve_ivp
     N = n_steps // spo + 1
     t_eval = np.arange(N) * spo * h
@@ -291,14 +266,15 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, out_y, out_z, out
     for i, row in enumerate(Y):
         yi, zi = row[:ny], row[ny:-1]
         _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M, diag, cws)
-        _record(i, yi, zi, row[-1], f, Fth, M, diag, (out_y, out_z, out_w, out_f, out_u, out_M, out_d))
+        record(i, yi, zi, row[-1], f, Fth, M, diag, outs)
     return status, k_stop
 
 
 def simulate_open_loop(params: Params, initial: State, thrust: float, moment, duration: float, step: float,
                        output_interval: float, integrator: str = "rkmk4") -> Trajectory:
     """Open-loop run with constant thrust ``thrust`` (N) and body moment ``moment`` (N m)."""
-    return run(params, initial, OpenLoop(thrust=thrust, moment=np.asarray(moment, float)), duration=duration,
+    config = kind_by_name(DEFAULT_KIND).config(thrust=thrust, moment=np.asarray(moment, float))
+    return run(params, initial, config, duration=duration,
                step=step, output_interval=output_interval, integrator=integrator)
 
 

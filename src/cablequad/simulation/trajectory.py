@@ -1,4 +1,7 @@
-"""Simulation results: the :class:`Trajectory` and why a run ended (:class:`TerminationReason`)."""
+"""Simulation results: the :class:`Trajectory` and why a run ended (:class:`TerminationReason`).
+
+Its files are read and written by :mod:`cablequad.simulation.io` (which knows nothing of this class).
+"""
 
 from __future__ import annotations
 
@@ -8,9 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.kinds import DIAG_LAYOUT, DIAG_SIZE
 from ..model.params import Params
 from ..model.state import State
+from .io import read_npz, write_trajectory
+from .kinds import DIAG_LAYOUT
 
 
 class TerminationReason(str, enum.Enum):
@@ -20,10 +24,6 @@ class TerminationReason(str, enum.Enum):
     NONFINITE_STATE = "nonfinite_state"  # NaN or inf appeared in the state
     CONTROLLER_DOMAIN = "controller_domain"  # the control law left its domain (singular thrust, link up, ...)
     INTERRUPTED = "interrupted"  # stopped by the user (Ctrl-C)
-
-
-# The arrays of the simulate format, with their shapes (N samples, n links).
-ARRAY_FIELDS = ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u")
 
 
 @dataclass(frozen=True)
@@ -78,49 +78,13 @@ class Trajectory:
         """The state at sample ``i``."""
         return State(x=self.x[i], v=self.v[i], R=self.R[i], Omega=self.Omega[i], q=self.q[i], omega=self.omega[i])
 
-    def arrays(self) -> dict:
-        """The arrays of the simulate file format (plus ``z``)."""
-        d = {k: getattr(self, k) for k in ARRAY_FIELDS}
-        d["z"] = self.z
-        d["work"] = self.work
-        d.update(self.diagnostics)
-        if self.params is not None:
-            d.update(params_arrays(self.params))
-        if "x_desired" in self.extra:
-            d["x_desired"] = np.asarray(self.extra["x_desired"], dtype=float)
-        return d
-
     def save_npz(self, path) -> None:
         """Write the simulate file format (see :func:`cablequad.simulation.io.write_trajectory`)."""
-        from .io import write_trajectory
         write_trajectory(self, Path(path), "npz")
 
     @classmethod
     def load_npz(cls, path) -> "Trajectory":
-        with np.load(Path(path), allow_pickle=False) as d:
-            arrays = {k: d[k] for k in ARRAY_FIELDS}
-            N = len(arrays["t"])
-            z = d["z"] if "z" in d else np.zeros((N, 0))
-            work = d["work"] if "work" in d else np.full(N, np.nan)
-            diag = (np.column_stack([d[name].reshape(N, -1) for name, _ in DIAG_LAYOUT])
-                    if all(name in d for name, _ in DIAG_LAYOUT) else np.full((N, DIAG_SIZE), np.nan))
-            term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
-            t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
-            params = params_from_arrays(d) if "param_mass" in d else None
-            extra = {"x_desired": d["x_desired"]} if "x_desired" in d else {}
-        return cls(**arrays, z=z, work=work, diag=diag, params=params, termination=TerminationReason(term),
-                   message=msg, t_end=t_end, extra=extra)
-
-
-_PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
-                 "moment_disturbance")
-
-
-def params_arrays(params: Params) -> dict:
-    """The model as ``param_<field>`` arrays, stored next to a trajectory's samples."""
-    return {f"param_{k}": np.asarray(getattr(params, k), dtype=float) for k in _PARAM_FIELDS}
-
-
-def params_from_arrays(d) -> Params:
-    return Params(**{k: (float(d[f"param_{k}"]) if np.ndim(d[f"param_{k}"]) == 0 else np.array(d[f"param_{k}"]))
-                     for k in _PARAM_FIELDS})
+        """Read a file written by :meth:`save_npz` (see :func:`cablequad.simulation.io.read_npz`)."""
+        fields = read_npz(Path(path))
+        fields["termination"] = TerminationReason(fields["termination"])
+        return cls(**fields)

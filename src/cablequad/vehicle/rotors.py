@@ -30,11 +30,12 @@ priority between thrust and moments).
 
 Motor lag: a first-order lag ``tau dT/dt = T_cmd - T`` between the commanded and the produced thrust (default
 ``tau = 0.02 s``; ``0``: none). Under a command held since ``t_0`` it has the exact solution
-``T(t) = T_cmd + (T_0 - T_cmd) exp(-(t - t_0)/tau)``; the compiled law :func:`rotor_input_law` (controller kind
-``ROTOR_INPUT``) evaluates it at every integrator stage, so the plant is driven by the thrusts actually produced
-and the lag is integrated exactly whatever ``tau`` (no stiffness for RKMK4).
+``T(t) = T_cmd + (T_0 - T_cmd) exp(-(t - t_0)/tau)``; the compiled law :func:`rotor_input_law` (the actuator
+kind ``rotor_input`` of :mod:`cablequad.simulation.kinds`, record :data:`ROTOR_INPUT`) evaluates it at every
+integrator stage, so the plant is driven by the thrusts actually produced and the lag is integrated exactly
+whatever ``tau`` (no stiffness for RKMK4).
 
-``cp`` of ``ROTOR_INPUT`` (length :data:`CP_SIZE`): ``[tau, t_0, T_cmd (4), T_0 (4), B (16, row-major)]``.
+``cp`` of ``rotor_input`` (length :data:`CP_SIZE`): ``[tau, t_0, T_cmd (4), T_0 (4), B (16, row-major)]``.
 """
 
 from __future__ import annotations
@@ -44,10 +45,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ..model.state import thrust_axis
+from ..simulation.kinds import STATUS_OK, KindRecord, register_kind
+
 PAPER_ARM = 0.169  # m, d
 PAPER_C_TF = 0.1056  # m, thrust-to-torque coefficient c_tau_f
 
-# Layout of cp for ROTOR_INPUT.
+# Layout of cp for rotor_input.
 C_TAU, C_T0TIME, C_TCMD, C_TSTART, C_B = 0, 1, 2, 6, 10
 CP_SIZE = 26
 
@@ -110,15 +114,8 @@ class Rotors:
         """Saturated rotor commands for the wrench ``(f, M)``."""
         return self.saturate(self.allocate(f, M))
 
-    def produced(self, T_cmd, T_0, dt: float) -> np.ndarray:
-        """Rotor thrusts ``dt`` after a command ``T_cmd`` (saturated) started from ``T_0`` (exact lag)."""
-        T_cmd = self.saturate(T_cmd)
-        if self.tau == 0.0:
-            return T_cmd
-        return T_cmd + (np.asarray(T_0, float) - T_cmd) * np.exp(-dt / self.tau)
-
     def make_cp(self, T_cmd=None, T_0=None, t_0: float = 0.0) -> np.ndarray:
-        """The ``cp`` array of ``ROTOR_INPUT`` (see the module docstring)."""
+        """The ``cp`` array of ``rotor_input`` (see the module docstring)."""
         cp = np.zeros(CP_SIZE)
         cp[C_TAU] = self.tau
         cp[C_T0TIME] = t_0
@@ -160,8 +157,9 @@ def rotor_thrusts(cp, t):
 
 
 @njit(cache=True)
-def rotor_input_law(cp, t, y, Fth, M):
-    """Kind ``ROTOR_INPUT``: ``[f; M] = B T(t)`` with the produced thrusts ``T(t)``; ``Fth = -f R e3``.
+def rotor_input_law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    """The law of kind ``rotor_input``: ``[f; M] = B T(t)`` with the produced thrusts ``T(t)``; ``Fth = -f R e3``
+    (``eqn:xddot``). The rotors have no internal state here (``z``, ``zdot`` unused) and no diagnostics.
 
     Scalar arithmetic: it runs at every integrator stage and allocates nothing.
     """
@@ -173,8 +171,12 @@ def rotor_input_law(cp, t, y, Fth, M):
         M0 += cp[C_B + 4 + b] * Tb
         M1 += cp[C_B + 8 + b] * Tb
         M2 += cp[C_B + 12 + b] * Tb
-    Fth[0] = -f * y[8]
-    Fth[1] = -f * y[11]
-    Fth[2] = -f * y[14]
+    b3 = thrust_axis(y)
+    for k in range(3):
+        Fth[k] = -f * b3[k]
     M[0], M[1], M[2] = M0, M1, M2
-    return 0, f
+    return STATUS_OK, f
+
+
+# An actuator, not a controller: no configuration; the experiment packs its cp with Rotors.make_cp.
+ROTOR_INPUT = register_kind(KindRecord(name="rotor_input", code=4, law=rotor_input_law))

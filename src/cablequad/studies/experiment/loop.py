@@ -8,18 +8,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...control import compile_controller
-from ...control import geometric as _geo
-from ...control import geometric_pid as _pid
-from ...control.compiled import control_law
-from ...control.kinds import DIAG_SIZE, GEOMETRIC, GEOMETRIC_PID, LINEAR_SIMPLIFIED, ROTOR_INPUT
 from ...model.dynamics.fast import pack_params
-from ...model.state import LINKS_START
+from ...model.state import LINKS_START, OMEGA_AT, R_AT, X_AT
 from ...simulation.integrators import make_workspace
-from ...simulation.loop import steps_for
+from ...simulation.kinds import DIAG_SIZE, compile_controller, control_law
+from ...simulation.loop import HOLD_SIZE, steps_for
+from ...simulation.samples import Samples
 from ...simulation.trajectory import TerminationReason, Trajectory
 from ...vehicle.estimators import MocapEstimator
-from ...vehicle.rotors import set_command
+from ...vehicle.rotors import ROTOR_INPUT, set_command
 from ...vehicle.sensors import IMU, MotionCapture
 from .config import ExperimentConfig
 
@@ -40,14 +37,6 @@ class ExperimentRun:
         from .metrics import case_metrics
 
         return case_metrics(self, threshold_deg)
-
-
-def _xd_offset(kind: int) -> int:
-    if kind == GEOMETRIC_PID:
-        return _pid.H_XD
-    if kind in (GEOMETRIC, LINEAR_SIMPLIFIED):
-        return _geo.H_XD
-    raise ValueError(f"controller kind {kind} has no position set point")
 
 
 def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed: int | None = None
@@ -75,7 +64,9 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
                                                                                        float))
     ctrl = compile_controller(controller, params)
     ccp = ctrl.cp.copy()
-    ixd = _xd_offset(ctrl.kind)
+    ixd = ctrl.record.setpoint
+    if ixd is None:
+        raise ValueError(f"controller kind {ctrl.record.name!r} has no position set point")
     rotors = config.rotors
     rcp = rotors.make_cp(np.full(4, plant.hover_thrust / 4.0), t_0=0.0)
     P = pack_params(plant)
@@ -89,38 +80,34 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
     cdiag = np.full(DIAG_SIZE, np.nan)
     cws = ctrl.scratch()
     N = n_ticks + 1
-    out_y = np.full((N, LINKS_START + 6 * n), np.nan)
-    out_z = np.zeros((N, ctrl.nz))
-    out_w, out_f, out_u, out_M = np.full(N, np.nan), np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3))
-    out_d = np.full((N, DIAG_SIZE), np.nan)
+    outs = Samples.empty(N, n, ctrl.nz)
     E = {k: np.full((N, 3), np.nan) for k in ("x", "v", "q", "omega", "Omega")}
     E["R"] = np.full((N, 3, 3), np.nan)
     E["T_cmd"] = np.full((N, 4), np.nan)
     xd_hist = np.zeros((N, 3))
     ws = make_workspace(n, 0, 0)
-    plant_steps = steps_for(ROTOR_INPUT)
-    outs = (out_y, out_z, out_w, out_f, out_u, out_M, out_d)
+    plant_steps = steps_for(ROTOR_INPUT.code)
     work = np.zeros(1)
-    hold, hold_diag = np.zeros(7), np.full(DIAG_SIZE, np.nan)
+    hold, hold_diag = np.zeros(HOLD_SIZE), np.full(DIAG_SIZE, np.nan)
     z_plant = np.zeros(0)
     mt, md = [], []
 
     def payload(yv):
-        return yv[0:3] + lengths @ yv[LINKS_START:LINKS_START + 3 * n].reshape(n, 3)
+        return yv[X_AT:X_AT + 3] + lengths @ yv[LINKS_START:LINKS_START + 3 * n].reshape(n, 3)
 
     # Initialise the Vicon thread from one sample at t = 0 (it was tracking before the release).
-    est.update(type("S", (), {"t": 0.0, "x": y[0:3] + rng.normal(0, config.mocap.noise_std, 3),
+    est.update(type("S", (), {"t": 0.0, "x": y[X_AT:X_AT + 3] + rng.normal(0, config.mocap.noise_std, 3),
                               "payload": payload(y) + rng.normal(0, config.mocap.noise_std, 3)})())
     reason, message, count, t_end = TerminationReason.COMPLETED, "", N, config.duration
     for tick in range(N):
         k = tick * every
         t = k * h
-        mocap.observe(k, y[0:3], payload(y))
+        mocap.observe(k, y[X_AT:X_AT + 3], payload(y))
         for s in mocap.deliver(k):
             est.update(s)
             mt.append(s.t)
             md.append(s.t_delivered)
-        imu.observe(k, y[6:15].reshape(3, 3), y[15:18])
+        imu.observe(k, y[R_AT:R_AT + 9].reshape(3, 3), y[OMEGA_AT:OMEGA_AT + 3])
         xd = config.manoeuvre.x_desired(t)
         ccp[ixd:ixd + 3] = xd
         xd_hist[tick] = xd
@@ -129,7 +116,7 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
         ye = np.concatenate([xh, vh, Rh.ravel(), Oh, qh, wh])
         status, f = control_law(ctrl.kind, ccp, t, ye, z, P_design, 1, zdot, Fth, M, cdiag, cws)
         if status != 0:
-            why = ctrl.status_messages.get(int(status), f"control law status {status}")
+            why = ctrl.record.message(status)
             reason, message, count, t_end = TerminationReason.CONTROLLER_DOMAIN, f"{why} at t = {t:.6g} s", tick, t
             break
         for j in range(ctrl.nz):
@@ -141,20 +128,14 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
             E[key][tick] = val
         k1 = min(k + every, K)
         status, k_stop = plant_steps(k, k1, K, h, y, z_plant, work, P, n, rcp, 0, every, hold, hold_diag, ws, outs)
-        out_z[tick] = z
-        out_d[tick] = cdiag
+        outs.z[tick] = z
+        outs.diag[tick] = cdiag
         if status != 0:
             reason, message = TerminationReason.NONFINITE_STATE, f"non-finite state at t = {k_stop * h:.6g} s"
             count, t_end = tick + 1, k_stop * h
             break
-    Y = out_y[:count]
-    traj = Trajectory(
-        t=np.arange(count) * dt, x=Y[:, 0:3].copy(), v=Y[:, 3:6].copy(), R=Y[:, 6:15].reshape(-1, 3, 3).copy(),
-        Omega=Y[:, 15:18].copy(), q=Y[:, LINKS_START:LINKS_START + 3 * n].reshape(-1, n, 3).copy(),
-        omega=Y[:, LINKS_START + 3 * n:].reshape(-1, n, 3).copy(), f=out_f[:count].copy(), M=out_M[:count].copy(),
-        u=out_u[:count].copy(), z=out_z[:count].copy(), work=out_w[:count].copy(), diag=out_d[:count].copy(),
-        termination=reason, message=message, t_end=t_end, params=plant,
-        extra={"x_desired": xd_hist[:count].copy()})
+    traj = outs.trajectory(count, dt, n, termination=reason, message=message, t_end=t_end, params=plant,
+                           extra={"x_desired": xd_hist[:count].copy()})
     estimates = {k: v[:count].copy() for k, v in E.items()}
     estimates["t"] = traj.t.copy()
     return ExperimentRun(name=name, trajectory=traj, estimates=estimates, mocap_times=np.array(mt),

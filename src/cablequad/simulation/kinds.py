@@ -1,0 +1,187 @@
+"""The registry of input laws ("kinds"): one record per kind, from which the simulator derives everything else.
+
+A kind is a law that gives the plant its inputs at every integrator stage or sample: a controller
+(:mod:`cablequad.control`) or an actuator model (:mod:`cablequad.vehicle.rotors`). Each kind's module defines its
+law and registers one :class:`KindRecord` next to it (:func:`register_kind`): its name, its fixed integer code, the
+compiled law, its configuration class and compile function, the text of its status codes and where it keeps its
+position set point. The simulation loop (one compiled loop per kind, :func:`cablequad.simulation.loop.steps_for`),
+:func:`compile_controller`, the experiment's moving set point and the scenario's list of kinds all read the records,
+so that a new kind is one module with one record and no edit anywhere else.
+
+The law (``KindRecord.law``) is compiled (``njit``) and has the call signature of :func:`control_law` less the kind:
+
+    law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws) -> (status, f)
+
+with ``cp`` the flat parameters the compile function packed, time ``t`` (s), the plant state ``y`` (layout of
+:mod:`cablequad.model.state`), the law's internal states ``z`` (integral terms), the packed model ``P``
+(:func:`~cablequad.model.dynamics.fast.pack_params`), ``n`` links. It writes ``zdot = dz/dt``, the control force
+``Fth`` on the quadrotor (N, inertial frame, e3 down: ``-f R e3`` for the full model ``eqn:xddot``, the fictitious
+input ``u`` for the simplified model ``eqn:xddot_sim``), the body moment ``M`` (N m), the diagnostics ``diag``
+(:data:`DIAG_LAYOUT`; a law leaves what it has no value for untouched, and callers start them at NaN), using the
+scratch array ``ws`` (:attr:`CompiledController.workspace` floats); it returns a status (:data:`STATUS_OK` or a code
+``>= FIRST_LAW_STATUS`` naming why it left its domain) and the thrust magnitude ``f`` (N). A law with other
+arguments is registered through a small ``njit(inline="always")`` adapter, which costs nothing in compiled code.
+
+Codes are fixed in the records (not counted at import): the compiled loops are cached on disk by code, so a code
+must name the same law in every process.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from numba import types
+from numba.core.errors import TypingError
+from numba.extending import overload
+
+STATUS_OK = 0
+FIRST_LAW_STATUS = 10  # status codes below this are the simulation loop's own (cablequad.simulation.loop)
+
+# Controller diagnostics recorded with every sample (name, width); NaN where a law has no such quantity.
+DIAG_LAYOUT = (("Psi", 1), ("e_R", 3), ("e_Omega", 3), ("Omega_c", 3), ("dOmega_c", 3), ("A", 3))
+DIAG_SIZE = sum(w for _, w in DIAG_LAYOUT)
+# Where each quantity starts in diag.
+DIAG_PSI, DIAG_E_R, DIAG_E_OMEGA, DIAG_OMEGA_C, DIAG_DOMEGA_C, DIAG_A = (
+    sum(w for _, w in DIAG_LAYOUT[:i]) for i in range(len(DIAG_LAYOUT)))
+
+
+@dataclass(frozen=True)
+class KindRecord:
+    """Everything the simulator knows of one kind (see the module docstring).
+
+    Attributes:
+        name: the configuration's ``kind`` (the scenario's ``controller.kind``).
+        code: the integer the compiled loops are built and cached for; fixed, unique.
+        law: the compiled law, signature of the module docstring.
+        config: the configuration class (None for a kind that is not configured by a scenario, e.g. the rotors).
+        compile: ``fn(config, params) -> CompiledController`` (None together with ``config``).
+        status_messages: text for each status code ``>= FIRST_LAW_STATUS`` the law can return.
+        setpoint: index in ``cp`` of the position set point ``x_d`` (3 floats, m, inertial frame), or None.
+    """
+
+    name: str
+    code: int
+    law: Callable
+    config: type | None = None
+    compile: Callable[[Any, Any], "CompiledController"] | None = None
+    status_messages: dict = field(default_factory=dict)
+    setpoint: int | None = None
+
+    def __post_init__(self):
+        if (self.config is None) != (self.compile is None):
+            raise ValueError(f"kind {self.name!r}: config and compile come together")
+        low = [s for s in self.status_messages if s < FIRST_LAW_STATUS]
+        if low:
+            raise ValueError(f"kind {self.name!r}: status codes {low} are below FIRST_LAW_STATUS")
+
+    def message(self, status: int) -> str:
+        """The text of ``status``, or a generic one for a code the record does not name."""
+        return self.status_messages.get(int(status), f"control law status {status}")
+
+
+@dataclass(frozen=True)
+class CompiledController:
+    """A law ready for :func:`control_law`: its kind's code and what the compile function made of a configuration.
+
+    Attributes:
+        kind: integer kind code (:attr:`KindRecord.code`).
+        cp: flat float64 parameters of the law.
+        z0: initial controller state (integral terms), shape (nz,).
+        rate_hz: sample rate for zero-order hold, or None to evaluate at every integrator stage.
+        simplified: True when the law drives the simplified model (the force ``u`` acts directly, ``eqn:xddot_sim``).
+        workspace: floats of scratch space the law needs (allocated once per run, see :meth:`scratch`).
+    """
+
+    kind: int
+    cp: np.ndarray
+    z0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    rate_hz: float | None = None
+    simplified: bool = False
+    workspace: int = 0
+
+    @property
+    def nz(self) -> int:
+        return int(self.z0.size)
+
+    @property
+    def record(self) -> KindRecord:
+        return kind_by_code(self.kind)
+
+    def scratch(self) -> np.ndarray:
+        """A fresh scratch array for the law (at least one float, so that compiled code always gets an array)."""
+        return np.empty(max(self.workspace, 1))
+
+
+_BY_NAME: dict[str, KindRecord] = {}
+_BY_CODE: dict[int, KindRecord] = {}
+
+
+def register_kind(record: KindRecord) -> KindRecord:
+    """Add ``record`` to the registry (once per process; its name and code must be new) and return it."""
+    for key, table, what in ((record.name, _BY_NAME, "name"), (record.code, _BY_CODE, "code")):
+        if key in table and table[key] is not record:
+            raise ValueError(f"kind {what} {key!r} is already registered (by {table[key].name!r})")
+    _BY_NAME[record.name] = _BY_CODE[record.code] = record
+    return record
+
+
+def kinds() -> tuple[KindRecord, ...]:
+    """Every registered record, in code order."""
+    return tuple(_BY_CODE[c] for c in sorted(_BY_CODE))
+
+
+def config_classes() -> dict[str, type]:
+    """``{name: configuration class}`` of the kinds a configuration selects (those with a ``config``)."""
+    return {r.name: r.config for r in kinds() if r.config is not None}
+
+
+def kind_by_code(code: int) -> KindRecord:
+    try:
+        return _BY_CODE[int(code)]
+    except KeyError:
+        raise ValueError(f"unknown controller kind code {code}") from None
+
+
+def kind_by_name(name: str) -> KindRecord:
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise ValueError(f"unknown controller kind {name!r}; known: {sorted(config_classes())}") from None
+
+
+def kind_of_config(config) -> KindRecord:
+    """The record of a configuration (anything with a ``kind`` attribute naming a kind with a compile function)."""
+    record = kind_by_name(config.kind)
+    if record.compile is None:
+        raise ValueError(f"kind {config.kind!r} is not configured by a controller configuration")
+    return record
+
+
+def compile_controller(config, params) -> CompiledController:
+    """Compile a controller configuration for the model ``params`` (through its kind's compile function)."""
+    return kind_of_config(config).compile(config, params)
+
+
+def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    """Evaluate the law of kind code ``kind`` (arguments and results in the module docstring).
+
+    Callable from Python and, with a constant ``kind``, from compiled code, where the kind's law is resolved
+    while typing and inlined at the call: each kind's loop is compiled, and cached, with only its own law in it.
+    """
+    return kind_by_code(kind).law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws)
+
+
+@overload(control_law, inline="always")
+def _control_law_compiled(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    if not isinstance(kind, types.IntegerLiteral):
+        raise TypingError("control_law needs a constant kind in compiled code (see simulation.loop.steps_for)")
+    try:
+        law = _BY_CODE[kind.literal_value].law
+    except KeyError:
+        raise TypingError(f"unknown controller kind code {kind.literal_value}") from None
+
+    def impl(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+        return law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws)
+    return impl

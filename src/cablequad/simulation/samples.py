@@ -1,0 +1,64 @@
+"""The output buffer of every simulation path (RKMK4, DOP853, the experiment's loop) and its :class:`Trajectory`.
+
+The buffer is a named tuple of preallocated arrays, one row per sample, which compiled code fills in place
+(:func:`record`); :meth:`Samples.trajectory` then views its first rows as a :class:`Trajectory` (no copy: a long
+run's samples are held once).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT
+from .kinds import DIAG_SIZE
+from .trajectory import Trajectory
+
+
+class Samples(NamedTuple):
+    """``N`` samples of a run with ``n`` links and ``nz`` controller states (units as in :class:`Trajectory`)."""
+
+    y: np.ndarray  # (N, 18 + 6n) the flat state (layout of cablequad.model.state)
+    z: np.ndarray  # (N, nz) controller states
+    work: np.ndarray  # (N,) work of the inputs since t = 0, J
+    f: np.ndarray  # (N,) thrust magnitude, N
+    u: np.ndarray  # (N, 3) control force on the quadrotor, N, inertial frame
+    M: np.ndarray  # (N, 3) body moment, N m
+    diag: np.ndarray  # (N, DIAG_SIZE) the law's diagnostics (cablequad.simulation.kinds.DIAG_LAYOUT)
+
+    @classmethod
+    def empty(cls, N: int, n: int, nz: int) -> "Samples":
+        """A buffer for ``N`` samples: states, work and diagnostics NaN until recorded, inputs zero."""
+        return cls(y=np.full((N, LINKS_START + 6 * n), np.nan), z=np.zeros((N, nz)), work=np.full(N, np.nan),
+                   f=np.zeros(N), u=np.zeros((N, 3)), M=np.zeros((N, 3)), diag=np.full((N, DIAG_SIZE), np.nan))
+
+    def trajectory(self, count: int, interval: float, n: int, **meta) -> Trajectory:
+        """The first ``count`` samples, taken every ``interval`` s from ``t = 0``, as a :class:`Trajectory`
+        (views into the buffer); ``meta`` gives the remaining fields (termination, message, params, ...)."""
+        Y = self.y[:count]
+        wb = LINKS_START + 3 * n
+        return Trajectory(
+            t=np.arange(count) * interval, x=Y[:, X_AT:V_AT], v=Y[:, V_AT:R_AT],
+            R=Y[:, R_AT:OMEGA_AT].reshape(-1, 3, 3), Omega=Y[:, OMEGA_AT:LINKS_START],
+            q=Y[:, LINKS_START:wb].reshape(-1, n, 3), omega=Y[:, wb:].reshape(-1, n, 3),
+            f=self.f[:count], M=self.M[:count], u=self.u[:count], z=self.z[:count], work=self.work[:count],
+            diag=self.diag[:count], **meta)
+
+
+@njit(cache=True)
+def record(i, y, z, work, f, Fth, M, diag, out):
+    """Write sample ``i`` of ``out`` (:class:`Samples`): state ``y``, controller state ``z``, work ``work`` (J),
+    thrust ``f`` (N), force ``Fth`` (N), moment ``M`` (N m) and diagnostics ``diag``."""
+    for k in range(y.shape[0]):
+        out.y[i, k] = y[k]
+    for k in range(diag.shape[0]):
+        out.diag[i, k] = diag[k]
+    out.work[i] = work
+    for k in range(z.shape[0]):
+        out.z[i, k] = z[k]
+    out.f[i] = f
+    for k in range(3):
+        out.u[i, k] = Fth[k]
+        out.M[i, k] = M[k]
