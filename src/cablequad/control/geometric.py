@@ -83,39 +83,43 @@ def _set_link_coordinates(out, i, d):
     out[4 + 2 * i] = d[0]
 
 
-@njit(inline="always")
-def _gain_row(cp, o_kx, o_kxd, N, u, v, kz, s, a):
-    """Row ``a`` of ``-K_x u - K_xd v - k_z s`` for the 3 x N row-major blocks of ``cp`` at ``o_kx``, ``o_kxd``."""
-    s1 = 0.0
-    for b in range(N):
-        s1 += cp[o_kx + a * N + b] * u[b]
-    s2 = 0.0
-    for b in range(N):
-        s2 += cp[o_kxd + a * N + b] * v[b]
-    return -s1 - s2 - kz * s[a]
-
-
 @njit(cache=True)
 def _gain_terms(cp, o_kx, o_kxd, N, u, v, kz, s):
-    """``-K_x u - K_xd v - k_z s`` (a tuple; see :func:`_gain_row`)."""
-    return (_gain_row(cp, o_kx, o_kxd, N, u, v, kz, s, 0), _gain_row(cp, o_kx, o_kxd, N, u, v, kz, s, 1),
-            _gain_row(cp, o_kx, o_kxd, N, u, v, kz, s, 2))
-
-
-@njit(inline="always")
-def _pb_row(cp, o_pb, N, xs, xd, a):
-    """Row ``a`` of ``(P BB)^T z1`` with ``z1 = [x; xdot]`` (the rows at ``o_pb``: 3 x 2N, row-major)."""
-    s = 0.0
-    base = o_pb + a * 2 * N
-    for b in range(N):
-        s += cp[base + b] * xs[b] + cp[base + N + b] * xd[b]
-    return s
+    """``-K_x u - K_xd v - k_z s`` (a tuple) for the 3 x N row-major blocks of ``cp`` at ``o_kx``, ``o_kxd``."""
+    r0 = r1 = r2 = 0.0
+    for a in range(3):
+        s1 = 0.0
+        for b in range(N):
+            s1 += cp[o_kx + a * N + b] * u[b]
+        s2 = 0.0
+        for b in range(N):
+            s2 += cp[o_kxd + a * N + b] * v[b]
+        val = -s1 - s2 - kz * s[a]
+        if a == 0:
+            r0 = val
+        elif a == 1:
+            r1 = val
+        else:
+            r2 = val
+    return (r0, r1, r2)
 
 
 @njit(cache=True)
 def _rate_pb(cp, o_pb, N, xs, xd):
-    """First three components of ``(P BB)^T z1`` (a tuple; see :func:`_pb_row`)."""
-    return (_pb_row(cp, o_pb, N, xs, xd, 0), _pb_row(cp, o_pb, N, xs, xd, 1), _pb_row(cp, o_pb, N, xs, xd, 2))
+    """First three components of ``(P BB)^T z1`` with ``z1 = [x; xdot]`` (a tuple)."""
+    r0 = r1 = r2 = 0.0
+    for a in range(3):
+        s = 0.0
+        base = o_pb + a * 2 * N
+        for b in range(N):
+            s += cp[base + b] * xs[b] + cp[base + N + b] * xd[b]
+        if a == 0:
+            r0 = s
+        elif a == 1:
+            r1 = s
+        else:
+            r2 = s
+    return (r0, r1, r2)
 
 
 def workspace_size(n: int) -> int:

@@ -155,7 +155,7 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
     control law is evaluated at every stage and ``z`` integrated with the plant. ``ws`` is a :class:`Workspace`.
     Returns the control status (``0`` = ok); on a non-zero status ``y`` and ``z`` are unchanged.
     """
-    ys, zs, th, K, Fth, M, zdot = ws.ys, ws.zs, ws.th, ws.K, ws.Fth, ws.M, ws.zdot
+    ys, zs, th, K, acc, zdot, tension, Fth, M, diag, law = ws  # unpacked once: faster than ws.<field> in the loop
     c_stage = (0.0, 0.5, 0.5, 1.0)
     na = A_PHI + 6 * n + nz + 1
     for s in range(4):
@@ -173,11 +173,11 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
             for k in range(nz):
                 zdot[k] = 0.0
         else:
-            status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M, ws.diag, ws.law)
+            status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M, diag, law)
             if status != 0:
                 return status
-        accelerations_ws(ys, Fth, M, P, n, ws.acc, ws.tension)
-        algebra_field(th, ys, ws.acc, n, nz, zdot, K[s])
+        accelerations_ws(ys, Fth, M, P, n, acc, tension)
+        algebra_field(th, ys, acc, n, nz, zdot, K[s])
         K[s, na - 1] = input_power(ys, Fth, M, P)
     for k in range(na):
         th[k] = h / 6.0 * (K[0, k] + 2.0 * K[1, k] + 2.0 * K[2, k] + K[3, k])

@@ -38,6 +38,7 @@ def _steps_entry(kind: int):
     @njit(cache=True)
     def steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
         nz = z.shape[0]
+        law_ws = ws.law  # fields of a named tuple are read once, outside the loop (faster in Numba)
         zdot = np.empty(max(nz, 1))
         Fth = np.empty(3)
         M = np.empty(3)
@@ -49,7 +50,7 @@ def _steps_entry(kind: int):
             t = k * h
             if ctrl_every > 0:
                 if k % ctrl_every == 0:
-                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, ws.law)
+                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, law_ws)
                     if status != 0:
                         return status, k
                     hold[HOLD_F] = f
@@ -62,7 +63,7 @@ def _steps_entry(kind: int):
                 if ctrl_every > 0:
                     record(k // spo, y, z, work[0], hold[HOLD_F], Fh, Mh, hold_diag, outs)
                 else:
-                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws.law)
+                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, law_ws)
                     if status != 0:
                         return status, k
                     record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
