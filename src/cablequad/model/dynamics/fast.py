@@ -164,29 +164,47 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     """
     g, inv_m = P[P_G], P[P_INVM]
     _, ll0, im0, il0, dd0 = _link_offsets(n)
-    F0, e, r, T = _tension_system(Fth, P, n, ws)
+    (F0x, F0y, F0z), e, r, T = _tension_system(Fth, P, n, ws)
+    dF0x, dF0y, dF0z = dF[0], dF[1], dF[2]
+    qb = LINKS_START
+    wb = LINKS_START + 3 * n
     de = ws[3 * n:4 * n]
     dr = ws[4 * n:5 * n]
     dT = ws[5 * n:6 * n]
-    # The sums below keep the order of terms of the derivation, so that the jerk (and every closed-loop result
-    # of the geometric controller) stays the same to the last bit.
     for i in range(n):
-        q, w, c = _link(y, n, i)
-        # dc = d2q/dt2 = domega x q + omega x dq
-        vq = cross3(vec3(acc, 6 + 3 * i), q)
-        dc = (vq[0] + w[1] * c[2] - w[2] * c[1], vq[1] + w[2] * c[0] - w[0] * c[2], vq[2] + w[0] * c[1] - w[1] * c[0])
-        r[i] = P[ll0 + i] * dot3(c, c)
-        dr[i] = P[ll0 + i] * (2.0 * dot3(c, dc))
+        j = qb + 3 * i
+        k = wb + 3 * i
+        qx, qy, qz = y[j], y[j + 1], y[j + 2]
+        wx, wy, wz = y[k], y[k + 1], y[k + 2]
+        vx, vy, vz = acc[6 + 3 * i], acc[7 + 3 * i], acc[8 + 3 * i]  # d omega / dt
+        # c = dq/dt = omega x q; dc = domega x q + omega x dq
+        cx = wy * qz - wz * qy
+        cy = wz * qx - wx * qz
+        cz = wx * qy - wy * qx
+        dcx = vy * qz - vz * qy + wy * cz - wz * cy
+        dcy = vz * qx - vx * qz + wz * cx - wx * cz
+        dcz = vx * qy - vy * qx + wx * cy - wy * cx
+        r[i] = P[ll0 + i] * (cx * cx + cy * cy + cz * cz)
+        dr[i] = P[ll0 + i] * (2.0 * (cx * dcx + cy * dcy + cz * dcz))
         if i + 1 < n:
-            p, _, dp = _link(y, n, i + 1)
-            e[i] = dot3(q, p) * P[im0 + i]
-            de[i] = (dot3(c, p) + q[0] * dp[0] + q[1] * dp[1] + q[2] * dp[2]) * P[im0 + i]
+            inv_mi = P[im0 + i]
+            px, py, pz = y[j + 3], y[j + 4], y[j + 5]
+            ux, uy, uz = y[k + 3], y[k + 4], y[k + 5]
+            dpx = uy * pz - uz * py
+            dpy = uz * px - ux * pz
+            dpz = ux * py - uy * px
+            e[i] = (qx * px + qy * py + qz * pz) * inv_mi
+            de[i] = (cx * px + cy * py + cz * pz + qx * dpx + qy * dpy + qz * dpz) * inv_mi
         else:
             e[i] = 0.0
             de[i] = 0.0
-    q1, _, d1 = _link(y, n, 0)
-    r[0] += g * q1[2] - dot3(q1, F0) * inv_m
-    dr[0] += g * d1[2] - (dot3(d1, F0) + q1[0] * dF[0] + q1[1] * dF[1] + q1[2] * dF[2]) * inv_m
+    q1x, q1y, q1z = y[qb], y[qb + 1], y[qb + 2]
+    w1x, w1y, w1z = y[wb], y[wb + 1], y[wb + 2]
+    d1x = w1y * q1z - w1z * q1y
+    d1y = w1z * q1x - w1x * q1z
+    d1z = w1x * q1y - w1y * q1x
+    r[0] += g * q1z - (q1x * F0x + q1y * F0y + q1z * F0z) * inv_m
+    dr[0] += g * d1z - (d1x * F0x + d1y * F0y + d1z * F0z + q1x * dF0x + q1y * dF0y + q1z * dF0z) * inv_m
     # Thomas algorithm and its tangent (d is constant along the motion).
     iden = 1.0 / P[dd0]
     T[0] = r[0] * iden
@@ -208,34 +226,55 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
         dT[i] -= de[i] * T[i + 1] + e[i] * dT[i + 1]
         T[i] -= e[i] * T[i + 1]
 
-    ap = ((F0[0] + T[0] * q1[0]) * inv_m, (F0[1] + T[0] * q1[1]) * inv_m, (F0[2] + T[0] * q1[2]) * inv_m)
-    dap = ((dF[0] + dT[0] * q1[0] + T[0] * d1[0]) * inv_m, (dF[1] + dT[0] * q1[1] + T[0] * d1[1]) * inv_m,
-           (dF[2] + dT[0] * q1[2] + T[0] * d1[2]) * inv_m)
-    dout[0], dout[1], dout[2] = dap
+    apx = (F0x + T[0] * q1x) * inv_m
+    apy = (F0y + T[0] * q1y) * inv_m
+    apz = (F0z + T[0] * q1z) * inv_m
+    dapx = (dF0x + dT[0] * q1x + T[0] * d1x) * inv_m
+    dapy = (dF0y + dT[0] * q1y + T[0] * d1y) * inv_m
+    dapz = (dF0z + dT[0] * q1z + T[0] * d1z) * inv_m
+    dout[0], dout[1], dout[2] = dapx, dapy, dapz
     dout[3] = dout[4] = dout[5] = 0.0
     for i in range(n):
+        j = qb + 3 * i
+        k = wb + 3 * i
         inv_mi = P[im0 + i]
-        q, _, c = _link(y, n, i)
-        ai = (-T[i] * q[0] * inv_mi, -T[i] * q[1] * inv_mi, -T[i] * q[2] * inv_mi + g)
-        dai = ((-dT[i] * q[0] - T[i] * c[0]) * inv_mi, (-dT[i] * q[1] - T[i] * c[1]) * inv_mi,
-               (-dT[i] * q[2] - T[i] * c[2]) * inv_mi)
+        qx, qy, qz = y[j], y[j + 1], y[j + 2]
+        wx, wy, wz = y[k], y[k + 1], y[k + 2]
+        cx = wy * qz - wz * qy
+        cy = wz * qx - wx * qz
+        cz = wx * qy - wy * qx
+        aix = -T[i] * qx * inv_mi
+        aiy = -T[i] * qy * inv_mi
+        aiz = -T[i] * qz * inv_mi + g
+        daix = (-dT[i] * qx - T[i] * cx) * inv_mi
+        daiy = (-dT[i] * qy - T[i] * cy) * inv_mi
+        daiz = (-dT[i] * qz - T[i] * cz) * inv_mi
         if i + 1 < n:
-            p, _, dp = _link(y, n, i + 1)
-            ai = (ai[0] + T[i + 1] * p[0] * inv_mi, ai[1] + T[i + 1] * p[1] * inv_mi,
-                  ai[2] + T[i + 1] * p[2] * inv_mi)
-            dai = (dai[0] + (dT[i + 1] * p[0] + T[i + 1] * dp[0]) * inv_mi,
-                   dai[1] + (dT[i + 1] * p[1] + T[i + 1] * dp[1]) * inv_mi,
-                   dai[2] + (dT[i + 1] * p[2] + T[i + 1] * dp[2]) * inv_mi)
+            px, py, pz = y[j + 3], y[j + 4], y[j + 5]
+            ux, uy, uz = y[k + 3], y[k + 4], y[k + 5]
+            dpx = uy * pz - uz * py
+            dpy = uz * px - ux * pz
+            dpz = ux * py - uy * px
+            aix += T[i + 1] * px * inv_mi
+            aiy += T[i + 1] * py * inv_mi
+            aiz += T[i + 1] * pz * inv_mi
+            daix += (dT[i + 1] * px + T[i + 1] * dpx) * inv_mi
+            daiy += (dT[i + 1] * py + T[i + 1] * dpy) * inv_mi
+            daiz += (dT[i + 1] * pz + T[i + 1] * dpz) * inv_mi
         inv_l = P[il0 + i]
-        dd = ((ai[0] - ap[0]) * inv_l, (ai[1] - ap[1]) * inv_l, (ai[2] - ap[2]) * inv_l)
-        ddd = ((dai[0] - dap[0]) * inv_l, (dai[1] - dap[1]) * inv_l, (dai[2] - dap[2]) * inv_l)
+        ddx = (aix - apx) * inv_l
+        ddy = (aiy - apy) * inv_l
+        ddz = (aiz - apz) * inv_l
+        dddx = (daix - dapx) * inv_l
+        dddy = (daiy - dapy) * inv_l
+        dddz = (daiz - dapz) * inv_l
         # d/dt (q x ddq) = dq x ddq + q x dddq
-        u = cross3(c, dd)
         o = 6 + 3 * i
-        dout[o] = u[0] + q[1] * ddd[2] - q[2] * ddd[1]
-        dout[o + 1] = u[1] + q[2] * ddd[0] - q[0] * ddd[2]
-        dout[o + 2] = u[2] + q[0] * ddd[1] - q[1] * ddd[0]
-        ap, dap = ai, dai
+        dout[o] = cy * ddz - cz * ddy + qy * dddz - qz * dddy
+        dout[o + 1] = cz * ddx - cx * ddz + qz * dddx - qx * dddz
+        dout[o + 2] = cx * ddy - cy * ddx + qx * dddy - qy * dddx
+        apx, apy, apz = aix, aiy, aiz
+        dapx, dapy, dapz = daix, daiy, daiz
 
 
 def thrust_force(f: float, R) -> np.ndarray:
