@@ -1,12 +1,14 @@
 """Controllers: each kind turns its configuration into a :class:`CompiledController` for the simulator."""
 
+from ..simulation.kinds import config_classes
 from .base import CompiledController, ControllerConfig, compile_controller
 from .geometric import Geometric, LinearSimplified
 from .geometric_pid import GeometricPID
 from .open_loop import OpenLoop
 
-#: The configuration of each controller kind: together, the scenario's ``[controller]`` table.
-CONTROLLER_CONFIGS = (OpenLoop, Geometric, LinearSimplified, GeometricPID)
+#: The configuration of each registered controller kind, in code order (derived from the kind records of
+#: :mod:`cablequad.simulation.kinds`): together, the scenario's ``[controller]`` table.
+CONTROLLER_CONFIGS = tuple(config_classes().values())
 
 __all__ = ["CONTROLLER_CONFIGS", "CompiledController", "ControllerConfig", "Geometric", "GeometricPID",
            "LinearSimplified", "OpenLoop", "compile_controller"]

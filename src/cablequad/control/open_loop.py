@@ -1,14 +1,20 @@
-"""Open loop: constant thrust magnitude f (N) along -R e3 and constant body moment M (N m)."""
+"""Open loop: constant thrust magnitude f (N) along -R e3 and constant body moment M (N m).
+
+It is also the simulator's default (:func:`cablequad.simulation.loop.run` with no controller): the record below is
+registered whenever :mod:`cablequad` is imported, since the package imports :mod:`cablequad.control` first.
+"""
 
 from __future__ import annotations
 
 from typing import Literal
 
 import numpy as np
+from numba import njit
 
+from ..model.state import thrust_axis
 from ..schema import Number, Vec3, setting
-from .base import CompiledController, ControllerConfig, register
-from .kinds import OPEN_LOOP
+from ..simulation.kinds import STATUS_OK, CompiledController, KindRecord, register_kind
+from .base import ControllerConfig
 
 
 class OpenLoop(ControllerConfig):
@@ -24,7 +30,22 @@ class OpenLoop(ControllerConfig):
         return self if self.thrust is not None else self.with_(thrust=params.hover_thrust)
 
 
-@register("open_loop")
+@njit(cache=True)
+def open_loop_law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    """Constant thrust ``f = cp[0]`` along ``-R e3`` (``eqn:xddot``) and constant body moment ``M = cp[1:4]``."""
+    f = cp[0]
+    b3 = thrust_axis(y)
+    for k in range(3):
+        Fth[k] = -f * b3[k]
+    M[0], M[1], M[2] = cp[1], cp[2], cp[3]
+    return STATUS_OK, f
+
+
 def compile_open_loop(config, params) -> CompiledController:
     config = config.resolve(params)
-    return CompiledController(kind=OPEN_LOOP, cp=np.concatenate([[config.thrust], np.asarray(config.moment, float)]))
+    cp = np.concatenate([[config.thrust], np.asarray(config.moment, float)])
+    return CompiledController(kind=OPEN_LOOP.code, cp=cp)
+
+
+OPEN_LOOP = register_kind(KindRecord(name="open_loop", code=0, law=open_loop_law, config=OpenLoop,
+                                     compile=compile_open_loop))

@@ -31,8 +31,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..geometry import cross3, dot3, link_velocity
 from ..params import Params
-from ..state import LINKS_START, State
+from ..state import LINKS_START, OMEGA_AT, State, link_vectors, vec3
 
 # Offsets into the packed parameter array.
 P_MASS, P_G, P_J, P_JINV, P_DX, P_DR, P_INVM, P_LINKS = 0, 1, 2, 11, 20, 23, 26, 27
@@ -68,41 +69,41 @@ def accelerations_into(y, Fth, M, P, n, out):
     accelerations_ws(y, Fth, M, P, n, out, np.empty(3 * n))
 
 
+@njit(inline="always")
+def _quadrotor_force(Fth, P):
+    """Force on the quadrotor other than the rod (N, inertial): ``F0 = Fth + m g e3 + Delta_x``."""
+    return (Fth[0] + P[P_DX], Fth[1] + P[P_DX + 1], Fth[2] + P[P_DX + 2] + P[P_MASS] * P[P_G])
+
+
+@njit(inline="always")
+def _tension_system(Fth, P, n, ws):
+    """``F0`` (:func:`_quadrotor_force`) and the workspace slices ``e, r, T`` of the tension system."""
+    return _quadrotor_force(Fth, P), ws[0:n], ws[n:2 * n], ws[2 * n:3 * n]
+
+
+@njit(inline="always")
+def _link(y, n, i):
+    """``(q_i, omega_i, dq_i/dt)`` of link ``i`` (tuples)."""
+    q, w = link_vectors(y, n, i)
+    return q, w, link_velocity(q, w)
+
+
 @njit(cache=True)
 def accelerations_ws(y, Fth, M, P, n, out, ws):
     """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``3 n`` floats.
 
     Written in scalar arithmetic with no allocation: it is the innermost loop of every simulation.
     """
-    m = P[P_MASS]
-    g = P[P_G]
-    inv_m = P[P_INVM]
+    g, inv_m = P[P_G], P[P_INVM]
     _, ll0, im0, il0, dd0 = _link_offsets(n)
-    qb = LINKS_START
-    wb = LINKS_START + 3 * n
-    # Force on the quadrotor other than the rod: F0 = Fth + m g e3 + Delta_x.
-    F0x = Fth[0] + P[P_DX]
-    F0y = Fth[1] + P[P_DX + 1]
-    F0z = Fth[2] + P[P_DX + 2] + m * g
     # Tridiagonal system  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (d_i constant, in P; workspace: e, r, T).
-    e = ws[0:n]
-    r = ws[n:2 * n]
-    T = ws[2 * n:3 * n]
+    F0, e, r, T = _tension_system(Fth, P, n, ws)
     for i in range(n):
-        j = qb + 3 * i
-        k = wb + 3 * i
-        qx, qy, qz = y[j], y[j + 1], y[j + 2]
-        wx, wy, wz = y[k], y[k + 1], y[k + 2]
-        # |dq/dt|^2 = |omega x q|^2
-        cx = wy * qz - wz * qy
-        cy = wz * qx - wx * qz
-        cz = wx * qy - wy * qx
-        r[i] = P[ll0 + i] * (cx * cx + cy * cy + cz * cz)
-        if i + 1 < n:
-            e[i] = (qx * y[j + 3] + qy * y[j + 4] + qz * y[j + 5]) * P[im0 + i]
-        else:
-            e[i] = 0.0
-    r[0] += g * y[qb + 2] - (y[qb] * F0x + y[qb + 1] * F0y + y[qb + 2] * F0z) * inv_m
+        q, _, c = _link(y, n, i)
+        r[i] = P[ll0 + i] * dot3(c, c)  # l_i |dq/dt|^2
+        e[i] = dot3(q, vec3(y, LINKS_START + 3 * i + 3)) * P[im0 + i] if i + 1 < n else 0.0
+    q1 = vec3(y, LINKS_START)
+    r[0] += g * q1[2] - dot3(q1, F0) * inv_m
     # Thomas algorithm (SPD tridiagonal: no pivoting needed). e is overwritten by the modified upper diagonal.
     iden = 1.0 / P[dd0]
     T[0] = r[0] * iden
@@ -117,12 +118,12 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
         T[i] -= e[i] * T[i + 1]
 
     # Quadrotor acceleration a_0 = (F0 + T_1 q_1) / m, then each link: ddq_i = (a_i - a_{i-1}) / l_i.
-    apx = (F0x + T[0] * y[qb]) * inv_m
-    apy = (F0y + T[0] * y[qb + 1]) * inv_m
-    apz = (F0z + T[0] * y[qb + 2]) * inv_m
+    apx = (F0[0] + T[0] * q1[0]) * inv_m
+    apy = (F0[1] + T[0] * q1[1]) * inv_m
+    apz = (F0[2] + T[0] * q1[2]) * inv_m
     out[0], out[1], out[2] = apx, apy, apz
     for i in range(n):
-        j = qb + 3 * i
+        j = LINKS_START + 3 * i
         inv_mi = P[im0 + i]
         qx, qy, qz = y[j], y[j + 1], y[j + 2]
         aix = -T[i] * qx * inv_mi
@@ -133,24 +134,20 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
             aiy += T[i + 1] * y[j + 4] * inv_mi
             aiz += T[i + 1] * y[j + 5] * inv_mi
         inv_l = P[il0 + i]
-        ddx = (aix - apx) * inv_l
-        ddy = (aiy - apy) * inv_l
-        ddz = (aiz - apz) * inv_l
+        dd = ((aix - apx) * inv_l, (aiy - apy) * inv_l, (aiz - apz) * inv_l)
         # domega_i = q_i x ddq_i
         o = 6 + 3 * i
-        out[o] = qy * ddz - qz * ddy
-        out[o + 1] = qz * ddx - qx * ddz
-        out[o + 2] = qx * ddy - qy * ddx
+        out[o], out[o + 1], out[o + 2] = cross3((qx, qy, qz), dd)
         apx, apy, apz = aix, aiy, aiz
 
     # Attitude, eqn:Wdot: J dOmega = M + Delta_R - Omega x J Omega.
-    Ox, Oy, Oz = y[15], y[16], y[17]
-    Jx = P[P_J] * Ox + P[P_J + 1] * Oy + P[P_J + 2] * Oz
-    Jy = P[P_J + 3] * Ox + P[P_J + 4] * Oy + P[P_J + 5] * Oz
-    Jz = P[P_J + 6] * Ox + P[P_J + 7] * Oy + P[P_J + 8] * Oz
-    tx = M[0] + P[P_DR] - (Oy * Jz - Oz * Jy)
-    ty = M[1] + P[P_DR + 1] - (Oz * Jx - Ox * Jz)
-    tz = M[2] + P[P_DR + 2] - (Ox * Jy - Oy * Jx)
+    Om = vec3(y, OMEGA_AT)
+    JO = (P[P_J] * Om[0] + P[P_J + 1] * Om[1] + P[P_J + 2] * Om[2], P[P_J + 3] * Om[0] + P[P_J + 4] * Om[1]
+          + P[P_J + 5] * Om[2], P[P_J + 6] * Om[0] + P[P_J + 7] * Om[1] + P[P_J + 8] * Om[2])
+    g3 = cross3(Om, JO)
+    tx = M[0] + P[P_DR] - g3[0]
+    ty = M[1] + P[P_DR + 1] - g3[1]
+    tz = M[2] + P[P_DR + 2] - g3[2]
     for a in range(3):
         out[3 + a] = P[P_JINV + 3 * a] * tx + P[P_JINV + 3 * a + 1] * ty + P[P_JINV + 3 * a + 2] * tz
 
@@ -165,19 +162,12 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     is zeroed, unused) by differentiating the tension solve (Thomas algorithm) exactly, step by step; the result
     is the complex-step derivative's, to round-off. Workspace ``ws``: at least ``6 n`` floats.
     """
-    m = P[P_MASS]
-    g = P[P_G]
-    inv_m = P[P_INVM]
+    g, inv_m = P[P_G], P[P_INVM]
     _, ll0, im0, il0, dd0 = _link_offsets(n)
+    (F0x, F0y, F0z), e, r, T = _tension_system(Fth, P, n, ws)
+    dF0x, dF0y, dF0z = dF[0], dF[1], dF[2]
     qb = LINKS_START
     wb = LINKS_START + 3 * n
-    F0x = Fth[0] + P[P_DX]
-    F0y = Fth[1] + P[P_DX + 1]
-    F0z = Fth[2] + P[P_DX + 2] + m * g
-    dF0x, dF0y, dF0z = dF[0], dF[1], dF[2]
-    e = ws[0:n]
-    r = ws[n:2 * n]
-    T = ws[2 * n:3 * n]
     de = ws[3 * n:4 * n]
     dr = ws[4 * n:5 * n]
     dT = ws[5 * n:6 * n]
