@@ -13,7 +13,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from cablequad.scenario.schema import load_scenario
+from cablequad.scenario import load_scenario
 from cablequad.simulation.loop import simulate
 from cablequad.studies.paper import CASES, SNAPSHOT_TIMES, paper_scenario_path
 

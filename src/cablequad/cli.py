@@ -33,7 +33,7 @@ def _out_dir(path: str) -> Path:
 
 
 def _cmd_simulate(args) -> int:
-    from .scenario.schema import load_scenario
+    from .scenario import load_scenario
     from .simulation.io import energy_report, write_json, write_trajectory
     from .simulation.loop import simulate
 
@@ -70,7 +70,7 @@ def _cmd_simulate(args) -> int:
 
 def _cmd_analyze(args) -> int:
     from .analysis.stability import analyze, format_report
-    from .scenario.schema import load_scenario
+    from .scenario import load_scenario
     from .simulation.io import dumps_json
 
     report = analyze(load_scenario(args.scenario), omega_c_max=args.omega_c_max)
@@ -165,7 +165,7 @@ def _cmd_view(args) -> int:
 
 
 def _cmd_montecarlo(args) -> int:
-    from .scenario.schema import load_scenario
+    from .scenario import load_scenario
     from .studies.campaigns import run_campaign
 
     if args.scheduler and args.local_dask:

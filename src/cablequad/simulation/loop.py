@@ -280,7 +280,7 @@ def simulate_open_loop(params: Params, initial: State, thrust: float, moment, du
 
 
 def simulate(scenario, progress: bool = False) -> Trajectory:
-    """Run a validated :class:`~cablequad.scenario.schema.Scenario` (see :func:`cablequad.load_scenario`)."""
+    """Run a validated :class:`~cablequad.scenario.Scenario` (see :func:`cablequad.load_scenario`)."""
     sim = scenario.simulation
     return run(scenario.params, scenario.initial, scenario.controller, duration=sim.duration, step=sim.step,
                output_interval=sim.output_interval, integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol,

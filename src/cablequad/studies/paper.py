@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..analysis import metrics
-from ..scenario.schema import Scenario, load_scenario
+from ..scenario import Scenario, load_scenario
 from ..simulation.io import atomic_path, write_json, write_trajectory
 from ..simulation.loop import simulate
 

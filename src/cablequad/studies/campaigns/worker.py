@@ -14,7 +14,7 @@ _BASE_CACHE: dict = {}
 
 
 def _base(raw: dict):
-    from ...scenario.schema import scenario_from_dict
+    from ...scenario import scenario_from_dict
 
     key = repr(raw)
     if key not in _BASE_CACHE:
