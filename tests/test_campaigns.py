@@ -26,6 +26,7 @@ from cablequad.studies.campaigns import (
     validate_samples,
 )
 from cablequad.studies.paper import paper_scenario_path
+from helpers import CLI, ENV
 
 MC = {
     "parameters": {
@@ -259,9 +260,9 @@ def test_interruption_keeps_finished_samples(tmp_path):
 def test_sigint_stops_a_cli_campaign_and_keeps_finished_samples(tmp_path):
     path = write_toml(tmp_path / "s.toml", paper_dict(duration=2.0))
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "cablequad.cli", "montecarlo", str(path), "--samples", "400", "--seed", "0",
+    cmd = [*CLI, "montecarlo", str(path), "--samples", "400", "--seed", "0",
            "--workers", "2", "--chunk-size", "2", "--out", str(out), "--no-progress"]
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=ENV)
     try:
         for line in proc.stderr:  # the first "k/N samples done" line comes after the first finished chunk
             if "samples done" in line:

@@ -1,8 +1,5 @@
 """The Sec. 6 experiment in software: rotors, sensors, estimators, the 120 Hz loop, Case I vs Case II, CLI."""
 
-import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,6 +14,7 @@ from cablequad.simulation.samples import Samples
 from cablequad.studies.experiment import ExperimentConfig, load_experiment, paper_vehicle, run_cases, run_experiment
 from cablequad.vehicle import IMU, ConstantVelocityKF, MocapEstimator, MotionCapture, Rotors
 from cablequad.vehicle.rotors import ROTOR_INPUT, rotor_thrusts, set_command
+from helpers import cablequad, read_json
 
 H = 1.0 / 1200
 
@@ -208,10 +206,9 @@ def test_scenario_validation_names_the_field(tmp_path):
 
 def test_cli_experiment(tmp_path):
     out = tmp_path / "tmp"
-    res = subprocess.run([sys.executable, "-m", "cablequad.cli", "experiment", "--out", str(out), "--duration", "4"],
-                         capture_output=True, text=True, timeout=300)
+    res = cablequad("experiment", "--out", out, "--duration", "4", timeout=300)
     assert res.returncode == 0, res.stderr
-    s = json.loads((out / "summary.json").read_text())
+    s = read_json(out / "summary.json")
     assert s["control_rate_hz"] == 120 and s["mocap_rate_hz"] == 30 and s["duration_s"] == 4
     for case in ("case_I", "case_II"):
         for key in ("rms_deflection_deg", "max_deflection_deg", "rms_position_error_m", "swing_settling_time_s"):
@@ -221,8 +218,7 @@ def test_cli_experiment(tmp_path):
     for f in ("experiment_position.png", "experiment_position.pdf", "experiment_deflection.png",
               "experiment_deflection.pdf", "viewer.html"):
         assert (out / f).stat().st_size > 0
-    bad = subprocess.run([sys.executable, "-m", "cablequad.cli", "experiment", "--out", str(out), "--duration", "-1"],
-                         capture_output=True, text=True, timeout=300)
+    bad = cablequad("experiment", "--out", out, "--duration", "-1", timeout=300)
     assert bad.returncode == 2 and "--duration" in bad.stderr
 
 
