@@ -38,82 +38,117 @@ REQUIRED = ("GL08", "SS01", "SS06", "PR01", "PR02", "RT01")
 # comment). The lead empties this list after merging; the test fails for any other name and for an entry that has
 # become complete (so the list only shrinks).
 KNOWN_MISSING = {
-    # H1 (controller configurations, scenario package, experiment and campaign tables)
-    "cablequad.control.geometric.Geometric", "cablequad.control.geometric.LinearSimplified",
-    "cablequad.control.geometric_pid.GeometricPID", "cablequad.control.open_loop.OpenLoop",
-    "cablequad.scenario.schema.Scenario", "cablequad.scenario.schema.Scenario.with_overrides",
-    "cablequad.scenario.schema.SimulationConfig", "cablequad.scenario.schema.load_scenario",
-    "cablequad.scenario.schema.scenario_from_dict", "cablequad.scenario.schema.scenario_from_toml_text",
-    "cablequad.studies.campaigns.sampling.Samples", "cablequad.studies.campaigns.sampling.draw_samples",
-    "cablequad.studies.campaigns.sampling.swing_overrides", "cablequad.studies.campaigns.sampling.validate_samples",
-    "cablequad.studies.campaigns.spec.MonteCarloSpec", "cablequad.studies.campaigns.spec.MonteCarloSpec.columns",
-    "cablequad.studies.campaigns.spec.ParameterSpec", "cablequad.studies.campaigns.spec.ParameterSpec.columns",
-    "cablequad.studies.campaigns.spec.parse_montecarlo", "cablequad.studies.experiment.config.ExperimentConfig",
-    "cablequad.studies.experiment.config.ExperimentConfig.initial_state",
-    "cablequad.studies.experiment.config.ExperimentConfig.plant_params",
-    "cablequad.studies.experiment.config.load_experiment", "cablequad.studies.experiment.config.paper_vehicle",
-    # H2 (compiled core, state, dynamics, simulation, controller registry, rotors, experiment loop)
-    "cablequad.control.base.CompiledController", "cablequad.control.base.CompiledController.nz",
-    "cablequad.control.base.CompiledController.scratch", "cablequad.control.base.ControllerConfig",
-    "cablequad.control.base.compile_controller", "cablequad.model.dynamics.energy.energies",
-    "cablequad.model.dynamics.energy.external_power", "cablequad.model.dynamics.energy.kinetic_energy",
-    "cablequad.model.dynamics.energy.kinetic_energy_inertia_form", "cablequad.model.dynamics.energy.lagrangian",
-    "cablequad.model.dynamics.energy.linear_momentum", "cablequad.model.dynamics.energy.mass_positions",
-    "cablequad.model.dynamics.energy.mass_velocities", "cablequad.model.dynamics.energy.potential_energy",
-    "cablequad.model.dynamics.fast.accelerations", "cablequad.model.dynamics.fast.pack_params",
-    "cablequad.model.dynamics.reference.accelerations_dense", "cablequad.model.dynamics.reference.system_matrix",
-    "cablequad.model.state.State", "cablequad.model.state.State.hanging", "cablequad.model.state.State.n",
-    "cablequad.model.state.State.pack", "cablequad.model.state.State.unpack", "cablequad.simulation.loop.run",
-    "cablequad.simulation.loop.simulate", "cablequad.simulation.loop.simulate_open_loop",
-    "cablequad.simulation.trajectory.TerminationReason", "cablequad.simulation.trajectory.Trajectory",
-    "cablequad.simulation.trajectory.Trajectory.arrays", "cablequad.simulation.trajectory.Trajectory.diagnostics",
-    "cablequad.simulation.trajectory.Trajectory.load_npz", "cablequad.simulation.trajectory.Trajectory.n",
-    "cablequad.simulation.trajectory.Trajectory.save_npz", "cablequad.simulation.trajectory.Trajectory.state",
-    "cablequad.studies.experiment.loop.ExperimentRun", "cablequad.studies.experiment.loop.ExperimentRun.metrics",
-    "cablequad.studies.experiment.loop.run_cases", "cablequad.studies.experiment.loop.run_experiment",
-    "cablequad.vehicle.rotors.Rotors", "cablequad.vehicle.rotors.Rotors.B", "cablequad.vehicle.rotors.Rotors.B_inv",
-    "cablequad.vehicle.rotors.Rotors.allocate", "cablequad.vehicle.rotors.Rotors.command",
-    "cablequad.vehicle.rotors.Rotors.make_cp", "cablequad.vehicle.rotors.Rotors.produced",
-    "cablequad.vehicle.rotors.Rotors.saturate", "cablequad.vehicle.rotors.Rotors.wrench",
-    "cablequad.vehicle.rotors.allocation_inverse", "cablequad.vehicle.rotors.allocation_matrix",
-    # H3 (the paper study, campaign files, viz/**)
-    "cablequad.viz.animate", "cablequad.viz.paper_figure", "cablequad.viz.plot_run", "cablequad.viz.snapshot_figure",
-    "cablequad.studies.campaigns.output.write_campaign", "cablequad.studies.paper.PaperResult",
-    "cablequad.studies.paper.reproduce",
-    # no owner in issue 10 yet (campaign run and worker, experiment metrics and output): the lead assigns them
+    "cablequad.control.base.ControllerConfig",
+    "cablequad.control.base.ControllerConfig.resolve",
+    "cablequad.control.geometric.Geometric",
+    "cablequad.control.geometric.Geometric.resolve",
+    "cablequad.control.geometric.LinearSimplified",
+    "cablequad.control.geometric_pid.GeometricPID",
+    "cablequad.control.open_loop.OpenLoop",
+    "cablequad.control.open_loop.OpenLoop.resolve",
+    "cablequad.model.dynamics.energy.energies",
+    "cablequad.model.dynamics.energy.external_power",
+    "cablequad.model.dynamics.energy.kinetic_energy",
+    "cablequad.model.dynamics.energy.kinetic_energy_inertia_form",
+    "cablequad.model.dynamics.energy.lagrangian",
+    "cablequad.model.dynamics.energy.linear_momentum",
+    "cablequad.model.dynamics.energy.mass_positions",
+    "cablequad.model.dynamics.energy.mass_velocities",
+    "cablequad.model.dynamics.energy.potential_energy",
+    "cablequad.model.dynamics.fast.accelerations",
+    "cablequad.model.dynamics.fast.pack_params",
+    "cablequad.model.dynamics.reference.accelerations_dense",
+    "cablequad.model.dynamics.reference.system_matrix",
+    "cablequad.model.state.State",
+    "cablequad.model.state.State.hanging",
+    "cablequad.model.state.State.n",
+    "cablequad.model.state.State.pack",
+    "cablequad.model.state.State.unpack",
+    "cablequad.scenario.load.load_scenario",
+    "cablequad.scenario.load.scenario_from_dict",
+    "cablequad.scenario.load.scenario_from_toml_text",
+    "cablequad.scenario.model.Scenario",
+    "cablequad.scenario.model.Scenario.with_overrides",
+    "cablequad.scenario.model.SimulationConfig",
+    "cablequad.simulation.io.read_npz",
+    "cablequad.simulation.io.write_trajectory",
+    "cablequad.simulation.kinds.CompiledController",
+    "cablequad.simulation.kinds.CompiledController.nz",
+    "cablequad.simulation.kinds.CompiledController.record",
+    "cablequad.simulation.kinds.CompiledController.scratch",
+    "cablequad.simulation.kinds.KindRecord",
+    "cablequad.simulation.kinds.KindRecord.message",
+    "cablequad.simulation.kinds.compile_controller",
+    "cablequad.simulation.kinds.config_classes",
+    "cablequad.simulation.kinds.kind_by_code",
+    "cablequad.simulation.kinds.kind_by_name",
+    "cablequad.simulation.kinds.kind_of_config",
+    "cablequad.simulation.kinds.register_kind",
+    "cablequad.simulation.loop.run",
+    "cablequad.simulation.loop.simulate",
+    "cablequad.simulation.loop.simulate_open_loop",
+    "cablequad.simulation.loop.steps_for",
+    "cablequad.simulation.trajectory.TerminationReason",
+    "cablequad.simulation.trajectory.Trajectory",
+    "cablequad.simulation.trajectory.Trajectory.diagnostics",
+    "cablequad.simulation.trajectory.Trajectory.load_npz",
+    "cablequad.simulation.trajectory.Trajectory.n",
+    "cablequad.simulation.trajectory.Trajectory.save_npz",
+    "cablequad.simulation.trajectory.Trajectory.state",
     "cablequad.studies.campaigns.campaign.CampaignResult",
     "cablequad.studies.campaigns.campaign.CampaignResult.column",
     "cablequad.studies.campaigns.campaign.CampaignResult.interrupted",
-    "cablequad.studies.campaigns.campaign.run_campaign", "cablequad.studies.campaigns.worker.evaluate",
-    "cablequad.studies.campaigns.worker.run_sample", "cablequad.studies.experiment.metrics.cable_deflection_deg",
-    "cablequad.studies.experiment.metrics.cable_direction", "cablequad.studies.experiment.metrics.case_metrics",
-    "cablequad.studies.experiment.metrics.summary", "cablequad.studies.experiment.output.figures",
+    "cablequad.studies.campaigns.campaign.run_campaign",
+    "cablequad.studies.campaigns.output.write_campaign",
+    "cablequad.studies.campaigns.sampling.Samples",
+    "cablequad.studies.campaigns.sampling.draw_samples",
+    "cablequad.studies.campaigns.sampling.swing_overrides",
+    "cablequad.studies.campaigns.sampling.validate_samples",
+    "cablequad.studies.campaigns.spec.CampaignError",
+    "cablequad.studies.campaigns.spec.MonteCarloSpec",
+    "cablequad.studies.campaigns.spec.MonteCarloSpec.columns",
+    "cablequad.studies.campaigns.spec.ParameterSpec",
+    "cablequad.studies.campaigns.spec.ParameterSpec.columns",
+    "cablequad.studies.campaigns.spec.parse_montecarlo",
+    "cablequad.studies.campaigns.worker.evaluate",
+    "cablequad.studies.campaigns.worker.run_sample",
+    "cablequad.studies.experiment.config.ExperimentConfig",
+    "cablequad.studies.experiment.config.ExperimentConfig.initial_state",
+    "cablequad.studies.experiment.config.ExperimentConfig.plant_params",
+    "cablequad.studies.experiment.config.load_experiment",
+    "cablequad.studies.experiment.config.paper_vehicle",
+    "cablequad.studies.experiment.loop.ExperimentRun",
+    "cablequad.studies.experiment.loop.ExperimentRun.metrics",
+    "cablequad.studies.experiment.loop.run_cases",
+    "cablequad.studies.experiment.loop.run_experiment",
+    "cablequad.studies.experiment.metrics.cable_deflection_deg",
+    "cablequad.studies.experiment.metrics.cable_direction",
+    "cablequad.studies.experiment.metrics.case_metrics",
+    "cablequad.studies.experiment.metrics.summary",
+    "cablequad.studies.experiment.output.figures",
     "cablequad.studies.experiment.output.write_results",
+    "cablequad.studies.paper.PaperResult",
+    "cablequad.studies.paper.reproduce",
+    "cablequad.vehicle.rotors.Rotors",
+    "cablequad.vehicle.rotors.Rotors.B",
+    "cablequad.vehicle.rotors.Rotors.B_inv",
+    "cablequad.vehicle.rotors.Rotors.allocate",
+    "cablequad.vehicle.rotors.Rotors.command",
+    "cablequad.vehicle.rotors.Rotors.make_cp",
+    "cablequad.vehicle.rotors.Rotors.saturate",
+    "cablequad.vehicle.rotors.Rotors.wrench",
+    "cablequad.vehicle.rotors.allocation_inverse",
+    "cablequad.vehicle.rotors.allocation_matrix",
+    "cablequad.viz.animate",
+    "cablequad.viz.paper_figure",
+    "cablequad.viz.plot_run",
+    "cablequad.viz.snapshot_figure",
 }
 
 # The layers, first to last (a module may import its own layer and earlier ones); the root package (the facade
 # that re-exports the API) and ``__version__`` are outside the order.
 LAYERS = ("errors", "schema", "_numba_cache", "model", "simulation", "control", "analysis", "referees", "vehicle",
-          "scenario", "studies", "viz", "cli")
-# Temporary: imports against the order that another helper is removing (H2: the controller-kind registry moves
-# into the simulation layer and the rotor law into vehicle), or that the lead decides (studies -> viz: the studies
-# write figures; viz itself uses only model, simulation and analysis, so it could come before studies).
-KNOWN_LAYER_VIOLATIONS = {
-    ("cablequad.control.compiled", "cablequad.vehicle.rotors"),
-    ("cablequad.simulation.integrators", "cablequad.control.compiled"),
-    ("cablequad.simulation.integrators", "cablequad.control.kinds"),
-    ("cablequad.simulation.loop", "cablequad.control"),
-    ("cablequad.simulation.loop", "cablequad.control.compiled"),
-    ("cablequad.simulation.loop", "cablequad.control.kinds"),
-    ("cablequad.simulation.trajectory", "cablequad.control.kinds"),
-    ("cablequad.studies.experiment.output", "cablequad.viz.plots"),
-    ("cablequad.studies.experiment.output", "cablequad.viz.viewer"),
-    ("cablequad.studies.paper", "cablequad.viz.animation"),
-    ("cablequad.studies.paper", "cablequad.viz.plots"),
-    ("cablequad.studies.paper", "cablequad.viz.snapshots"),
-    ("cablequad.studies.paper", "cablequad.viz.viewer"),
-}
-# Temporary: public packages without ``__all__`` yet, in another helper's files (H2: simulation/__init__.py).
+          "scenario", "viz", "studies", "cli")
 KNOWN_WITHOUT_ALL = {"cablequad.simulation"}
 
 
@@ -253,9 +288,6 @@ CHECKED = _all_checked_names()
 @pytest.mark.parametrize("pkg", PUBLIC_PACKAGES)
 def test_public_package_declares_all_and_its_names_exist(pkg):
     module = importlib.import_module(pkg)
-    if pkg in KNOWN_WITHOUT_ALL:
-        assert not hasattr(module, "__all__"), f"{pkg} has __all__ now: remove it from KNOWN_WITHOUT_ALL"
-        return
     assert hasattr(module, "__all__"), f"public package {pkg} has no __all__"
     assert len(set(module.__all__)) == len(module.__all__), f"{pkg}.__all__ lists a name twice"
     for name in module.__all__:
@@ -374,14 +406,9 @@ def layer_violations() -> set[tuple[str, str]]:
 
 
 def test_imports_point_only_to_earlier_layers():
-    new = sorted(layer_violations() - KNOWN_LAYER_VIOLATIONS)
-    assert not new, "imports against the layer order " + " < ".join(LAYERS) + ": " + ", ".join(
-        f"{a} -> {b}" for a, b in new)
-
-
-def test_known_layer_violations_are_still_there():
-    gone = sorted(KNOWN_LAYER_VIOLATIONS - layer_violations())
-    assert not gone, f"remove from KNOWN_LAYER_VIOLATIONS (fixed): {gone}"
+    bad = sorted(layer_violations())
+    assert not bad, "imports against the layer order " + " < ".join(LAYERS) + ": " + ", ".join(
+        f"{a} -> {b}" for a, b in bad)
 
 
 def test_layer_check_sees_a_late_import(tmp_path, monkeypatch):

@@ -14,8 +14,10 @@ Names of the analysis and the studies (:func:`linearize`, :func:`paper_gains`, :
 
 Layers. Subpackages are layers; a module imports only from its own layer and the layers before it::
 
-    errors, schema -> model -> simulation -> control -> analysis -> referees -> vehicle -> scenario -> studies
-    -> viz -> cli
+    errors, schema -> model -> simulation -> control -> analysis -> referees -> vehicle -> scenario -> viz
+    -> studies -> cli
+
+(viz draws any trajectory; the studies compose whole studies, their figures included.)
 
 Internal modules. A module is internal when its name starts with an underscore (``cablequad._numba_cache``) or
 the first line of its docstring starts with ``Internal:`` (``cablequad.model.arrays``). Internal modules serve

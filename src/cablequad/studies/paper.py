@@ -18,9 +18,7 @@ from ..analysis import metrics
 from ..scenario.schema import Scenario, load_scenario
 from ..simulation.io import atomic_path, write_json, write_trajectory
 from ..simulation.loop import simulate
-
-#: The paper's snapshot times (Fig. 4), s.
-SNAPSHOT_TIMES = (0.0, 0.2, 0.35, 0.40, 0.42, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9, 1.3, 1.5, 2.0, 10.0)
+from ..viz.snapshots import SNAPSHOT_TIMES
 CASES = {"without_integral": False, "with_integral": True}
 POSITION_SETTLED_M = 0.01  # |x - x_d| band for the settling time, m
 DEFLECTION_SETTLED_DEG = 1.0  # largest link deflection band for the settling time, deg

@@ -13,8 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from ..model.dynamics.energy import mass_positions
-from ..studies.paper import SNAPSHOT_TIMES
 from .plots import RC, save_png_pdf
+
+#: The paper's snapshot times (Fig. 4), s: the default of :func:`snapshot_figure`.
+SNAPSHOT_TIMES = (0.0, 0.2, 0.35, 0.40, 0.42, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9, 1.3, 1.5, 2.0, 10.0)
 
 DISPLAY = np.array([1.0, -1.0, -1.0])  # model frame (e3 down) -> display frame (up is up)
 AXIS_LABELS = (r"$x_1$ (m)", r"$-x_2$ (m)", r"$-x_3$ (m, up)")
@@ -172,7 +174,7 @@ def nearest_samples(t, times):
 def snapshot_figure(traj, times=None, path_stem="snapshots", *, params=None, ncols=5, arm_length=None,
                     x_desired=None, title=None, trace=True, view="auto") -> list[Path]:
     """Fig. 4: a grid of small 3-D views of the quadrotor and cable at ``times`` (s; default the paper's,
-    :data:`cablequad.studies.paper.SNAPSHOT_TIMES`).
+    :data:`SNAPSHOT_TIMES`).
 
     Each view uses the nearest sample (its time is in the panel title); times beyond the run are skipped. All
     views share the same fixed limits (the whole motion) and equal scale, so they compare directly; the drawn
