@@ -1,8 +1,17 @@
 """Simulation: the Lie-group integrator, the loop, trajectories and their files, and the registry of input laws."""
 
 from .io import read_npz, write_trajectory
-from .kinds import (CompiledController, KindRecord, compile_controller, config_classes, kind_by_code, kind_by_name,
-                    kind_of_config, kinds, register_kind)
+from .kinds import (
+           CompiledController,
+           KindRecord,
+           compile_controller,
+           config_classes,
+           kind_by_code,
+           kind_by_name,
+           kind_of_config,
+           kinds,
+           register_kind,
+)
 from .loop import run, simulate, simulate_open_loop, steps_for
 from .trajectory import TerminationReason, Trajectory
 

@@ -19,6 +19,7 @@ from ..scenario.schema import Scenario, load_scenario
 from ..simulation.io import atomic_path, write_json, write_trajectory
 from ..simulation.loop import simulate
 from ..viz.snapshots import SNAPSHOT_TIMES
+
 CASES = {"without_integral": False, "with_integral": True}
 POSITION_SETTLED_M = 0.01  # |x - x_d| band for the settling time, m
 DEFLECTION_SETTLED_DEG = 1.0  # largest link deflection band for the settling time, deg
