@@ -2,15 +2,15 @@
 
 from .io import read_npz, write_trajectory
 from .kinds import (
-           CompiledController,
-           KindRecord,
-           compile_controller,
-           config_classes,
-           kind_by_code,
-           kind_by_name,
-           kind_of_config,
-           kinds,
-           register_kind,
+    CompiledController,
+    KindRecord,
+    compile_controller,
+    config_classes,
+    kind_by_code,
+    kind_by_name,
+    kind_of_config,
+    kinds,
+    register_kind,
 )
 from .loop import run, simulate, simulate_open_loop, steps_for
 from .trajectory import TerminationReason, Trajectory
