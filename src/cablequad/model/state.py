@@ -59,7 +59,23 @@ def omega_slice(n: int) -> slice:
 
 @dataclass(frozen=True)
 class State:
-    """One state of the system; fields are read-only arrays."""
+    """One state of the system; fields are read-only arrays.
+
+    Parameters
+    ----------
+    x : array_like, shape (3,)
+        Quadrotor position (m, inertial frame, e3 down).
+    v : array_like, shape (3,)
+        Quadrotor velocity (m/s, inertial frame).
+    R : array_like, shape (3, 3)
+        Attitude, body to inertial (in SO(3)).
+    Omega : array_like, shape (3,)
+        Angular velocity (rad/s, body frame).
+    q : array_like, shape (n, 3)
+        Link directions, unit vectors from mass ``i-1`` to ``i`` (inertial frame).
+    omega : array_like, shape (n, 3)
+        Link angular velocities (rad/s, inertial frame, ``omega_i . q_i = 0``).
+    """
 
     x: np.ndarray  # (3,) m
     v: np.ndarray  # (3,) m/s
@@ -76,14 +92,41 @@ class State:
 
     @property
     def n(self) -> int:
+        """Number of links.
+
+        Returns
+        -------
+        int
+            Rows of ``q``.
+        """
         return int(self.q.shape[0])
 
     def pack(self) -> np.ndarray:
-        """Flat vector in the layout of the module docstring."""
+        """Flat vector in the layout of the module docstring.
+
+        Returns
+        -------
+        ndarray, shape (18 + 6 n,)
+            ``x, v, R (row-major), Omega, q, omega``.
+        """
         return np.concatenate([self.x, self.v, self.R.ravel(), self.Omega, self.q.ravel(), self.omega.ravel()])
 
     @classmethod
     def unpack(cls, y: np.ndarray, n: int) -> "State":
+        """The state stored in a flat vector (the inverse of :meth:`pack`).
+
+        Parameters
+        ----------
+        y : array_like, shape (18 + 6 n,)
+            The packed state.
+        n : int
+            Number of links.
+
+        Returns
+        -------
+        State
+            A new state (copied into read-only arrays).
+        """
         y = np.asarray(y, dtype=float)
         return cls(
             x=y[X_AT:V_AT], v=y[V_AT:R_AT], R=y[R_AT:OMEGA_AT].reshape(3, 3), Omega=y[OMEGA_AT:LINKS_START],
@@ -92,6 +135,19 @@ class State:
 
     @classmethod
     def hanging(cls, n: int, x=(0.0, 0.0, 0.0)) -> "State":
-        """The hanging equilibrium: level quadrotor at ``x``, every link straight down (q_i = e3), at rest."""
+        """The hanging equilibrium: level quadrotor at ``x``, every link straight down (q_i = e3), at rest.
+
+        Parameters
+        ----------
+        n : int
+            Number of links.
+        x : array_like, shape (3,), optional
+            Quadrotor position (m, inertial frame); the origin by default.
+
+        Returns
+        -------
+        State
+            ``R = I``, all velocities zero.
+        """
         return cls(x=x, v=np.zeros(3), R=np.eye(3), Omega=np.zeros(3),
                    q=np.tile([0.0, 0.0, 1.0], (n, 1)), omega=np.zeros((n, 3)))

@@ -46,7 +46,18 @@ def _link_offsets(n):
 
 
 def pack_params(params: Params) -> np.ndarray:
-    """Flat float64 parameter array for compiled code (layout in the module docstring)."""
+    """Flat float64 parameter array for compiled code (layout in the module docstring).
+
+    Parameters
+    ----------
+    params : Params
+        The model to pack.
+
+    Returns
+    -------
+    ndarray, shape (27 + 5 n,)
+        Masses, gravity, ``J`` and ``J^-1``, disturbances and the per-link masses, lengths and their inverses.
+    """
     J = np.asarray(params.inertia, dtype=float)
     mi = np.asarray(params.link_masses, dtype=float)
     mu_prev = np.concatenate([[params.mass], mi[:-1]])
@@ -283,9 +294,25 @@ def thrust_force(f: float, R) -> np.ndarray:
 
 
 def accelerations(t: float, state: State, inputs, params: Params):
-    """Accelerations at ``state`` under ``inputs = (f, M)``: returns ``(ddx (3,), dOmega (3,), domega (n, 3))``.
+    """Accelerations of ``eqn:ELwm`` and ``eqn:Wdot`` at ``state`` under ``inputs``, by the compiled tridiagonal solve.
 
-    Argument order ``(t, state, input, params)`` as everywhere in cablequad; ``t`` is unused (autonomous model).
+    Argument order ``(t, state, inputs, params)`` as everywhere in cablequad.
+
+    Parameters
+    ----------
+    t : float
+        Time (s); unused (the model is autonomous).
+    state : State
+        The state (SI units; ``x``, ``v``, ``omega`` inertial, e3 down; ``Omega`` body).
+    inputs : tuple
+        ``(f, M)``: thrust magnitude (N, along ``-R e3``, ``eqn:fi``) and body moment (N m, ``eqn:Mi``).
+    params : Params
+        The model.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(ddx (3,), dOmega (3,), domega (n, 3))``: m/s^2 inertial, rad/s^2 body, rad/s^2 inertial.
     """
     f, M = inputs
     n = state.n

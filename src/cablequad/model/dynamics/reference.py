@@ -13,7 +13,20 @@ from ..state import State
 
 
 def system_matrix(state: State, params: Params) -> np.ndarray:
-    """Left-hand matrix of ``eqn:ELwm`` acting on ``[ddx; domega_1; ...; domega_n]``, shape (3n+3, 3n+3)."""
+    """Left-hand matrix of ``eqn:ELwm`` acting on ``[ddx; domega_1; ...; domega_n]``.
+
+    Parameters
+    ----------
+    state : State
+        Supplies the link directions ``q_i`` (unit vectors, inertial frame).
+    params : Params
+        Supplies the inertia coefficients ``M00``, ``M0i``, ``Mij`` (kg, ``eqn:Mij``).
+
+    Returns
+    -------
+    ndarray, shape (3n+3, 3n+3)
+        The dense matrix (kg, kg m).
+    """
     n = params.n
     M0, Mij, M00 = params.M0, params.Mlinks, params.M00
     qh = [hat(q) for q in state.q]
@@ -31,9 +44,25 @@ def system_matrix(state: State, params: Params) -> np.ndarray:
 
 
 def accelerations_dense(t: float, state: State, inputs, params: Params):
-    """``(ddx, dOmega, domega (n,3))`` from ``eqn:ELwm`` and ``eqn:Wdot`` by a dense solve.
+    """Accelerations ``(ddx, dOmega, domega)`` from ``eqn:ELwm`` and ``eqn:Wdot`` by a dense solve (the reference).
 
     ``omega_i`` is first projected onto the tangent plane of ``q_i`` (the model's domain is ``omega_i . q_i = 0``).
+
+    Parameters
+    ----------
+    t : float
+        Time (s); the model is autonomous and ignores it.
+    state : State
+        Where to evaluate (SI units, inertial frame e3 down, ``Omega`` in the body frame).
+    inputs : tuple
+        ``(f, M)``: thrust (N) and body moment (N m).
+    params : Params
+        The model, disturbances included.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``ddx`` (3,) m/s^2, ``dOmega`` (3,) rad/s^2 body frame, ``domega`` (n, 3) rad/s^2.
     """
     f, M = inputs
     n = params.n
