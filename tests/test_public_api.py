@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ast
 import builtins
+import enum
 import importlib
 import inspect
 import os
@@ -52,31 +53,6 @@ KNOWN_MISSING = {
     "cablequad.scenario.model.Scenario",
     "cablequad.scenario.model.Scenario.with_overrides",
     "cablequad.scenario.model.SimulationConfig",
-    "cablequad.simulation.io.read_npz",
-    "cablequad.simulation.io.write_trajectory",
-    "cablequad.simulation.kinds.CompiledController",
-    "cablequad.simulation.kinds.CompiledController.nz",
-    "cablequad.simulation.kinds.CompiledController.record",
-    "cablequad.simulation.kinds.CompiledController.scratch",
-    "cablequad.simulation.kinds.KindRecord",
-    "cablequad.simulation.kinds.KindRecord.message",
-    "cablequad.simulation.kinds.compile_controller",
-    "cablequad.simulation.kinds.config_classes",
-    "cablequad.simulation.kinds.kind_by_code",
-    "cablequad.simulation.kinds.kind_by_name",
-    "cablequad.simulation.kinds.kind_of_config",
-    "cablequad.simulation.kinds.register_kind",
-    "cablequad.simulation.loop.run",
-    "cablequad.simulation.loop.simulate",
-    "cablequad.simulation.loop.simulate_open_loop",
-    "cablequad.simulation.loop.steps_for",
-    "cablequad.simulation.trajectory.TerminationReason",
-    "cablequad.simulation.trajectory.Trajectory",
-    "cablequad.simulation.trajectory.Trajectory.diagnostics",
-    "cablequad.simulation.trajectory.Trajectory.load_npz",
-    "cablequad.simulation.trajectory.Trajectory.n",
-    "cablequad.simulation.trajectory.Trajectory.save_npz",
-    "cablequad.simulation.trajectory.Trajectory.state",
     "cablequad.studies.campaigns.campaign.CampaignResult",
     "cablequad.studies.campaigns.campaign.CampaignResult.column",
     "cablequad.studies.campaigns.campaign.CampaignResult.interrupted",
@@ -230,7 +206,9 @@ def docstring_problems(qualname: str) -> list[str]:
     """What is missing from the numpydoc docstring of the public object ``qualname`` (empty when complete)."""
     obj = _resolve(qualname)
     result = numpydoc_validate.validate(qualname)
-    problems = [f"{code} {msg}" for code, msg in result["errors"] if code in REQUIRED]
+    # an Enum's signature is Enum's functional API (value, names, module, ...): its members are documented instead
+    skip = ("PR01", "PR02") if inspect.isclass(obj) and issubclass(obj, enum.Enum) else ()
+    problems = [f"{code} {msg}" for code, msg in result["errors"] if code in REQUIRED and code not in skip]
     doc = numpydoc_validate.Validator(numpydoc_validate.get_doc_object(obj))
     if inspect.isclass(obj):
         if not (doc.doc["Parameters"] or doc.doc["Attributes"]):

@@ -80,8 +80,20 @@ def trajectory_arrays(traj) -> dict:
 
 
 def read_npz(path: Path) -> dict:
-    """The fields of a trajectory from a file of :func:`write_trajectory` (``termination`` as its string);
-    files from older versions lack some arrays: ``z`` is then empty, ``work`` and the diagnostics NaN."""
+    """The fields of a trajectory from a file of :func:`write_trajectory`.
+
+    Files from older versions lack some arrays: ``z`` is then empty, ``work`` and the diagnostics NaN.
+
+    Parameters
+    ----------
+    path : Path
+        The ``.npz`` file.
+
+    Returns
+    -------
+    dict
+        Keyword arguments of :class:`~cablequad.simulation.trajectory.Trajectory` (``termination`` as its string).
+    """
     with np.load(Path(path), allow_pickle=False) as d:
         arrays = {k: d[k] for k in ARRAY_FIELDS}
         N = len(arrays["t"])
@@ -104,8 +116,28 @@ def _csv_table(traj) -> np.ndarray:
 
 
 def write_trajectory(traj, path: Path, fmt: str = "npz") -> Path:
-    """Write ``traj`` to ``path`` in ``fmt`` (``npz``: the arrays of :data:`ARRAY_FIELDS`; ``csv``: one row
-    per sample, columns :func:`csv_columns`; ``mat``: MATLAB v5 with the same array names as npz)."""
+    """Write a trajectory to a file, atomically.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The run (any object with the trajectory's fields).
+    path : Path
+        Destination file.
+    fmt : {"npz", "csv", "mat"}, optional
+        ``npz``: the arrays of :data:`ARRAY_FIELDS`; ``csv``: one row per sample, columns :func:`csv_columns`;
+        ``mat``: MATLAB v5 with the same array names as npz.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ValueError
+        If ``fmt`` is not one of :data:`FORMATS`.
+    """
     path = Path(path)
     with atomic_path(path) as tmp:
         if fmt == "npz":

@@ -51,14 +51,27 @@ DIAG_PSI, DIAG_E_R, DIAG_E_OMEGA, DIAG_OMEGA_C, DIAG_DOMEGA_C, DIAG_A = (
 class KindRecord:
     """Everything the simulator knows of one kind (see the module docstring).
 
-    Attributes:
-        name: the configuration's ``kind`` (the scenario's ``controller.kind``).
-        code: the integer the compiled loops are built and cached for; fixed, unique.
-        law: the compiled law, signature of the module docstring.
-        config: the configuration class (None for a kind that is not configured by a scenario, e.g. the rotors).
-        compile: ``fn(config, params) -> CompiledController`` (None together with ``config``).
-        status_messages: text for each status code ``>= FIRST_LAW_STATUS`` the law can return.
-        setpoint: index in ``cp`` of the position set point ``x_d`` (3 floats, m, inertial frame), or None.
+    Parameters
+    ----------
+    name : str
+        The configuration's ``kind`` (the scenario's ``controller.kind``).
+    code : int
+        The integer the compiled loops are built and cached for; fixed, unique.
+    law : callable
+        The compiled law, with the signature of the module docstring.
+    config : type or None
+        The configuration class (None for a kind no scenario configures, e.g. the rotors).
+    compile : callable or None
+        ``fn(config, params) -> CompiledController`` (None together with ``config``).
+    status_messages : dict
+        Text for each status code ``>= FIRST_LAW_STATUS`` the law can return.
+    setpoint : int or None
+        Index in ``cp`` of the position set point ``x_d`` (3 floats, m, inertial frame), or None.
+
+    Raises
+    ------
+    ValueError
+        If only one of ``config`` and ``compile`` is given, or a status code is below ``FIRST_LAW_STATUS``.
     """
 
     name: str
@@ -77,7 +90,18 @@ class KindRecord:
             raise ValueError(f"kind {self.name!r}: status codes {low} are below FIRST_LAW_STATUS")
 
     def message(self, status: int) -> str:
-        """The text of ``status``, or a generic one for a code the record does not name."""
+        """The text of a status code the law returned.
+
+        Parameters
+        ----------
+        status : int
+            A status code of the law.
+
+        Returns
+        -------
+        str
+            The record's text, or a generic one for a code it does not name.
+        """
         return self.status_messages.get(int(status), f"control law status {status}")
 
 
@@ -85,13 +109,20 @@ class KindRecord:
 class CompiledController:
     """A law ready for :func:`control_law`: its kind's code and what the compile function made of a configuration.
 
-    Attributes:
-        kind: integer kind code (:attr:`KindRecord.code`).
-        cp: flat float64 parameters of the law.
-        z0: initial controller state (integral terms), shape (nz,).
-        rate_hz: sample rate for zero-order hold, or None to evaluate at every integrator stage.
-        simplified: True when the law drives the simplified model (the force ``u`` acts directly, ``eqn:xddot_sim``).
-        workspace: floats of scratch space the law needs (allocated once per run, see :meth:`scratch`).
+    Parameters
+    ----------
+    kind : int
+        Integer kind code (:attr:`KindRecord.code`).
+    cp : ndarray
+        Flat float64 parameters of the law.
+    z0 : ndarray, shape (nz,)
+        Initial controller state (integral terms).
+    rate_hz : float or None
+        Sample rate (Hz) for zero-order hold, or None to evaluate at every integrator stage.
+    simplified : bool
+        True when the law drives the simplified model (the force ``u`` acts directly, ``eqn:xddot_sim``).
+    workspace : int
+        Floats of scratch space the law needs (allocated once per run, see :meth:`scratch`).
     """
 
     kind: int
@@ -103,14 +134,34 @@ class CompiledController:
 
     @property
     def nz(self) -> int:
+        """Number of controller states.
+
+        Returns
+        -------
+        int
+            ``z0.size``.
+        """
         return int(self.z0.size)
 
     @property
     def record(self) -> KindRecord:
+        """The registry record of this law's kind.
+
+        Returns
+        -------
+        KindRecord
+            The record with code :attr:`kind`.
+        """
         return kind_by_code(self.kind)
 
     def scratch(self) -> np.ndarray:
-        """A fresh scratch array for the law (at least one float, so that compiled code always gets an array)."""
+        """A fresh scratch array for the law.
+
+        Returns
+        -------
+        ndarray
+            Uninitialised floats, at least one (so that compiled code always gets an array).
+        """
         return np.empty(max(self.workspace, 1))
 
 
@@ -119,7 +170,23 @@ _BY_CODE: dict[int, KindRecord] = {}
 
 
 def register_kind(record: KindRecord) -> KindRecord:
-    """Add ``record`` to the registry (once per process; its name and code must be new) and return it."""
+    """Add a record to the registry (once per process).
+
+    Parameters
+    ----------
+    record : KindRecord
+        The record; its name and code must be new (registering the same record again is allowed).
+
+    Returns
+    -------
+    KindRecord
+        ``record`` itself.
+
+    Raises
+    ------
+    ValueError
+        If another record already has its name or code.
+    """
     for key, table, what in ((record.name, _BY_NAME, "name"), (record.code, _BY_CODE, "code")):
         if key in table and table[key] is not record:
             raise ValueError(f"kind {what} {key!r} is already registered (by {table[key].name!r})")
@@ -128,16 +195,45 @@ def register_kind(record: KindRecord) -> KindRecord:
 
 
 def kinds() -> tuple[KindRecord, ...]:
-    """Every registered record, in code order."""
+    """Every registered record, in code order.
+
+    Returns
+    -------
+    tuple of KindRecord
+        The records.
+    """
     return tuple(_BY_CODE[c] for c in sorted(_BY_CODE))
 
 
 def config_classes() -> dict[str, type]:
-    """``{name: configuration class}`` of the kinds a configuration selects (those with a ``config``)."""
+    """The configuration classes of the kinds a configuration selects (those with a ``config``).
+
+    Returns
+    -------
+    dict
+        ``{name: configuration class}``, in code order.
+    """
     return {r.name: r.config for r in kinds() if r.config is not None}
 
 
 def kind_by_code(code: int) -> KindRecord:
+    """The record of a kind code.
+
+    Parameters
+    ----------
+    code : int
+        The kind's code (:attr:`KindRecord.code`).
+
+    Returns
+    -------
+    KindRecord
+        The registered record.
+
+    Raises
+    ------
+    ValueError
+        If no kind has that code.
+    """
     try:
         return _BY_CODE[int(code)]
     except KeyError:
@@ -145,6 +241,23 @@ def kind_by_code(code: int) -> KindRecord:
 
 
 def kind_by_name(name: str) -> KindRecord:
+    """The record of a kind name.
+
+    Parameters
+    ----------
+    name : str
+        The kind's name (a scenario's ``controller.kind``).
+
+    Returns
+    -------
+    KindRecord
+        The registered record.
+
+    Raises
+    ------
+    ValueError
+        If no kind has that name (the message lists the known ones).
+    """
     try:
         return _BY_NAME[name]
     except KeyError:
@@ -152,7 +265,23 @@ def kind_by_name(name: str) -> KindRecord:
 
 
 def kind_of_config(config) -> KindRecord:
-    """The record of a configuration (anything with a ``kind`` attribute naming a kind with a compile function)."""
+    """The record of a controller configuration.
+
+    Parameters
+    ----------
+    config : object
+        Anything with a ``kind`` attribute naming a kind with a compile function.
+
+    Returns
+    -------
+    KindRecord
+        Its kind's record.
+
+    Raises
+    ------
+    ValueError
+        If the kind has no compile function (it is not configured by a controller configuration).
+    """
     record = kind_by_name(config.kind)
     if record.compile is None:
         raise ValueError(f"kind {config.kind!r} is not configured by a controller configuration")
@@ -160,7 +289,20 @@ def kind_of_config(config) -> KindRecord:
 
 
 def compile_controller(config, params) -> CompiledController:
-    """Compile a controller configuration for the model ``params`` (through its kind's compile function)."""
+    """Compile a controller configuration for a model, through its kind's compile function.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The configuration (e.g. :class:`~cablequad.control.Geometric`).
+    params : Params
+        The model the law is designed for (gains may depend on it).
+
+    Returns
+    -------
+    CompiledController
+        The law's code, flat parameters and initial states.
+    """
     return kind_of_config(config).compile(config, params)
 
 

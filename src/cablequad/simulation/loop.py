@@ -87,16 +87,26 @@ _STEPPERS: dict = {}  # code -> compiled loop, built on first use
 
 
 def steps_for(kind: int):
-    """The compiled simulation loop of the kind with code ``kind``:
-    ``steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs) -> (status, k)``.
+    """The compiled simulation loop of one kind, built on first use.
 
+    Its signature is
+    ``steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs) -> (status, k)``.
     It runs steps ``k0 .. k1-1`` (time ``k h``), recording every ``spo``-th step (and ``k_final`` when reached)
     into ``outs`` (:class:`~cablequad.simulation.samples.Samples`). ``ctrl_every > 0`` samples the controller
     every ``ctrl_every`` steps with zero-order hold (``hold`` keeps ``[f, Fth (3), M (3)]`` across calls, see
     ``HOLD_*``, and ``z`` takes a forward-Euler step per sample); ``0`` evaluates it at every stage. ``ws`` is
-    the integrator's :class:`~cablequad.simulation.integrators.Workspace`. Returns ``(status, k)``: ``status`` 0
-    when steps up to ``k1`` are done, otherwise the control status or :data:`NONFINITE`, with ``k`` the step at
-    whose start the run stopped.
+    the integrator's :class:`~cablequad.simulation.integrators.Workspace`.
+
+    Parameters
+    ----------
+    kind : int
+        The kind's code (:attr:`~cablequad.simulation.kinds.KindRecord.code`).
+
+    Returns
+    -------
+    callable
+        The compiled loop; it returns ``(status, k)``: ``status`` 0 when steps up to ``k1`` are done, otherwise
+        the control status or :data:`NONFINITE`, with ``k`` the step at whose start the run stopped.
     """
     code = kind_by_code(kind).code
     if code not in _STEPPERS:
@@ -116,12 +126,43 @@ def _timing(duration, step, output_interval):
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
         output_interval: float | None = None, integrator: str = "rkmk4", rtol: float = 1e-12,
         atol: float = 1e-12, progress: bool = False) -> Trajectory:
-    """Simulate ``params`` from ``initial`` under ``controller`` (a configuration; default open loop at hover).
+    """Simulate ``params`` from ``initial`` under ``controller``.
 
-    Times in s. ``integrator`` is ``"rkmk4"`` (fixed step ``step``) or ``"dop853"`` (scipy's adaptive
-    8th-order method on embedded coordinates at ``rtol``/``atol``, the high-accuracy reference). The run stops
-    early on NaN/inf or when the control law leaves its domain; what was computed is kept and the trajectory's
-    ``termination`` and ``message`` say when and why.
+    The run stops early on NaN/inf or when the control law leaves its domain; what was computed is kept and the
+    trajectory's ``termination`` and ``message`` say when and why.
+
+    Parameters
+    ----------
+    params : Params
+        The model (masses, lengths, disturbances; e3 points down).
+    initial : State
+        The initial state; its number of links must match ``params``.
+    controller : ControllerConfig, optional
+        A controller configuration; default open loop at hover.
+    duration : float
+        Simulated time (s), a multiple of ``output_interval``.
+    step : float, optional
+        Integrator step (s); also the base of the sample times.
+    output_interval : float, optional
+        Time between recorded samples (s), a multiple of ``step``; ``step`` by default.
+    integrator : {"rkmk4", "dop853"}, optional
+        The Lie-group RKMK4 at fixed ``step``, or SciPy's adaptive 8th-order method on embedded coordinates
+        (the high-accuracy reference; continuous-time controllers only).
+    rtol, atol : float, optional
+        Tolerances of ``dop853``.
+    progress : bool, optional
+        Show a progress bar.
+
+    Returns
+    -------
+    Trajectory
+        The samples, with the termination reason and wall time.
+
+    Raises
+    ------
+    ValueError
+        If the link counts differ, the times are not multiples of one another, the control period is not a
+        multiple of ``step``, or the integrator is unknown or cannot run a sampled controller.
     """
     if initial.n != params.n:
         raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
@@ -273,14 +314,48 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs):
 
 def simulate_open_loop(params: Params, initial: State, thrust: float, moment, duration: float, step: float,
                        output_interval: float, integrator: str = "rkmk4") -> Trajectory:
-    """Open-loop run with constant thrust ``thrust`` (N) and body moment ``moment`` (N m)."""
+    """Open-loop run with constant thrust and body moment (the paper's first example).
+
+    Parameters
+    ----------
+    params : Params
+        The model.
+    initial : State
+        The initial state.
+    thrust : float
+        Thrust magnitude ``f`` (N), along ``-R e3``.
+    moment : array_like, shape (3,)
+        Body moment ``M`` (N m, body frame).
+    duration, step, output_interval : float
+        Simulated time, integrator step and sample spacing (s), as for :func:`run`.
+    integrator : str, optional
+        ``"rkmk4"`` or ``"dop853"``.
+
+    Returns
+    -------
+    Trajectory
+        The samples of the run.
+    """
     config = kind_by_name(DEFAULT_KIND).config(thrust=thrust, moment=np.asarray(moment, float))
     return run(params, initial, config, duration=duration,
                step=step, output_interval=output_interval, integrator=integrator)
 
 
 def simulate(scenario, progress: bool = False) -> Trajectory:
-    """Run a validated :class:`~cablequad.scenario.schema.Scenario` (see :func:`cablequad.load_scenario`)."""
+    """Run a validated scenario (see :func:`cablequad.load_scenario`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Model, initial state, controller and ``[simulation]`` settings.
+    progress : bool, optional
+        Show a progress bar.
+
+    Returns
+    -------
+    Trajectory
+        What :func:`run` returns for the scenario's settings.
+    """
     sim = scenario.simulation
     return run(scenario.params, scenario.initial, scenario.controller, duration=sim.duration, step=sim.step,
                output_interval=sim.output_interval, integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol,

@@ -18,7 +18,19 @@ from .kinds import DIAG_LAYOUT
 
 
 class TerminationReason(str, enum.Enum):
-    """Why a run stopped. Everything computed before the stop is kept in the trajectory."""
+    """Why a run stopped. Everything computed before the stop is kept in the trajectory.
+
+    Attributes
+    ----------
+    COMPLETED : str
+        The run reached its duration.
+    NONFINITE_STATE : str
+        NaN or inf appeared in the state.
+    CONTROLLER_DOMAIN : str
+        The control law left its domain (singular thrust, link pointing up, ...).
+    INTERRUPTED : str
+        Stopped by the user (Ctrl-C).
+    """
 
     COMPLETED = "completed"
     NONFINITE_STATE = "nonfinite_state"  # NaN or inf appeared in the state
@@ -28,12 +40,46 @@ class TerminationReason(str, enum.Enum):
 
 @dataclass(frozen=True)
 class Trajectory:
-    """Samples at ``t = 0, output_interval, ...``; SI units, paper frames (e3 down).
+    """Samples at ``t = 0, output_interval, ...``; SI units, paper frames (e3 down), N samples of n links.
 
-    ``t (N,)``, ``x, v (N,3)``, ``R (N,3,3)``, ``Omega (N,3)`` body frame, ``q, omega (N,n,3)`` (omega inertial),
-    ``f (N,)`` thrust magnitude, ``M (N,3)`` body moment and ``u (N,3)`` the control force on the quadrotor in
-    the inertial frame (``-f R e3``, or the fictitious input of the simplified model), all as applied at ``t``;
-    ``z (N,nz)`` the controller's internal states (integral terms); ``work (N,)`` the work of the inputs.
+    Inputs are as applied at ``t``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times (s).
+    x, v : ndarray, shape (N, 3)
+        Quadrotor position (m) and velocity (m/s), inertial frame.
+    R : ndarray, shape (N, 3, 3)
+        Attitude, body to inertial.
+    Omega : ndarray, shape (N, 3)
+        Angular velocity (rad/s, body frame).
+    q, omega : ndarray, shape (N, n, 3)
+        Link directions and link angular velocities (rad/s), inertial frame.
+    f : ndarray, shape (N,)
+        Thrust magnitude (N).
+    M : ndarray, shape (N, 3)
+        Body moment (N m).
+    u : ndarray, shape (N, 3)
+        Control force on the quadrotor (N, inertial): ``-f R e3``, or the fictitious input of the simplified model.
+    z : ndarray, shape (N, nz)
+        The controller's internal states (integral terms).
+    work : ndarray, shape (N,)
+        Work done by inputs and disturbances since t = 0 (J, integrated with the state).
+    diag : ndarray, shape (N, DIAG_SIZE)
+        Controller diagnostics, see :attr:`diagnostics`.
+    termination : TerminationReason, optional
+        Why the run stopped.
+    message : str, optional
+        When and why it stopped early (empty when completed).
+    t_end : float, optional
+        Time reached by the integrator (s; the time of the failure if it stopped early).
+    wall_time : float, optional
+        Computing time (s).
+    params : Params or None, optional
+        The model that was simulated (saved with the arrays).
+    extra : dict, optional
+        Further fields saved with the run (e.g. ``x_desired``).
     """
 
     t: np.ndarray
@@ -58,6 +104,13 @@ class Trajectory:
 
     @property
     def n(self) -> int:
+        """Number of links.
+
+        Returns
+        -------
+        int
+            The second dimension of ``q``.
+        """
         return int(self.q.shape[1])
 
     def __len__(self) -> int:
@@ -65,8 +118,13 @@ class Trajectory:
 
     @property
     def diagnostics(self) -> dict:
-        """The controller's quantities by name (``Psi``, ``e_R``, ``e_Omega``, ``Omega_c``, ``dOmega_c``, ``A``),
-        NaN where the controller has none (open loop)."""
+        """The controller's quantities by name: ``Psi``, ``e_R``, ``e_Omega``, ``Omega_c``, ``dOmega_c``, ``A``.
+
+        Returns
+        -------
+        dict of ndarray
+            One array per quantity, shape (N,) or (N, 3); NaN where the controller has none (open loop).
+        """
         out, k = {}, 0
         for name, width in DIAG_LAYOUT:
             block = self.diag[:, k:k + width]
@@ -75,16 +133,44 @@ class Trajectory:
         return out
 
     def state(self, i: int) -> State:
-        """The state at sample ``i``."""
+        """The state at one sample.
+
+        Parameters
+        ----------
+        i : int
+            Sample index.
+
+        Returns
+        -------
+        State
+            ``x, v, R, Omega, q, omega`` at ``t[i]``.
+        """
         return State(x=self.x[i], v=self.v[i], R=self.R[i], Omega=self.Omega[i], q=self.q[i], omega=self.omega[i])
 
     def save_npz(self, path) -> None:
-        """Write the simulate file format (see :func:`cablequad.simulation.io.write_trajectory`)."""
+        """Write the simulate file format (see :func:`cablequad.simulation.io.write_trajectory`).
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination ``.npz`` file (written atomically).
+        """
         write_trajectory(self, Path(path), "npz")
 
     @classmethod
     def load_npz(cls, path) -> "Trajectory":
-        """Read a file written by :meth:`save_npz` (see :func:`cablequad.simulation.io.read_npz`)."""
+        """Read a file written by :meth:`save_npz` (see :func:`cablequad.simulation.io.read_npz`).
+
+        Parameters
+        ----------
+        path : str or Path
+            The ``.npz`` file.
+
+        Returns
+        -------
+        Trajectory
+            The run stored in it.
+        """
         fields = read_npz(Path(path))
         fields["termination"] = TerminationReason(fields["termination"])
         return cls(**fields)
