@@ -57,7 +57,20 @@ CP_SIZE = 26
 
 
 def allocation_matrix(d: float = PAPER_ARM, c_tf: float = PAPER_C_TF) -> np.ndarray:
-    """``B`` with ``[f; M] = B T`` (layout and signs in the module docstring)."""
+    """The allocation matrix ``B`` with ``[f; M] = B T`` (layout and signs in the module docstring).
+
+    Parameters
+    ----------
+    d : float, optional
+        Arm length, rotor axis to centre of mass (m).
+    c_tf : float, optional
+        Torque-to-thrust coefficient (m): rotor drag torque per unit thrust.
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+        Maps rotor thrusts (N) to thrust ``f`` (N) and body moment ``M`` (N m, body frame, e3 down).
+    """
     return np.array([[1.0, 1.0, 1.0, 1.0],
                      [0.0, -d, 0.0, d],
                      [d, 0.0, -d, 0.0],
@@ -65,7 +78,20 @@ def allocation_matrix(d: float = PAPER_ARM, c_tf: float = PAPER_C_TF) -> np.ndar
 
 
 def allocation_inverse(d: float = PAPER_ARM, c_tf: float = PAPER_C_TF) -> np.ndarray:
-    """``B^-1`` in closed form: ``T_1 = f/4 + M_2/(2d) - M_3/(4c)``, ``T_2 = f/4 - M_1/(2d) + M_3/(4c)``, ..."""
+    """``B^-1`` in closed form: ``T_1 = f/4 + M_2/(2d) - M_3/(4c)``, ``T_2 = f/4 - M_1/(2d) + M_3/(4c)``, ...
+
+    Parameters
+    ----------
+    d : float, optional
+        Arm length (m), > 0.
+    c_tf : float, optional
+        Torque-to-thrust coefficient (m), > 0.
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+        Maps ``[f; M]`` (N, N m body frame) to rotor thrusts (N).
+    """
     a, b, c = 0.25, 0.5 / d, 0.25 / c_tf
     return np.array([[a, 0.0, b, -c],
                      [a, -b, 0.0, c],
@@ -75,7 +101,24 @@ def allocation_inverse(d: float = PAPER_ARM, c_tf: float = PAPER_C_TF) -> np.nda
 
 @dataclass(frozen=True)
 class Rotors:
-    """The rotor set: arm ``d`` (m), ``c_tf`` (m), per-rotor limits (N) and the motor time constant ``tau`` (s)."""
+    """The rotor set: geometry, per-rotor thrust limits and the first-order motor lag.
+
+    Parameters
+    ----------
+    arm : float, optional
+        Arm length ``d`` (m).
+    c_tf : float, optional
+        Torque-to-thrust coefficient (m).
+    thrust_min, thrust_max : float, optional
+        Limits of each rotor's thrust (N).
+    tau : float, optional
+        Motor time constant (s); 0 for no lag.
+
+    Raises
+    ------
+    ValueError
+        If ``arm`` or ``c_tf`` is not positive, ``thrust_max <= thrust_min``, or ``tau < 0``.
+    """
 
     arm: float = PAPER_ARM
     c_tf: float = PAPER_C_TF
@@ -93,29 +136,107 @@ class Rotors:
 
     @property
     def B(self) -> np.ndarray:
+        """The allocation matrix of this rotor set (:func:`allocation_matrix`).
+
+        Returns
+        -------
+        ndarray, shape (4, 4)
+            ``B``.
+        """
         return allocation_matrix(self.arm, self.c_tf)
 
     @property
     def B_inv(self) -> np.ndarray:
+        """The inverse allocation of this rotor set (:func:`allocation_inverse`).
+
+        Returns
+        -------
+        ndarray, shape (4, 4)
+            ``B^-1``.
+        """
         return allocation_inverse(self.arm, self.c_tf)
 
     def wrench(self, T) -> np.ndarray:
-        """``[f, M_1, M_2, M_3]`` of rotor thrusts ``T`` (N)."""
+        """The wrench ``[f, M_1, M_2, M_3]`` produced by rotor thrusts.
+
+        Parameters
+        ----------
+        T : array_like, shape (4,)
+            Rotor thrusts (N).
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            Thrust (N) and body moment (N m, body frame).
+        """
         return self.B @ np.asarray(T, dtype=float)
 
     def allocate(self, f: float, M) -> np.ndarray:
-        """Unsaturated rotor thrusts ``B^-1 [f; M]`` (N)."""
+        """Unsaturated rotor thrusts ``B^-1 [f; M]``.
+
+        Parameters
+        ----------
+        f : float
+            Commanded thrust magnitude (N, ``eqn:fi``).
+        M : array_like, shape (3,)
+            Commanded moment (N m, body frame, ``eqn:Mi``).
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            Rotor thrusts (N), possibly outside the limits.
+        """
         return self.B_inv @ np.concatenate([[f], np.asarray(M, dtype=float)])
 
     def saturate(self, T) -> np.ndarray:
+        """Clip rotor thrusts to ``[thrust_min, thrust_max]``.
+
+        Parameters
+        ----------
+        T : array_like, shape (4,)
+            Rotor thrusts (N).
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            The clipped thrusts (N).
+        """
         return np.clip(np.asarray(T, dtype=float), self.thrust_min, self.thrust_max)
 
     def command(self, f: float, M) -> np.ndarray:
-        """Saturated rotor commands for the wrench ``(f, M)``."""
+        """Saturated rotor commands for a wrench.
+
+        Parameters
+        ----------
+        f : float
+            Thrust magnitude (N).
+        M : array_like, shape (3,)
+            Body moment (N m).
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            :meth:`allocate` followed by :meth:`saturate` (N).
+        """
         return self.saturate(self.allocate(f, M))
 
     def make_cp(self, T_cmd=None, T_0=None, t_0: float = 0.0) -> np.ndarray:
-        """The ``cp`` array of ``rotor_input`` (see the module docstring)."""
+        """The ``cp`` array of ``rotor_input`` (see the module docstring).
+
+        Parameters
+        ----------
+        T_cmd : array_like, shape (4,), optional
+            Held rotor command (N), saturated here; zeros by default.
+        T_0 : array_like, shape (4,), optional
+            Produced thrusts at ``t_0`` (N), the lag's initial value; the command by default.
+        t_0 : float, optional
+            Time the command starts (s).
+
+        Returns
+        -------
+        ndarray
+            Flat float64 parameters of the rotor law.
+        """
         cp = np.zeros(CP_SIZE)
         cp[C_TAU] = self.tau
         cp[C_T0TIME] = t_0
