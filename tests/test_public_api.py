@@ -86,11 +86,6 @@ KNOWN_MISSING = {
     "cablequad.studies.experiment.output.figures",
     "cablequad.studies.experiment.output.write_results",
     "cablequad.studies.paper.PaperResult",
-    "cablequad.studies.paper.reproduce",
-    "cablequad.viz.animate",
-    "cablequad.viz.paper_figure",
-    "cablequad.viz.plot_run",
-    "cablequad.viz.snapshot_figure",
 }
 
 # The layers, first to last (a module may import its own layer and earlier ones); the root package (the facade

@@ -32,6 +32,17 @@ def paper_scenario_path() -> Path:
 
 @dataclass(frozen=True)
 class PaperResult:
+    """What :func:`reproduce` wrote.
+
+    Attributes
+    ----------
+    out_dir : Path
+        The output folder.
+    summary : dict
+        The content of ``summary.json`` (per-case errors, settling times, peak deflection).
+    files : list of Path
+        Every file written.
+    """
     out_dir: Path
     summary: dict
     files: list
@@ -73,10 +84,26 @@ def _markdown(summary: dict) -> str:
 
 def reproduce(out_dir="paper-results", scenario_path=None, duration: float | None = None, progress: bool = False,
               animation: bool = True) -> PaperResult:
-    """Run both cases and write every artefact under ``out_dir`` (see the module docstring).
+    """Run both cases of the paper's example and write every artefact under ``out_dir`` (see the module docstring).
 
-    ``duration`` (s) shortens the runs (for a quick look or tests); the figures, snapshots (those within the
-    horizon) and viewer are made all the same.
+    Parameters
+    ----------
+    out_dir : str or Path, optional
+        Output folder, created if needed.
+    scenario_path : str or Path, optional
+        Scenario file; the shipped ``paper_5link.toml`` by default.
+    duration : float, optional
+        Shortens the runs (s; for a quick look or tests); the figures, snapshots (those within the horizon) and
+        viewer are made all the same.
+    progress : bool, optional
+        Show a progress bar over the stages.
+    animation : bool, optional
+        Also write the animation.
+
+    Returns
+    -------
+    PaperResult
+        The folder, the summary and the files.
     """
     from ..viz import animation as anim
     from ..viz import plots, snapshots, viewer
