@@ -85,7 +85,6 @@ KNOWN_MISSING = {
     "cablequad.studies.experiment.metrics.summary",
     "cablequad.studies.experiment.output.figures",
     "cablequad.studies.experiment.output.write_results",
-    "cablequad.studies.paper.PaperResult",
 }
 
 # The layers, first to last (a module may import its own layer and earlier ones); the root package (the facade

@@ -34,7 +34,7 @@ def paper_scenario_path() -> Path:
 class PaperResult:
     """What :func:`reproduce` wrote.
 
-    Attributes
+    Parameters
     ----------
     out_dir : Path
         The output folder.
