@@ -79,10 +79,6 @@ KNOWN_MISSING = {
     "cablequad.studies.experiment.loop.ExperimentRun.metrics",
     "cablequad.studies.experiment.loop.run_cases",
     "cablequad.studies.experiment.loop.run_experiment",
-    "cablequad.studies.experiment.metrics.cable_deflection_deg",
-    "cablequad.studies.experiment.metrics.cable_direction",
-    "cablequad.studies.experiment.metrics.case_metrics",
-    "cablequad.studies.experiment.metrics.summary",
     "cablequad.studies.experiment.output.figures",
     "cablequad.studies.experiment.output.write_results",
 }

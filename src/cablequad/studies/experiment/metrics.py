@@ -12,18 +12,55 @@ from .loop import ExperimentRun
 
 
 def cable_direction(tr) -> np.ndarray:
-    """Unit vector from the quadrotor to the payload, (N, 3): q_1 for one link, the chord of a flexible cable
-    (what the motion capture gives the controller)."""
+    """Unit vector from the quadrotor to the payload (what the motion capture gives the controller).
+
+    It is ``q_1`` for one link and the chord of a flexible cable.
+
+    Parameters
+    ----------
+    tr : Trajectory
+        The run, with its model parameters.
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        Unit vectors, inertial frame (e3 down).
+    """
     d = mass_positions(tr, tr.params)[:, -1] - tr.x
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
 def cable_deflection_deg(tr) -> np.ndarray:
-    """Angle of the quadrotor-to-payload direction from the vertical e3 (deg), (N,)."""
+    """Angle of the quadrotor-to-payload direction from the vertical e3.
+
+    Parameters
+    ----------
+    tr : Trajectory
+        The run, with its model parameters (link lengths).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Deflection (deg); 0 when the payload hangs straight below.
+    """
     return np.degrees(np.arccos(np.clip(cable_direction(tr)[:, 2], -1.0, 1.0)))
 
 
 def case_metrics(run: ExperimentRun, threshold_deg: float = 3.0) -> dict:
+    """The metrics of one experiment case: deflection, position error, settling, rotor commands, estimator errors.
+
+    Parameters
+    ----------
+    run : ExperimentRun
+        The case's run and its estimates.
+    threshold_deg : float, optional
+        Deflection band (deg) for the swing settling time.
+
+    Returns
+    -------
+    dict
+        Named scalars (deg, m, s, N, m/s); ``swing_settling_time_s`` is None when still swinging at the end.
+    """
     tr = run.trajectory
     defl = cable_deflection_deg(tr)
     xd = tr.extra["x_desired"]
@@ -46,6 +83,20 @@ def case_metrics(run: ExperimentRun, threshold_deg: float = 3.0) -> dict:
     }
 
 def summary(config: ExperimentConfig, runs: dict) -> dict:
+    """The content of the experiment's ``summary.json``: its settings and the metrics of every case.
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+        The experiment (rates in Hz, duration in s, seed, manoeuvre).
+    runs : dict
+        ``{case name: ExperimentRun}``.
+
+    Returns
+    -------
+    dict
+        Settings, :func:`case_metrics` per case and, with both cases, the ratio of their RMS deflections.
+    """
     m = {name: r.metrics(config.settle_threshold_deg) for name, r in runs.items()}
     out = {
         "control_rate_hz": config.control_rate_hz,
