@@ -227,7 +227,7 @@ def kind_by_code(code: int) -> KindRecord:
     Returns
     -------
     KindRecord
-        The registered record.
+        The record registered under ``code``.
 
     Raises
     ------
@@ -251,7 +251,7 @@ def kind_by_name(name: str) -> KindRecord:
     Returns
     -------
     KindRecord
-        The registered record.
+        The record whose ``name`` it is.
 
     Raises
     ------

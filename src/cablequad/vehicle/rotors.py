@@ -194,12 +194,12 @@ class Rotors:
         Parameters
         ----------
         T : array_like, shape (4,)
-            Rotor thrusts (N).
+            Rotor thrusts (N), e.g. from :meth:`allocate`.
 
         Returns
         -------
         ndarray, shape (4,)
-            The clipped thrusts (N).
+            Each thrust clipped to the rotor limits (N).
         """
         return np.clip(np.asarray(T, dtype=float), self.thrust_min, self.thrust_max)
 
