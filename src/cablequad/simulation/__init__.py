@@ -1,4 +1,7 @@
-"""Simulation: the Lie-group integrator, the loop, trajectories and their files, and the registry of input laws."""
+"""Simulation: the Lie-group integrator, the loop, trajectories and their files, and the registry of input laws.
+
+The registry's ``kinds()`` stays in :mod:`cablequad.simulation.kinds` (exporting it here would hide that module).
+"""
 
 from .io import read_npz, write_trajectory
 from .kinds import (
@@ -9,12 +12,11 @@ from .kinds import (
     kind_by_code,
     kind_by_name,
     kind_of_config,
-    kinds,
     register_kind,
 )
 from .loop import run, simulate, simulate_open_loop, steps_for
 from .trajectory import TerminationReason, Trajectory
 
 __all__ = ["CompiledController", "KindRecord", "TerminationReason", "Trajectory", "compile_controller",
-           "config_classes", "kind_by_code", "kind_by_name", "kind_of_config", "kinds", "read_npz", "register_kind",
+           "config_classes", "kind_by_code", "kind_by_name", "kind_of_config", "read_npz", "register_kind",
            "run", "simulate", "simulate_open_loop", "steps_for", "write_trajectory"]
