@@ -18,9 +18,8 @@ from ..analysis import metrics
 from ..scenario import Scenario, load_scenario
 from ..simulation.io import atomic_path, write_json, write_trajectory
 from ..simulation.loop import simulate
+from ..viz.snapshots import SNAPSHOT_TIMES
 
-#: The paper's snapshot times (Fig. 4), s.
-SNAPSHOT_TIMES = (0.0, 0.2, 0.35, 0.40, 0.42, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9, 1.3, 1.5, 2.0, 10.0)
 CASES = {"without_integral": False, "with_integral": True}
 POSITION_SETTLED_M = 0.01  # |x - x_d| band for the settling time, m
 DEFLECTION_SETTLED_DEG = 1.0  # largest link deflection band for the settling time, deg
@@ -33,6 +32,17 @@ def paper_scenario_path() -> Path:
 
 @dataclass(frozen=True)
 class PaperResult:
+    """What :func:`reproduce` wrote.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The output folder.
+    summary : dict
+        The content of ``summary.json`` (per-case errors, settling times, peak deflection).
+    files : list of Path
+        Every file written.
+    """
     out_dir: Path
     summary: dict
     files: list
@@ -74,10 +84,26 @@ def _markdown(summary: dict) -> str:
 
 def reproduce(out_dir="paper-results", scenario_path=None, duration: float | None = None, progress: bool = False,
               animation: bool = True) -> PaperResult:
-    """Run both cases and write every artefact under ``out_dir`` (see the module docstring).
+    """Run both cases of the paper's example and write every artefact under ``out_dir`` (see the module docstring).
 
-    ``duration`` (s) shortens the runs (for a quick look or tests); the figures, snapshots (those within the
-    horizon) and viewer are made all the same.
+    Parameters
+    ----------
+    out_dir : str or Path, optional
+        Output folder, created if needed.
+    scenario_path : str or Path, optional
+        Scenario file; the shipped ``paper_5link.toml`` by default.
+    duration : float, optional
+        Shortens the runs (s; for a quick look or tests); the figures, snapshots (those within the horizon) and
+        viewer are made all the same.
+    progress : bool, optional
+        Show a progress bar over the stages.
+    animation : bool, optional
+        Also write the animation.
+
+    Returns
+    -------
+    PaperResult
+        The folder, the summary and the files.
     """
     from ..viz import animation as anim
     from ..viz import plots, snapshots, viewer
