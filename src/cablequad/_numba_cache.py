@@ -49,9 +49,9 @@ def _source_hash() -> str:
     return h.hexdigest()[:16]
 
 
-def remove_stale(base: str, keep: str, days: float = STALE_DAYS) -> list:
+def remove_stale(base: str, keep: str, days: float = STALE_DAYS) -> list[str]:
     """Remove the ``numba-*`` folders under ``base`` other than ``keep`` not modified for ``days`` days."""
-    removed = []
+    removed: list[str] = []
     cutoff = time.time() - days * 86400.0
     try:
         entries = list(os.scandir(base))
@@ -126,7 +126,8 @@ class PackageLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocato
 
 def install() -> None:
     """Put :class:`PackageLocator` first in the locators Numba tries for a cached function (once)."""
-    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # older Numba releases name it _CacheImpl
+    # Older Numba releases name it _CacheImpl, which the installed release (what mypy reads) does not define.
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # type: ignore[attr-defined]
     locators = impl._locator_classes  # one list, shared by the subclasses (functions, generators, CUDA)
     if PackageLocator not in locators:
         locators.insert(0, PackageLocator)

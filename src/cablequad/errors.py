@@ -41,6 +41,9 @@ class ScenarioError(CablequadInputError):
         The one-line reason.
     """
 
+    #: The file the input came from, or None; set by :func:`cablequad.schema.input_error`.
+    source: object
+
     def __init__(self, field: str, reason: str):
         self.field = field
         self.reason = " ".join(reason.splitlines())  # one line, whatever the underlying library wrote

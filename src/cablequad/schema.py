@@ -29,7 +29,7 @@ import annotated_types
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
 from pydantic.fields import FieldInfo
-from pydantic_core import PydanticCustomError, PydanticUndefined
+from pydantic_core import ErrorDetails, PydanticCustomError, PydanticUndefined
 
 from .errors import ScenarioError
 
@@ -176,7 +176,7 @@ class Config(Table):
 
     # Validation only translates the error, as pydantic's own __init__ would raise it: tell pydantic so, so that
     # it keeps validating nested tables without calling this (a nested error must stay a ValidationError).
-    __init__.__pydantic_base_init__ = True
+    __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]  # pydantic's marker on a function object
 
     def with_(self, **changes: Any):
         """A validated copy with some settings replaced."""
@@ -265,7 +265,7 @@ def _child(node: Any, part: Any) -> Any:
     return None
 
 
-def _where(err: dict, model: type) -> tuple[tuple, Any, Any]:
+def _where(err: ErrorDetails, model: type) -> tuple[tuple, Any, Any]:
     """The error's location in the input (pydantic's, less union tags, plus what our checks add), the type at
     pydantic's location and the type holding its last part (for an unknown key: its table)."""
     loc, tp, parent = [], model, model
@@ -331,7 +331,7 @@ def _union_choices(union: Any, discriminator: str) -> tuple[str, list]:
     return title, tags
 
 
-def _reason(err: dict, loc: tuple, tp: Any, parent: Any) -> str:
+def _reason(err: ErrorDetails, loc: tuple, tp: Any, parent: Any) -> str:
     kind, ctx, value = err["type"], err.get("ctx", {}), err.get("input")
     if kind == "cablequad":
         return ctx["reason"]
