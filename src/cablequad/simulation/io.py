@@ -14,6 +14,7 @@ import re
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -61,8 +62,9 @@ def params_arrays(params: Params) -> dict:
 
 
 def params_from_arrays(d) -> Params:
-    return Params(**{k: (float(d[f"param_{k}"]) if np.ndim(d[f"param_{k}"]) == 0 else np.array(d[f"param_{k}"]))
-                     for k in _PARAM_FIELDS})
+    fields: dict[str, Any] = {k: (float(d[f"param_{k}"]) if np.ndim(d[f"param_{k}"]) == 0
+                                  else np.array(d[f"param_{k}"])) for k in _PARAM_FIELDS}
+    return Params(**fields)
 
 
 def trajectory_arrays(traj) -> dict:

@@ -120,7 +120,9 @@ _BY_CODE: dict[int, KindRecord] = {}
 
 def register_kind(record: KindRecord) -> KindRecord:
     """Add ``record`` to the registry (once per process; its name and code must be new) and return it."""
-    for key, table, what in ((record.name, _BY_NAME, "name"), (record.code, _BY_CODE, "code")):
+    registries: tuple[tuple[str | int, dict[Any, KindRecord], str], ...] = (
+        (record.name, _BY_NAME, "name"), (record.code, _BY_CODE, "code"))
+    for key, table, what in registries:
         if key in table and table[key] is not record:
             raise ValueError(f"kind {what} {key!r} is already registered (by {table[key].name!r})")
     _BY_NAME[record.name] = _BY_CODE[record.code] = record
@@ -161,7 +163,9 @@ def kind_of_config(config) -> KindRecord:
 
 def compile_controller(config, params) -> CompiledController:
     """Compile a controller configuration for the model ``params`` (through its kind's compile function)."""
-    return kind_of_config(config).compile(config, params)
+    compile_fn = kind_of_config(config).compile
+    assert compile_fn is not None  # kind_of_config refuses a kind without one
+    return compile_fn(config, params)
 
 
 def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):

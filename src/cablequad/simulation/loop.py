@@ -17,7 +17,7 @@ from ..model.geometry import hat
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, State
 from .integrators import input_power, make_workspace, rkmk4_step
-from .kinds import DIAG_SIZE, compile_controller, control_law, kind_by_code, kind_by_name
+from .kinds import DIAG_SIZE, compile_controller, config_classes, control_law, kind_by_code
 from .samples import Samples, record
 from .trajectory import TerminationReason, Trajectory
 
@@ -128,7 +128,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     output_interval = step if output_interval is None else output_interval
     n_steps, spo = _timing(duration, step, output_interval)
     if controller is None:
-        controller = kind_by_name(DEFAULT_KIND).config()
+        controller = config_classes()[DEFAULT_KIND]()
     ctrl = compile_controller(controller, params)
     if ctrl.rate_hz is not None:
         ctrl_every = int(round(1.0 / (ctrl.rate_hz * step)))
@@ -274,7 +274,7 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs):
 def simulate_open_loop(params: Params, initial: State, thrust: float, moment, duration: float, step: float,
                        output_interval: float, integrator: str = "rkmk4") -> Trajectory:
     """Open-loop run with constant thrust ``thrust`` (N) and body moment ``moment`` (N m)."""
-    config = kind_by_name(DEFAULT_KIND).config(thrust=thrust, moment=np.asarray(moment, float))
+    config = config_classes()[DEFAULT_KIND](thrust=thrust, moment=np.asarray(moment, float))
     return run(params, initial, config, duration=duration,
                step=step, output_interval=output_interval, integrator=integrator)
 
