@@ -36,7 +36,7 @@ has a horizontal link) and singular at ``q_i = -e3``.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numba import njit
@@ -299,7 +299,7 @@ class Geometric(ControllerConfig):
         """With ``gains = "paper"``: ``k_q``, ``k_omega`` default to the paper's five values (n = 5 only; otherwise
         they are required) and must have one entry per link, ``k_R``, ``k_Omega`` default to the paper's 0.65,
         0.11. With ``"lqr"``: ``k_R``, ``k_Omega`` default to :func:`default_attitude_gains` of the LQR gains."""
-        n, changes = params.n, {}
+        n, changes = params.n, dict[str, Any]()
         if self.gains == "paper":
             for name, paper in (("k_q", design.PAPER_KQ), ("k_omega", design.PAPER_KOMEGA)):
                 given = getattr(self, name)
@@ -333,7 +333,9 @@ class LinearSimplified(Geometric):
     The attitude dynamics are not part of this model: the moment is zero and ``Delta_R`` is not applied.
     """
 
-    kind: Literal["linear_simplified"] = setting("linear_simplified", doc="the controller", title="controller kind")
+    # Its own tag for the scenario's tagged union, with Geometric's keys (a narrower Literal than the base's).
+    kind: Literal["linear_simplified"] = setting(  # type: ignore[assignment]
+        "linear_simplified", doc="the controller", title="controller kind")
 
 
 def default_attitude_gains(params, Kx, ratio: float = 4.0, damping: float = 0.9):

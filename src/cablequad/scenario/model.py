@@ -6,7 +6,7 @@ import copy
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Union
+from typing import TYPE_CHECKING, Annotated, Any, Union
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -30,7 +30,10 @@ from .tables import (
 # vector are unit to ~1e-12, so this forgives round-off and still refuses a real mistake.
 PERPENDICULAR_TOL = 1e-9
 
-ControllerTable = Annotated[Union[CONTROLLER_CONFIGS], Field(discriminator="kind")]
+if TYPE_CHECKING:  # the union of the registered kinds, built at import: statically, one controller configuration
+    ControllerTable = ControllerConfig
+else:
+    ControllerTable = Annotated[Union[CONTROLLER_CONFIGS], Field(discriminator="kind")]
 
 
 class ScenarioModel(Table):
@@ -149,16 +152,18 @@ def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
     (a default that does not fit the model is reported as ``scenario.controller.<key>``)."""
     vehicle, cable, env, ini, sim = model.vehicle, model.cable, model.environment, model.initial, model.simulation
     params = Params(
-        mass=vehicle.mass, inertia=vehicle.inertia_matrix(), link_masses=cable.link_masses,
-        link_lengths=cable.link_lengths, gravity=env.gravity, force_disturbance=env.force_disturbance,
-        moment_disturbance=env.moment_disturbance,
+        mass=vehicle.mass, inertia=vehicle.inertia_matrix(), link_masses=np.asarray(cable.link_masses),
+        link_lengths=np.asarray(cable.link_lengths), gravity=env.gravity,
+        force_disturbance=np.asarray(env.force_disturbance), moment_disturbance=np.asarray(env.moment_disturbance),
     )
     q, w = ini.links(params.n)
-    initial = State(x=ini.position, v=ini.velocity, R=ini.attitude, Omega=ini.angular_velocity, q=q, omega=w)
+    initial = State(x=np.asarray(ini.position), v=np.asarray(ini.velocity), R=np.asarray(ini.attitude),
+                    Omega=np.asarray(ini.angular_velocity), q=np.asarray(q), omega=np.asarray(w))
     try:
         controller = model.controller.resolve(params)
     except ScenarioError as exc:
         raise input_error(f"scenario.{exc.field}", exc.reason, source) from None
+    assert sim.output_interval is not None  # SimulationTable fills it in when it validates
     simulation = SimulationConfig(duration=sim.duration, step=sim.step, output_interval=sim.output_interval,
                                   integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol)
     data = {

@@ -119,7 +119,7 @@ class SimulationTable(Table):
     @model_validator(mode="after")
     def _whole_steps(self) -> SimulationTable:
         given = self.output_interval is not None
-        if not given:
+        if self.output_interval is None:
             ten = 10.0 * self.step
             self.output_interval = ten if multiple(self.duration, ten) else self.step
         if not multiple(self.output_interval, self.step):
