@@ -15,6 +15,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..analysis import metrics
+from ..control import Geometric, GeometricPID
 from ..scenario.schema import Scenario, load_scenario
 from ..simulation.io import atomic_path, write_json, write_trajectory
 from ..simulation.loop import simulate
@@ -38,9 +39,17 @@ class PaperResult:
     files: list
 
 
+def _position_desired(scenario: Scenario) -> tuple[float, ...]:
+    """The set point ``x_d`` (m, inertial frame) of the scenario's controller."""
+    controller = scenario.controller
+    if not isinstance(controller, (Geometric, GeometricPID)):
+        raise ValueError(f"the {type(controller).__name__} controller has no position set point x_d")
+    return controller.position_desired
+
+
 def case_summary(traj, scenario: Scenario) -> dict:
     """Errors at the end, settling times and peak link deflection of one run."""
-    xd = scenario.controller.position_desired
+    xd = _position_desired(scenario)
     defl = metrics.deflection_deg(traj)
     return {
         "termination": traj.termination.value,
@@ -98,7 +107,7 @@ def reproduce(out_dir="paper-results", scenario_path=None, duration: float | Non
         (out / name).mkdir(exist_ok=True)
         files.append(write_trajectory(traj, out / name / "trajectory.npz"))
         _step(bar, f"simulated {name}")
-    xd = base.controller.position_desired
+    xd = _position_desired(base)
     files += plots.paper_figure(trajs["without_integral"], out / "fig2_without_integral",
                                 title="Fig. 2: without integral terms", x_desired=xd)
     files += plots.paper_figure(trajs["with_integral"], out / "fig3_with_integral",

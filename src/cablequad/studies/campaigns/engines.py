@@ -24,7 +24,7 @@ def _start_worker(pids) -> None:
     pids.put(os.getpid())
 
 
-def _run_local(tasks, workers, submit_args, on_chunk):
+def _run_local(tasks, workers, submit_args: tuple[dict, tuple], on_chunk):
     """Run ``tasks`` on a local process pool, handing each chunk's result to ``on_chunk`` as it finishes.
 
     On Ctrl-C the queued chunks are cancelled and the workers still running a chunk are stopped at once (the
@@ -59,7 +59,7 @@ def _run_local(tasks, workers, submit_args, on_chunk):
         pids.close()  # after the workers' shutdown on a normal exit: a worker writes its pid when it starts
 
 
-def _run_dask(tasks, workers, submit_args, on_chunk, scheduler):
+def _run_dask(tasks, workers, submit_args: tuple[dict, tuple], on_chunk, scheduler):
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:

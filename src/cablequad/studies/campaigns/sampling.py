@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -58,7 +59,8 @@ def draw_samples(spec: MonteCarloSpec, base, n: int, seed: int) -> Samples:
     n_links = base.params.n
     for child in np.random.SeedSequence(seed).spawn(n):
         rng = np.random.default_rng(child)
-        row, ov = {}, {}
+        row: dict[str, Any] = {}
+        ov: dict[str, Any] = {}
         for p in spec.parameters:
             v = _draw(p, rng)
             row.update(zip(p.columns, [v] if p.size is None else v))

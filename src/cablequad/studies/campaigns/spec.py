@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal, Union, cast
 
 import numpy as np
 from pydantic import AfterValidator, Field, PrivateAttr, ValidationInfo, model_validator
@@ -154,7 +154,8 @@ class MonteCarloTable(Table):
                 if other in self.parameters:
                     raise fail(f"cannot be sampled together with {SWING_KEY!r}, which sets it",
                                at=("parameters", other))
-        self._specs = tuple(_parameter(key, p, info.context) for key, p in self.parameters.items())
+        data = cast(dict, info.context)  # the scenario's validated values: parse_montecarlo passes them
+        self._specs = tuple(_parameter(key, p, data) for key, p in self.parameters.items())
         return self
 
 
@@ -226,7 +227,7 @@ def _parameter(key: str, p: Uniform | Normal | Choice, data: dict) -> ParameterS
     mean, std = (_numbers(key, a, getattr(p, a), size) for a in ("mean", "std"))
     if np.any(std < 0):
         raise fail(f"must be >= 0, got {p.std!r}", at=(*at, "std"))
-    args = {"mean": mean, "std": std}
+    args: dict[str, Any] = {"mean": mean, "std": std}
     if p.clip is not None:
         args["clip"] = (float(p.clip[0]), float(p.clip[1]))
     return ParameterSpec(key, p.dist, args, size, "float64")

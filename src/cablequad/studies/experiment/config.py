@@ -12,12 +12,12 @@ from __future__ import annotations
 import os
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, NamedTuple
+from typing import Annotated, Any, ClassVar, NamedTuple
 
 import numpy as np
 from pydantic import field_validator, model_validator
 
-from ...control import Geometric, GeometricPID, compile_controller
+from ...control import ControllerConfig, Geometric, GeometricPID, compile_controller
 from ...control.design import PAPER_KOMEGA, PAPER_KQ
 from ...errors import CablequadInputError, ScenarioError
 from ...model.params import Params
@@ -183,7 +183,7 @@ class Manoeuvre(Config):
 _SET_BY_EXPERIMENT = ("kind", "position_desired", "rate")
 
 
-def _case_table(cls: type, value: Any, defaults: dict) -> Any:
+def _case_table(cls: type[ControllerConfig], value: Any, defaults: dict) -> Any:
     """A case's controller table: the keys of ``cls`` less those the experiment sets, ``defaults`` filled in."""
     if not isinstance(value, dict):
         return value
@@ -257,15 +257,16 @@ class ExperimentConfig(Config):
     @property
     def params(self) -> Params:
         """The controllers' design model: the vehicle with one link carrying the payload."""
-        return Params(mass=self.vehicle.mass, inertia=self.vehicle.inertia, link_masses=[self.cable.payload_mass],
-                      link_lengths=[self.cable.length], gravity=self.environment.gravity)
+        return Params(mass=self.vehicle.mass, inertia=np.asarray(self.vehicle.inertia),
+                      link_masses=np.array([self.cable.payload_mass]), link_lengths=np.array([self.cable.length]),
+                      gravity=self.environment.gravity)
 
-    duration = _read("timing", "duration")
-    integrator_rate_hz = _read("timing", "integrator_rate_hz")
-    control_rate_hz = _read("timing", "control_rate_hz")
-    seed = _read("timing", "seed")
-    settle_threshold_deg = _read("timing", "settle_threshold_deg")
-    cable_links = _read("cable", "links")
+    duration: ClassVar[property] = _read("timing", "duration")
+    integrator_rate_hz: ClassVar[property] = _read("timing", "integrator_rate_hz")
+    control_rate_hz: ClassVar[property] = _read("timing", "control_rate_hz")
+    seed: ClassVar[property] = _read("timing", "seed")
+    settle_threshold_deg: ClassVar[property] = _read("timing", "settle_threshold_deg")
+    cable_links: ClassVar[property] = _read("cable", "links")
 
     def plant_params(self) -> Params:
         """The simulated vehicle: ``params`` (the one-link design model) with its cable cut into

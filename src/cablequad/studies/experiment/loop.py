@@ -110,6 +110,7 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
         ccp[ixd:ixd + 3] = xd
         xd_hist[tick] = xd
         xh, vh, qh, wh = est.estimate(t)
+        assert imu.last is not None  # step 0 is on every sensor's grid, so the IMU has sampled
         Rh, Oh = imu.last.R, imu.last.gyro
         ye = np.concatenate([xh, vh, Rh.ravel(), Oh, qh, wh])
         status, f = control_law(ctrl.kind, ccp, t, ye, z, P_design, 1, zdot, Fth, M, cdiag, cws)
