@@ -10,16 +10,20 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from ..analysis import metrics
 from ..simulation.io import atomic_path
 
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
+
 BLUE, RED = "#1f4e9c", "#c8242b"  # actual / desired, as in the paper's panel (c)
 LOG_SPAN_DECADES = 10.0  # a log panel shows at most this many decades below its peak
 
-RC = {
+RC: dict[RcKeyType, Any] = {
     "font.size": 8, "axes.labelsize": 8, "axes.titlesize": 9, "xtick.labelsize": 8, "ytick.labelsize": 8,
     "legend.fontsize": 8, "figure.titlesize": 10, "lines.linewidth": 1.0, "axes.linewidth": 0.6,
     "xtick.major.width": 0.6, "ytick.major.width": 0.6, "axes.grid": True, "grid.linewidth": 0.4,
@@ -119,6 +123,7 @@ def paper_figure(traj, path_stem, title=None, x_desired=None) -> list[Path]:
     """
     import matplotlib
     from matplotlib.figure import Figure
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
 
     t = np.asarray(traj.t, dtype=float)
     d = traj.diagnostics
@@ -128,9 +133,9 @@ def paper_figure(traj, path_stem, title=None, x_desired=None) -> list[Path]:
     up = np.array([1.0, 1.0, -1.0])  # display the third component positive up
 
     with matplotlib.rc_context(RC):
-        fig = Figure(figsize=(7.0, 8.6), layout="constrained")
-        fig.get_layout_engine().set(w_pad=0.03, h_pad=0.03, wspace=0.04, hspace=0.04)
-        sf = fig.subfigures(3, 2, wspace=0.02, hspace=0.01)
+        fig = Figure(figsize=(7.0, 8.6),
+                     layout=ConstrainedLayoutEngine(w_pad=0.03, h_pad=0.03, wspace=0.04, hspace=0.04))
+        sf = cast(np.ndarray, fig.subfigures(3, 2, wspace=0.02, hspace=0.01))  # a 3 x 2 grid is an array
 
         def caption(s, text):
             s.suptitle(text, fontsize=9, x=0.02, ha="left")

@@ -30,6 +30,7 @@ import math
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -124,7 +125,7 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
                                                              xd[idx].ravel()])))) for _, traj, _, idx, masses, xd, _
                 in geometry)
     pos_decimals = max(0, digits - 1 - int(math.floor(math.log10(scale)))) if scale > 0 else digits
-    out_cases = []
+    out_cases: list[dict[str, Any]] = []
     for name, traj, p, idx, masses, xd_full, xd_assumed in geometry:
         xd_s = xd_full[idx]
         varying = bool(np.ptp(xd_s, axis=0).max() > 0) if len(idx) > 1 else False
