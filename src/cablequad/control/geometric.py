@@ -299,7 +299,8 @@ class Geometric(ControllerConfig):
         """With ``gains = "paper"``: ``k_q``, ``k_omega`` default to the paper's five values (n = 5 only; otherwise
         they are required) and must have one entry per link, ``k_R``, ``k_Omega`` default to the paper's 0.65,
         0.11. With ``"lqr"``: ``k_R``, ``k_Omega`` default to :func:`default_attitude_gains` of the LQR gains."""
-        n, changes = params.n, dict[str, Any]()
+        n = params.n
+        changes: dict[str, Any] = {}
         if self.gains == "paper":
             for name, paper in (("k_q", design.PAPER_KQ), ("k_omega", design.PAPER_KOMEGA)):
                 given = getattr(self, name)
