@@ -187,7 +187,9 @@ def register_kind(record: KindRecord) -> KindRecord:
     ValueError
         If another record already has its name or code.
     """
-    for key, table, what in ((record.name, _BY_NAME, "name"), (record.code, _BY_CODE, "code")):
+    registries: tuple[tuple[str | int, dict[Any, KindRecord], str], ...] = (
+        (record.name, _BY_NAME, "name"), (record.code, _BY_CODE, "code"))
+    for key, table, what in registries:
         if key in table and table[key] is not record:
             raise ValueError(f"kind {what} {key!r} is already registered (by {table[key].name!r})")
     _BY_NAME[record.name] = _BY_CODE[record.code] = record
@@ -303,7 +305,9 @@ def compile_controller(config, params) -> CompiledController:
     CompiledController
         The law's code, flat parameters and initial states.
     """
-    return kind_of_config(config).compile(config, params)
+    compile_fn = kind_of_config(config).compile
+    assert compile_fn is not None  # kind_of_config refuses a kind without one
+    return compile_fn(config, params)
 
 
 def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
