@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import datetime
 import difflib
+import inspect
 import math
 import types
 from dataclasses import dataclass
@@ -153,9 +154,20 @@ def setting(default: Any = PydanticUndefined, *, doc: str, unit: str | None = No
 
 
 class Table(BaseModel):
-    """A TOML table: unknown keys are refused."""
+    """A TOML table: unknown keys are refused.
+
+    Each subclass's docstring (written by hand: a summary and prose) gets a numpydoc ``Parameters`` section
+    appended, built from its fields by :func:`parameters_section`, so a key's documentation has one definition.
+    """
 
     model_config = ConfigDict(extra="forbid")
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs: Any) -> None:
+        super().__pydantic_init_subclass__(**kwargs)
+        own = cls.__dict__.get("__doc__")
+        if own and cls.model_fields:
+            cls.__doc__ = inspect.cleandoc(own) + "\n\n" + parameters_section(cls)
 
 
 class Config(Table):
@@ -466,6 +478,19 @@ def keys(model: type[BaseModel]) -> list[Key]:
         out.append(Key(name=name, type=type_name(info.annotation, info.metadata), default=_default(info),
                        unit=str(extra.get("unit", "")), bounds=_bounds(info), doc=info.description or ""))
     return out
+
+
+def parameters_section(model: type[BaseModel]) -> str:
+    """The numpydoc ``Parameters`` section of ``model``: each key with its type, bounds, default, unit and doc
+    (from :func:`keys`), as :class:`Table` appends it to a table's docstring."""
+    lines = ["Parameters", "----------"]
+    for k in keys(model):
+        kind = ", ".join(part for part in (k.type, k.bounds) if part)
+        lines.append(f"{k.name} : {kind}" + ("" if k.default == "required" else f", default {k.default}"))
+        first = k.doc.split(" ")[0]
+        text = (k.doc[:1].upper() + k.doc[1:] if first.isalpha() else k.doc).rstrip(".") + "." if k.doc else ""
+        lines.append("    " + " ".join(part for part in (text, f"Unit: {k.unit}." if k.unit else "") if part))
+    return "\n".join(lines) + "\n"
 
 
 def _subtables(model: type[BaseModel]) -> list[tuple[str, str, str, type[BaseModel]]]:

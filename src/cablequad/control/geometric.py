@@ -240,8 +240,9 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
 # Configuration
 # ------------------------------------------------------------------------------------------------------------
 class Geometric(ControllerConfig):
-    """``[controller]`` with ``kind = "geometric"``: the full geometric controller of Sec. 4 (SI units; the gain
-    defaults are the paper's Sec. 5 values).
+    """``[controller]`` with ``kind = "geometric"``: the full geometric controller of Sec. 4 (eqn:A, eqn:Mi).
+
+    SI units, inertial frame with e3 down; the gain defaults are the paper's Sec. 5 values.
 
     ``gains``: ``"paper"`` uses ``k_x, k_v, k_q, k_omega`` in ``gain_structure`` (``"consistent"``: the link gains
     act through ``hat(e3) C``, Hurwitz with the paper's numbers; ``"printed"``: the literal ``C``, unstable, kept
@@ -296,9 +297,28 @@ class Geometric(ControllerConfig):
                                          "0.3 M00 g")
 
     def resolve(self, params) -> Geometric:
-        """With ``gains = "paper"``: ``k_q``, ``k_omega`` default to the paper's five values (n = 5 only; otherwise
-        they are required) and must have one entry per link, ``k_R``, ``k_Omega`` default to the paper's 0.65,
-        0.11. With ``"lqr"``: ``k_R``, ``k_Omega`` default to :func:`default_attitude_gains` of the LQR gains."""
+        """Fill in the gains that depend on the number of links and on the model.
+
+        With ``gains = "paper"``: ``k_q``, ``k_omega`` default to the paper's five values (n = 5 only; otherwise they
+        are required) and must have one entry per link; ``k_R``, ``k_Omega`` default to the paper's 0.65 N m/rad and
+        0.11 N m s/rad. With ``"lqr"``: ``k_R``, ``k_Omega`` default to :func:`default_attitude_gains` of the LQR gains.
+
+        Parameters
+        ----------
+        params : cablequad.model.params.Params
+            The model: its number of links ``n``, masses (kg), lengths (m) and inertia (kg m^2).
+
+        Returns
+        -------
+        Geometric
+            ``self`` when nothing was left unset, else a validated copy with the defaults filled in.
+
+        Raises
+        ------
+        ScenarioError
+            ``controller.k_q`` / ``controller.k_omega`` when missing for n != 5 or not one per link;
+            ``controller.gains`` when the LQR problem has no stabilising solution.
+        """
         n, changes = params.n, {}
         if self.gains == "paper":
             for name, paper in (("k_q", design.PAPER_KQ), ("k_omega", design.PAPER_KOMEGA)):
@@ -327,10 +347,10 @@ class Geometric(ControllerConfig):
 
 
 class LinearSimplified(Geometric):
-    """``[controller]`` with ``kind = "linear_simplified"``: Sec. 3, the fictitious force ``u = A`` acts on the
-    quadrotor directly (attitude assumed instantaneous), with the keys of ``geometric``.
+    """``[controller]`` with ``kind = "linear_simplified"``: the fictitious force ``u = A`` (eqn:A) acts directly.
 
-    The attitude dynamics are not part of this model: the moment is zero and ``Delta_R`` is not applied.
+    Sec. 3: the attitude is assumed instantaneous, with the keys of ``geometric``. The attitude dynamics are not
+    part of this model: the moment is zero and ``Delta_R`` is not applied.
     """
 
     kind: Literal["linear_simplified"] = setting("linear_simplified", doc="the controller", title="controller kind")

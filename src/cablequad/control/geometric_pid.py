@@ -137,13 +137,13 @@ def geometric_pid_law(cp, t, y, z, n, zdot, Fth, M, diag):
 # Configuration
 # ------------------------------------------------------------------------------------------------------------
 class GeometricPID(ControllerConfig):
-    """``[controller]`` with ``kind = "geometric_pid"``: the quadrotor-only geometric PID controller (ECC 2013; the
-    paper's Sec. 6, Case I). SI units.
+    """``[controller]`` with ``kind = "geometric_pid"``: the quadrotor-only geometric PID controller (Case I).
 
-    The module docstring gives the law and why each default was chosen. ``mass`` is the mass the controller
-    believes it carries (None: the vehicle mass alone, so the cable and payload are a disturbance for ``e_i``).
-    ``disturbance_estimate``: the model behind ``Omega_c`` and ``dOmega_c/dt`` includes the integral's force
-    ``k_i sat(e_i)`` (False: the bare quadrotor model).
+    From ECC 2013, used in the paper's Sec. 6, Case I. SI units, inertial frame with e3 down. The module docstring
+    gives the law and why each default was chosen. ``mass`` is the mass the controller believes it carries (none:
+    the vehicle mass alone, so the cable and payload are a disturbance for ``e_i``). ``disturbance_estimate``: the
+    model behind ``Omega_c`` and ``dOmega_c/dt`` includes the integral's force ``k_i sat(e_i)`` (false: the bare
+    quadrotor model).
     """
 
     kind: Literal["geometric_pid"] = setting("geometric_pid", doc="the controller", title="controller kind")

@@ -26,7 +26,18 @@ class OpenLoop(ControllerConfig):
     moment: Vec3 = setting((0.0, 0.0, 0.0), unit="N m", doc="constant moment M, body frame (eqn:Wdot)")
 
     def resolve(self, params) -> OpenLoop:
-        """The thrust defaults to hover, ``f = M00 g``."""
+        """Fill in the hover thrust when ``thrust`` is none.
+
+        Parameters
+        ----------
+        params : cablequad.model.params.Params
+            The model; its hover thrust is ``f = M00 g`` (N), the total mass times gravity (eqn:Mij).
+
+        Returns
+        -------
+        OpenLoop
+            ``self`` when ``thrust`` is given, else a copy with ``thrust = M00 g``.
+        """
         return self if self.thrust is not None else self.with_(thrust=params.hover_thrust)
 
 

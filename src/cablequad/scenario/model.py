@@ -68,15 +68,25 @@ class ScenarioModel(Table):
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    """How to integrate: times in s; ``output_interval`` is a whole number of steps, ``duration`` a whole
-    number of output intervals (checked when the scenario is validated).
+    """How to integrate: the validated ``[simulation]`` table (times in s).
 
-    Attributes:
-        duration: simulated time, s.
-        step: integrator step, s (fixed for ``rkmk4``).
-        output_interval: time between recorded samples, s.
-        integrator: ``"rkmk4"`` (fixed-step Lie-group RK4) or ``"dop853"`` (high-accuracy reference).
-        rtol, atol: relative and absolute tolerances of ``dop853``.
+    ``output_interval`` is a whole number of steps and ``duration`` a whole number of output intervals (checked
+    when the scenario is validated; ``docs/scenario-keys.md`` gives the keys' defaults and bounds).
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time, s.
+    step : float
+        Integrator step, s (fixed for ``rkmk4``; the initial step for ``dop853``).
+    output_interval : float
+        Time between recorded samples, s.
+    integrator : str
+        ``"rkmk4"`` (fixed-step Lie-group RK4) or ``"dop853"`` (high-accuracy reference).
+    rtol : float
+        Relative tolerance of ``dop853``.
+    atol : float
+        Absolute tolerance of ``dop853``.
     """
 
     duration: float
@@ -99,20 +109,31 @@ class SimulationConfig:
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
-    """A validated scenario.
+    """A validated scenario: the model, the initial state, the controller and the integration settings.
 
-    Attributes:
-        params: the model parameters (m, J, m_i, l_i, g, Delta_x, Delta_R).
-        initial: the initial state (x, v, R, Omega, q_i, omega_i).
-        controller: the controller configuration, e.g. :class:`~cablequad.control.OpenLoop`, with its
-            model-dependent defaults resolved (:meth:`~cablequad.control.ControllerConfig.resolve`).
-        simulation: the integration settings.
-        source: the file it was read from, if any (it prefixes error messages).
-        data: the validated scenario with every default filled in, as plain JSON-serialisable Python (dicts,
-            lists, floats, strings; ``vehicle.inertia`` always as a 3x3 list); ``scenario_from_dict(data)``
-            gives this scenario back. Two scenarios are equal when their ``data`` are.
-        raw: the input as given, before defaults; :meth:`with_overrides` edits it, so that defaults computed
-            from other keys (hover thrust, output interval) follow the change.
+    Built by :func:`~cablequad.scenario.load.scenario_from_dict` and the functions that read files; two scenarios
+    are equal when their ``data`` are.
+
+    Parameters
+    ----------
+    params : cablequad.model.params.Params
+        The model parameters (m, J, m_i, l_i, g, Delta_x, Delta_R; SI units, e3 down).
+    initial : cablequad.model.state.State
+        The initial state (x, v in the inertial frame; R; Omega in the body frame; q_i, omega_i).
+    controller : cablequad.control.ControllerConfig
+        The controller configuration, e.g. :class:`~cablequad.control.OpenLoop`, with its model-dependent defaults
+        resolved (:meth:`~cablequad.control.ControllerConfig.resolve`).
+    simulation : SimulationConfig
+        The integration settings.
+    source : pathlib.Path or None
+        The file it was read from, if any (it prefixes error messages).
+    data : dict
+        The validated scenario with every default filled in, as plain JSON-serialisable Python (dicts, lists,
+        floats, strings; ``vehicle.inertia`` always as a 3x3 list); ``scenario_from_dict(data)`` gives this
+        scenario back.
+    raw : dict
+        The input as given, before defaults; :meth:`with_overrides` edits it, so that defaults computed from
+        other keys (hover thrust, output interval) follow the change.
     """
 
     params: Params
@@ -129,9 +150,21 @@ class Scenario:
         return self.data == other.data
 
     def with_overrides(self, **dotted: Any) -> Scenario:
-        """A copy with some keys replaced and validated again, e.g. ``with_overrides(simulation__duration=1.0)``
-        or ``with_overrides(**{"simulation.duration": 1.0})`` (``__`` stands for ``.``); values are plain
-        Python (floats, lists), as in a TOML file."""
+        """A copy with some keys replaced and validated again.
+
+        E.g. ``with_overrides(simulation__duration=1.0)`` or ``with_overrides(**{"simulation.duration": 1.0})``.
+
+        Parameters
+        ----------
+        **dotted : Any
+            Values by dotted key below ``scenario`` (``__`` stands for ``.``); plain Python (floats, lists), as in a
+            TOML file, in the key's unit.
+
+        Returns
+        -------
+        Scenario
+            The new scenario, with the same ``source``; defaults computed from other keys follow the change.
+        """
         from .load import scenario_from_dict
 
         raw = copy.deepcopy(self.raw)
