@@ -27,7 +27,19 @@ log = logging.getLogger("cablequad.studies.campaigns")
 # ---- the campaign ------------------------------------------------------------------------------------------------
 @dataclass
 class CampaignResult:
-    """``rows``: one dict per finished sample, sorted by ``sample``, keys :attr:`columns`."""
+    """The finished samples of a campaign and its summary.
+
+    Parameters
+    ----------
+    columns : list of str
+        ``sample``, the sampled columns, then the outcome columns.
+    rows : list of dict
+        One dict per finished sample, sorted by ``sample``, keys :attr:`columns`.
+    summary : dict
+        What ``summary.json`` holds: seed, counts, success rate, settling-time quantiles, engine, scenario.
+    files : list of pathlib.Path, optional
+        The files written (empty unless an output folder was given).
+    """
 
     columns: list
     rows: list
@@ -36,9 +48,28 @@ class CampaignResult:
 
     @property
     def interrupted(self) -> bool:
+        """Whether Ctrl-C stopped the campaign before every sample finished.
+
+        Returns
+        -------
+        bool
+            ``summary["interrupted"]``.
+        """
         return bool(self.summary.get("interrupted"))
 
     def column(self, name: str) -> np.ndarray:
+        """One column over the finished samples.
+
+        Parameters
+        ----------
+        name : str
+            A name from :attr:`columns`.
+
+        Returns
+        -------
+        numpy.ndarray
+            The column's values, in sample order.
+        """
         return np.array([r[name] for r in self.rows])
 
 
@@ -47,12 +78,41 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
                  on_chunk: Callable[[int, int], None] | None = None) -> CampaignResult:
     """Run ``samples`` draws of ``scenario``'s ``[montecarlo]`` table with seed ``seed``.
 
-    ``engine`` is ``"local"`` (process pool of ``workers``, default ``os.cpu_count()``) or ``"dask"`` (the
-    scheduler at ``scheduler``, or a LocalCluster of ``workers`` processes when None). ``chunk_size`` samples
-    go to each task (default: about four tasks per worker). Ctrl-C (KeyboardInterrupt) stops the pool and keeps
-    the finished samples, with ``summary["interrupted"] = True``. ``on_chunk(done, total)`` is called after each
-    finished task (a hook for progress reports and tests). With ``out_dir``, :func:`write_campaign` writes the
-    results there.
+    Ctrl-C (KeyboardInterrupt) stops the pool and keeps the finished samples, with ``summary["interrupted"] = True``.
+
+    Parameters
+    ----------
+    scenario : cablequad.scenario.Scenario
+        The base scenario, with a ``[montecarlo]`` table.
+    samples : int
+        The number of samples, >= 1.
+    seed : int
+        The seed; sample ``i`` depends only on it and ``i`` (:func:`draw_samples`).
+    workers : int, optional
+        Processes (``"local"``; default ``os.cpu_count()``) or LocalCluster workers (``"dask"`` without a scheduler).
+    engine : {"local", "dask"}, default "local"
+        A local process pool, or Dask.
+    scheduler : str, optional
+        The address of a Dask scheduler; None: a LocalCluster.
+    chunk_size : int, optional
+        Samples per task; default about four tasks per worker (at most 16 samples).
+    out_dir : str or os.PathLike, optional
+        Where :func:`write_campaign` writes the results; None: nothing is written.
+    progress : bool, default False
+        Show a tqdm progress bar (else progress is logged).
+    on_chunk : callable, optional
+        ``on_chunk(done, total)``, called after each finished task (progress reports, tests).
+
+    Returns
+    -------
+    CampaignResult
+        The finished samples, the summary and the files written.
+
+    Raises
+    ------
+    CablequadInputError
+        When ``samples``, ``engine``, ``workers`` or ``chunk_size`` is out of range; the table's and the samples'
+        problems are a :class:`CampaignError`.
     """
     if not isinstance(samples, int) or samples < 1:
         raise CablequadInputError(f"--samples: must be an integer >= 1, got {samples!r}")

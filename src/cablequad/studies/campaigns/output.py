@@ -29,7 +29,24 @@ if TYPE_CHECKING:
 
 
 def write_campaign(result: CampaignResult, spec: MonteCarloSpec, out_dir) -> list:
-    """``samples.csv``, ``samples.parquet`` (when pyarrow is installed), the plots and ``summary.json``."""
+    """Write a campaign's files: ``samples.csv``, ``samples.parquet``, the plots and ``summary.json``.
+
+    ``samples.parquet`` is written when pyarrow is installed; ``result.summary["files"]`` is set to the file names.
+
+    Parameters
+    ----------
+    result : CampaignResult
+        The finished campaign.
+    spec : MonteCarloSpec
+        Its ``[montecarlo]`` table (the column types and the plotted keys).
+    out_dir : str or os.PathLike
+        The output folder, created when missing.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, ``summary.json`` last.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = []

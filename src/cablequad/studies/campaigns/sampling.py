@@ -15,7 +15,21 @@ from .spec import SWING_KEY, CampaignError, MonteCarloSpec, ParameterSpec
 
 # ---- drawing samples ---------------------------------------------------------------------------------------------
 def swing_overrides(n_links: int, angle_deg: float) -> dict:
-    """Overrides putting the whole cable straight at ``angle_deg`` from e3, rotated about e2, at rest."""
+    """Overrides putting the whole cable straight at ``angle_deg`` from e3 (down), rotated about e2, at rest.
+
+    Parameters
+    ----------
+    n_links : int
+        The number of links n.
+    angle_deg : float
+        The angle between every link direction q_i and e3, deg (positive towards +e1).
+
+    Returns
+    -------
+    dict
+        ``initial.link_directions`` (n unit vectors ``[sin a, 0, cos a]``) and ``initial.link_angular_velocities``
+        (n zero vectors, rad/s), for :meth:`~cablequad.scenario.Scenario.with_overrides`.
+    """
     a = math.radians(angle_deg)
     q = [math.sin(a), 0.0, math.cos(a)]
     return {"initial.link_directions": [list(q) for _ in range(n_links)],
@@ -43,8 +57,17 @@ def _draw(p: ParameterSpec, rng: np.random.Generator):
 
 @dataclass(frozen=True)
 class Samples:
-    """The drawn samples: ``values[i]`` maps each column to sample ``i``'s value; ``overrides[i]`` is what
-    :meth:`~cablequad.scenario.Scenario.with_overrides` receives for it."""
+    """The drawn samples of a campaign.
+
+    Parameters
+    ----------
+    columns : list of str
+        The sampled columns (:attr:`MonteCarloSpec.columns`).
+    values : list of dict
+        ``values[i]`` maps each column to sample ``i``'s value.
+    overrides : list of dict
+        ``overrides[i]`` is what :meth:`~cablequad.scenario.Scenario.with_overrides` receives for sample ``i``.
+    """
 
     columns: list
     values: list
@@ -52,8 +75,27 @@ class Samples:
 
 
 def draw_samples(spec: MonteCarloSpec, base, n: int, seed: int) -> Samples:
-    """Draw ``n`` samples: sample ``i`` from ``default_rng(SeedSequence(seed).spawn(n)[i])``, parameters in
-    table order, so that it depends only on ``seed`` and ``i`` (not on ``n``, the workers or the engine)."""
+    """Draw ``n`` samples reproducibly: sample ``i`` depends only on ``seed`` and ``i``.
+
+    Sample ``i`` uses ``default_rng(SeedSequence(seed).spawn(n)[i])``, parameters in table order, so it does not
+    depend on ``n``, the workers or the engine.
+
+    Parameters
+    ----------
+    spec : MonteCarloSpec
+        The sampled keys and their distributions.
+    base : cablequad.scenario.Scenario
+        The base scenario (its number of links sizes the swing overrides).
+    n : int
+        The number of samples.
+    seed : int
+        The campaign's seed.
+
+    Returns
+    -------
+    Samples
+        The values by column and the overrides of each sample.
+    """
     values, overrides = [], []
     n_links = base.params.n
     for child in np.random.SeedSequence(seed).spawn(n):
@@ -81,8 +123,22 @@ def _culprit(spec: MonteCarloSpec, err: ScenarioError) -> str:
 
 
 def validate_samples(spec: MonteCarloSpec, base, samples: Samples) -> None:
-    """Every sampled scenario through ``with_overrides``; the first invalid one is a :class:`CampaignError`
-    (prefixed by the scenario's file, as every input error)."""
+    """Check every sampled scenario through ``with_overrides`` before anything runs.
+
+    Parameters
+    ----------
+    spec : MonteCarloSpec
+        The sampled keys (to name the key behind an invalid sample).
+    base : cablequad.scenario.Scenario
+        The base scenario.
+    samples : Samples
+        The drawn samples.
+
+    Raises
+    ------
+    CampaignError
+        For the first invalid sample, naming the sampled key and the scenario's problem (prefixed by the file).
+    """
     for i, ov in enumerate(samples.overrides):
         try:
             base.with_overrides(**ov)

@@ -36,13 +36,37 @@ OUTCOME_COLUMNS = {
 
 
 class CampaignError(ScenarioError):
-    """A ``[montecarlo]`` table that cannot be used; ``str()`` is one line naming the field."""
+    """A ``[montecarlo]`` table that cannot be used; ``str()`` is one line naming the field.
+
+    Parameters
+    ----------
+    field : str
+        Where the problem is, below ``scenario.montecarlo``, e.g. ``scenario.montecarlo.parameters["vehicle.mass"]``.
+    reason : str
+        What is wrong; line breaks are joined into one line.
+    """
 
 
 # ---- the [montecarlo] table --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ParameterSpec:
-    """One sampled key: ``size`` is None for a scalar key, else the number of entries (one column each)."""
+    """One sampled scenario key, checked against the scenario.
+
+    Parameters
+    ----------
+    key : str
+        The dotted scenario key (``initial.swing_angle_deg`` for the straight-cable swing), values in its unit.
+    dist : str
+        The distribution: ``"uniform"``, ``"normal"`` or ``"choice"``.
+    args : dict
+        The distribution's arguments: ``low``, ``high``; ``mean``, ``std`` (and ``clip``); or ``values``.
+    size : int or None
+        None for a scalar key, else the number of entries of the list-valued key (one column each).
+    kind : str
+        The column type: ``"float64"``, ``"bool"`` or ``"string"``.
+    whole : bool, default False
+        Whether a choice is among whole lists for a list-valued key.
+    """
 
     key: str
     dist: str
@@ -53,17 +77,42 @@ class ParameterSpec:
 
     @property
     def columns(self) -> list[str]:
+        """The columns of this key in the samples table.
+
+        Returns
+        -------
+        list of str
+            ``[key]`` for a scalar key, else ``key[0] ... key[size - 1]``.
+        """
         return [self.key] if self.size is None else [f"{self.key}[{i}]" for i in range(self.size)]
 
 
 @dataclass(frozen=True)
 class MonteCarloSpec:
+    """A campaign's checked ``[montecarlo]`` table: the sampled keys and the convergence criterion.
+
+    Parameters
+    ----------
+    parameters : tuple of ParameterSpec
+        The sampled keys, in table order (the order in which each sample draws them).
+    position_tolerance : float
+        Largest ``|x - x_d|`` (m) at the end of a converged run, and the band of the settling time.
+    deflection_tolerance_deg : float
+        Largest link deflection from e3 (deg) at the end of a converged run.
+    """
     parameters: tuple[ParameterSpec, ...]
     position_tolerance: float
     deflection_tolerance_deg: float
 
     @property
     def columns(self) -> list[str]:
+        """The sampled columns of the samples table, key by key.
+
+        Returns
+        -------
+        list of str
+            Each parameter's :attr:`ParameterSpec.columns`, in table order.
+        """
         return [c for p in self.parameters for c in p.columns]
 
 
@@ -233,8 +282,26 @@ def _parameter(key: str, p: Uniform | Normal | Choice, data: dict) -> ParameterS
 
 
 def parse_montecarlo(scenario) -> MonteCarloSpec:
-    """The scenario's ``[montecarlo]`` table, checked against the scenario through
-    :func:`cablequad.schema.validate` (raises :class:`CampaignError` naming the field)."""
+    """Read the scenario's ``[montecarlo]`` table, checked against the scenario.
+
+    Validation goes through :func:`cablequad.schema.validate`: each key must exist in the scenario and each
+    distribution must fit the key's value (a number per entry of a list-valued key, one type for a choice).
+
+    Parameters
+    ----------
+    scenario : cablequad.scenario.Scenario
+        The base scenario; its ``raw["montecarlo"]`` is read and its ``data`` gives the keys' current values.
+
+    Returns
+    -------
+    MonteCarloSpec
+        The sampled keys and the convergence criterion.
+
+    Raises
+    ------
+    CampaignError
+        Naming ``scenario.montecarlo.<field>`` (prefixed by the scenario's file) for the first problem.
+    """
     table = validate(MonteCarloTable, scenario.raw.get("montecarlo") or {}, root="scenario.montecarlo",
                      source=scenario.source, context=scenario.data, error=CampaignError)
     conv = table.convergence

@@ -24,7 +24,24 @@ def _base(raw: dict):
 
 
 def evaluate(traj, x_desired, position_tolerance: float, deflection_tolerance_deg: float) -> dict:
-    """The outcome columns of one trajectory (see :data:`OUTCOME_COLUMNS`)."""
+    """The outcome columns of one trajectory (see :data:`OUTCOME_COLUMNS`).
+
+    Parameters
+    ----------
+    traj : cablequad.simulation.Trajectory
+        The simulated run.
+    x_desired : array_like, shape (3,)
+        The set point x_d, m, inertial frame (e3 down).
+    position_tolerance : float
+        Largest ``|x - x_d|`` (m) at the end of a converged run, and the band of the settling time.
+    deflection_tolerance_deg : float
+        Largest link deflection from e3 (deg) at the end of a converged run.
+
+    Returns
+    -------
+    dict
+        Column name -> value; NaN for the metrics of an empty trajectory.
+    """
     from ...analysis import metrics
 
     nan = float("nan")
@@ -52,6 +69,25 @@ def evaluate(traj, x_desired, position_tolerance: float, deflection_tolerance_de
 
 
 def run_sample(base, overrides: dict, position_tolerance: float, deflection_tolerance_deg: float) -> dict:
+    """Simulate one sample and judge it; never raises, so one bad sample cannot end a campaign.
+
+    Parameters
+    ----------
+    base : cablequad.scenario.Scenario
+        The base scenario.
+    overrides : dict
+        The sample's dotted keys and values (:attr:`Samples.overrides`).
+    position_tolerance : float
+        Convergence band on ``|x - x_d|``, m.
+    deflection_tolerance_deg : float
+        Convergence bound on the final link deflection from e3, deg.
+
+    Returns
+    -------
+    dict
+        The outcome columns (:func:`evaluate`); on an exception ``termination = "error"`` with the message, and
+        ``wall_time_s`` the sample's wall time, s.
+    """
     from ...simulation.loop import simulate
 
     t0 = time.perf_counter()
