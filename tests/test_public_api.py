@@ -35,59 +35,10 @@ SRC = Path(cablequad.__file__).parent
 # section for a function that returns something (RT01). Style codes (punctuation, capitals, See Also) are not checked.
 REQUIRED = ("GL08", "SS01", "SS06", "PR01", "PR02", "RT01")
 
-# Temporary: public names whose docstrings live in files another helper of issue 10 is rewriting (owner in the
-# comment). The lead empties this list after merging; the test fails for any other name and for an entry that has
-# become complete (so the list only shrinks).
-KNOWN_MISSING = {
-    "cablequad.control.base.ControllerConfig",
-    "cablequad.control.base.ControllerConfig.resolve",
-    "cablequad.control.geometric.Geometric",
-    "cablequad.control.geometric.Geometric.resolve",
-    "cablequad.control.geometric.LinearSimplified",
-    "cablequad.control.geometric_pid.GeometricPID",
-    "cablequad.control.open_loop.OpenLoop",
-    "cablequad.control.open_loop.OpenLoop.resolve",
-    "cablequad.scenario.load.load_scenario",
-    "cablequad.scenario.load.scenario_from_dict",
-    "cablequad.scenario.load.scenario_from_toml_text",
-    "cablequad.scenario.model.Scenario",
-    "cablequad.scenario.model.Scenario.with_overrides",
-    "cablequad.scenario.model.SimulationConfig",
-    "cablequad.studies.campaigns.campaign.CampaignResult",
-    "cablequad.studies.campaigns.campaign.CampaignResult.column",
-    "cablequad.studies.campaigns.campaign.CampaignResult.interrupted",
-    "cablequad.studies.campaigns.campaign.run_campaign",
-    "cablequad.studies.campaigns.output.write_campaign",
-    "cablequad.studies.campaigns.sampling.Samples",
-    "cablequad.studies.campaigns.sampling.draw_samples",
-    "cablequad.studies.campaigns.sampling.swing_overrides",
-    "cablequad.studies.campaigns.sampling.validate_samples",
-    "cablequad.studies.campaigns.spec.CampaignError",
-    "cablequad.studies.campaigns.spec.MonteCarloSpec",
-    "cablequad.studies.campaigns.spec.MonteCarloSpec.columns",
-    "cablequad.studies.campaigns.spec.ParameterSpec",
-    "cablequad.studies.campaigns.spec.ParameterSpec.columns",
-    "cablequad.studies.campaigns.spec.parse_montecarlo",
-    "cablequad.studies.campaigns.worker.evaluate",
-    "cablequad.studies.campaigns.worker.run_sample",
-    "cablequad.studies.experiment.config.ExperimentConfig",
-    "cablequad.studies.experiment.config.ExperimentConfig.initial_state",
-    "cablequad.studies.experiment.config.ExperimentConfig.plant_params",
-    "cablequad.studies.experiment.config.load_experiment",
-    "cablequad.studies.experiment.config.paper_vehicle",
-    "cablequad.studies.experiment.loop.ExperimentRun",
-    "cablequad.studies.experiment.loop.ExperimentRun.metrics",
-    "cablequad.studies.experiment.loop.run_cases",
-    "cablequad.studies.experiment.loop.run_experiment",
-    "cablequad.studies.experiment.output.figures",
-    "cablequad.studies.experiment.output.write_results",
-}
-
 # The layers, first to last (a module may import its own layer and earlier ones); the root package (the facade
 # that re-exports the API) and ``__version__`` are outside the order.
 LAYERS = ("errors", "schema", "_numba_cache", "model", "simulation", "control", "analysis", "referees", "vehicle",
           "scenario", "viz", "studies", "cli")
-KNOWN_WITHOUT_ALL = {"cablequad.simulation"}
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -234,16 +185,10 @@ def test_public_package_declares_all_and_its_names_exist(pkg):
         assert hasattr(module, name), f"{pkg}.__all__ lists {name!r}, which {pkg} does not define"
 
 
-@pytest.mark.parametrize("qualname", [q for q in CHECKED if q not in KNOWN_MISSING])
+@pytest.mark.parametrize("qualname", CHECKED)
 def test_public_name_has_numpydoc_docstring(qualname):
     problems = docstring_problems(qualname)
     assert not problems, f"{qualname}: " + "; ".join(problems)
-
-
-def test_known_missing_entries_are_still_missing():
-    """The temporary list only shrinks: an entry that is complete now, or no longer public, must be removed."""
-    stale = sorted(q for q in KNOWN_MISSING if q not in CHECKED or not docstring_problems(q))
-    assert not stale, f"remove from KNOWN_MISSING (complete or gone): {stale}"
 
 
 def test_the_checker_catches_an_incomplete_docstring(monkeypatch):

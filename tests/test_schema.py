@@ -63,6 +63,20 @@ def test_every_key_has_a_one_line_doc():
             assert k.doc and "\n" not in k.doc, (model.__name__, k.name)
 
 
+
+def test_a_tables_parameters_section_is_generated_from_its_fields():
+    """Each table's numpydoc ``Parameters`` (as numpydoc parses it) names every field, with its unit and doc, after
+    the hand-written prose; no field is documented a second time by hand."""
+    numpydoc = pytest.importorskip("numpydoc.docscrape")  # the `test` extra installs it
+    for model in (*CONTROLLER_CONFIGS, MonteCarloTable, ExperimentConfig, ScenarioModel):
+        parsed = numpydoc.NumpyDocString(model.__doc__)
+        assert parsed["Summary"], model.__name__
+        assert [p.name for p in parsed["Parameters"]] == list(model.model_fields), model.__name__
+        assert model.__doc__.count("Parameters\n----------") == 1, model.__name__
+    k_x = next(p for p in numpydoc.NumpyDocString(Geometric.__doc__)["Parameters"] if p.name == "k_x")
+    assert k_x.type == f"number, > 0, default {Geometric().k_x!r}"
+    assert k_x.desc == ["Position gain. Unit: N/m."]
+
 # ---- controller configurations: Python and TOML alike --------------------------------------------------------------
 def test_python_construction_is_validated_with_the_one_line_error():
     with pytest.raises(ScenarioError, match=r"^controller\.k_x: must be > 0, got -1\.0$"):

@@ -200,7 +200,11 @@ def _read(table: str, key: str) -> property:
 
 
 class ExperimentConfig(Config):
-    """The experiment file (``scenarios/experiment.toml``), one table per field; every table may be left out."""
+    """The experiment file (``scenarios/experiment.toml``) of Sec. 6, one table per field; every table may be left out.
+
+    Errors read ``experiment.<table>.<key>: <what is wrong>``; the tables are checked against each other (the rotors
+    lift the vehicle, the mocap and IMU rates fit the control rate, both cases compile for the design model).
+    """
 
     error_root = "experiment"
 
@@ -268,8 +272,16 @@ class ExperimentConfig(Config):
     cable_links = _read("cable", "links")
 
     def plant_params(self) -> Params:
-        """The simulated vehicle: ``params`` (the one-link design model) with its cable cut into
-        ``cable.links`` equal links, the payload at the end and ``cable.cable_mass`` on the inner points."""
+        """The simulated vehicle: ``params`` with its cable cut into ``cable.links`` equal links.
+
+        The payload is at the end of the last link and ``cable.cable_mass`` is shared by the inner points; with one
+        link this is ``params`` itself.
+
+        Returns
+        -------
+        cablequad.model.params.Params
+            Masses in kg, lengths in m (each ``cable.length / links``), inertia in kg m^2.
+        """
         n, params = self.cable.links, self.params
         if n == 1:
             return params
@@ -278,7 +290,15 @@ class ExperimentConfig(Config):
                             link_masses=np.concatenate([np.full(n - 1, self.cable.cable_mass / (n - 1)), [payload]]))
 
     def initial_state(self) -> State:
-        """Hover at rest, the whole cable straight at the initial swing angle."""
+        """Hover at rest, the whole cable straight at the initial swing angle.
+
+        Returns
+        -------
+        cablequad.model.state.State
+            ``x = manoeuvre.hover`` (m, inertial frame, e3 down), ``v = 0``, ``R = I``, ``Omega = 0``, and every
+            ``q_i`` at ``manoeuvre.initial_swing_deg`` from e3 towards the horizontal ``manoeuvre.swing_direction``,
+            ``omega_i = 0``.
+        """
         d = np.asarray(self.manoeuvre.swing_direction, float)
         d = d - d[2] * np.array([0.0, 0.0, 1.0])
         d /= np.linalg.norm(d)
@@ -290,13 +310,40 @@ class ExperimentConfig(Config):
 
 
 def paper_vehicle() -> Params:
-    """Sec. 6: m = 0.791 kg, J = diag(0.56, 0.56, 1.05) 1e-2 kg m^2, m_1 = 0.036 kg, l_1 = 0.7 m."""
+    """The vehicle of Sec. 6, as the one-link design model of the default experiment.
+
+    Returns
+    -------
+    cablequad.model.params.Params
+        m = 0.791 kg, J = diag(0.56, 0.56, 1.05) 1e-2 kg m^2, m_1 = 0.036 kg, l_1 = 0.7 m.
+    """
     return ExperimentConfig().params
 
 
 def load_experiment(path: str | os.PathLike | None = None, *, duration: float | None = None,
                     seed: int | None = None) -> ExperimentConfig:
-    """Read and validate an experiment file (default ``scenarios/experiment.toml``); overrides from the CLI."""
+    """Read and validate an experiment file, with the command line's overrides.
+
+    Parameters
+    ----------
+    path : str or os.PathLike, optional
+        The TOML file; default ``scenarios/experiment.toml`` (the packaged copy).
+    duration : float, optional
+        Replaces ``timing.duration``, s (> 0).
+    seed : int, optional
+        Replaces ``timing.seed`` (>= 0), the seed of the sensor noise.
+
+    Returns
+    -------
+    ExperimentConfig
+        The validated configuration.
+
+    Raises
+    ------
+    CablequadInputError
+        When the file cannot be read, or ``duration`` / ``seed`` is out of range; a problem in the file is a
+        :class:`~cablequad.errors.ScenarioError` ``<file>: experiment.<path>: <what is wrong>``.
+    """
     path = Path(path) if path is not None else DEFAULT_SCENARIO
     try:
         data = tomllib.loads(path.read_text())

@@ -22,9 +22,22 @@ from .config import ExperimentConfig
 
 @dataclass
 class ExperimentRun:
-    """One case: the true ``trajectory`` (samples at the control ticks; ``f, M, u`` are the produced wrench,
-    ``z`` the controller's integral states, ``diag`` its diagnostics, ``extra['x_desired']`` (N, 3)) and the
-    ``estimates`` the controller saw (``t, x, v, q, omega, R, Omega``) with the rotor commands ``T_cmd`` (N, 4)."""
+    """One case of the experiment: the true trajectory and what the controller saw.
+
+    Parameters
+    ----------
+    name : str
+        The case, e.g. ``"case_I"``.
+    trajectory : cablequad.simulation.Trajectory
+        The true motion, sampled at the control ticks; ``f, M, u`` are the produced wrench, ``z`` the controller's
+        integral states, ``diag`` its diagnostics, ``extra['x_desired']`` (N, 3) the set point, m.
+    estimates : dict
+        The estimates the controller saw (``t, x, v, q, omega, R, Omega``) and the rotor commands ``T_cmd`` (N, 4), N.
+    mocap_times : numpy.ndarray
+        Measurement time stamps of the motion-capture samples that were delivered, s.
+    mocap_delivered : numpy.ndarray
+        When each was delivered, s.
+    """
 
     name: str
     trajectory: Trajectory
@@ -33,6 +46,18 @@ class ExperimentRun:
     mocap_delivered: np.ndarray  # when each was delivered
 
     def metrics(self, threshold_deg: float = 3.0) -> dict:
+        """The case's metrics (:func:`~cablequad.studies.experiment.metrics.case_metrics`).
+
+        Parameters
+        ----------
+        threshold_deg : float, default 3.0
+            The deflection (deg) below which the payload counts as settled.
+
+        Returns
+        -------
+        dict
+            Deflection, position error, settling, rotor commands and estimator errors.
+        """
         from .metrics import case_metrics
 
         return case_metrics(self, threshold_deg)
@@ -40,7 +65,30 @@ class ExperimentRun:
 
 def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed: int | None = None
                    ) -> ExperimentRun:
-    """Run the closed loop of the module docstring with ``controller`` (a GeometricPID or Geometric config)."""
+    """Run the closed loop of the module docstring with one controller: sensors, estimator, ZOH control, rotors.
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+        The experiment.
+    controller : cablequad.control.GeometricPID or cablequad.control.Geometric
+        The controller configuration; its ``rate`` and ``position_desired`` are set by the experiment.
+    name : str, default "run"
+        The case's name in the result.
+    seed : int, optional
+        The sensor noise seed; default ``timing.seed``.
+
+    Returns
+    -------
+    ExperimentRun
+        The true trajectory and the estimates.
+
+    Raises
+    ------
+    ValueError
+        When the design model has more than one link, the rates do not divide, or the controller kind has no
+        position set point.
+    """
     params = config.params  # the controllers' design model: one link
     if params.n != 1:
         raise ValueError("the design model of the experiment has one link (n = 1)")
@@ -140,7 +188,20 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
                          mocap_delivered=np.array(md))
 
 def run_cases(config: ExperimentConfig, seed: int | None = None) -> dict:
-    """Both cases with the same manoeuvre and the same sensor seed: ``{"case_I": run, "case_II": run}``."""
+    """Run both cases with the same manoeuvre and the same sensor seed.
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+        The experiment (its ``case_I`` and ``case_II`` controllers).
+    seed : int, optional
+        The sensor noise seed of both runs; default ``timing.seed``.
+
+    Returns
+    -------
+    dict
+        ``{"case_I": ExperimentRun, "case_II": ExperimentRun}``.
+    """
     return {"case_I": run_experiment(config, config.case_I, "case_I", seed),
             "case_II": run_experiment(config, config.case_II, "case_II", seed)}
 

@@ -16,8 +16,23 @@ from .metrics import cable_deflection_deg, summary
 # Output
 # ------------------------------------------------------------------------------------------------------------
 def figures(runs: dict, out: Path) -> list[Path]:
-    """Figs. 5-6 style: per axis x_d (black), x (red), the payload (blue, x + l_1 q_1 for one link); the
-    deflection of the quadrotor-to-payload direction from the vertical."""
+    """Draw the experiment's figures in the style of the paper's Figs. 5-6.
+
+    Per axis x_d (black), x (red) and the payload (blue, ``x + l_1 q_1`` for one link), m, inertial frame (e3
+    down); and the deflection of the quadrotor-to-payload direction from the vertical, deg.
+
+    Parameters
+    ----------
+    runs : dict
+        Case name -> :class:`ExperimentRun`, as :func:`run_cases` returns.
+    out : pathlib.Path
+        The output folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The PNG and PDF files written.
+    """
     import matplotlib
     from matplotlib.figure import Figure
 
@@ -59,7 +74,24 @@ def figures(runs: dict, out: Path) -> list[Path]:
 
 
 def write_results(config: ExperimentConfig, runs: dict, out, figures_too: bool = True) -> dict:
-    """Write ``case_*/trajectory.npz``, the figures, ``viewer.html`` and ``summary.json``; returns the summary."""
+    """Write the experiment's results: per case ``trajectory.npz`` and ``estimates.npz``, figures, viewer, summary.
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+        The experiment (recorded in the summary).
+    runs : dict
+        Case name -> :class:`ExperimentRun`.
+    out : str or os.PathLike
+        The output folder, created when missing.
+    figures_too : bool, default True
+        Also draw :func:`figures`.
+
+    Returns
+    -------
+    dict
+        The summary, as written to ``summary.json`` (its ``files`` lists every file relative to ``out``).
+    """
     from ...simulation.io import write_json, write_trajectory
     from ...viz.viewer import write_viewer
 
