@@ -22,6 +22,7 @@ import datetime
 import difflib
 import inspect
 import math
+import textwrap
 import types
 from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
@@ -487,9 +488,10 @@ def parameters_section(model: type[BaseModel]) -> str:
     for k in keys(model):
         kind = ", ".join(part for part in (k.type, k.bounds) if part)
         lines.append(f"{k.name} : {kind}" + ("" if k.default == "required" else f", default {k.default}"))
-        first = k.doc.split(" ")[0]
+        first = k.doc.split(" ")[0].rstrip(",;:")  # a word is capitalised, a symbol (e_I, k_z sigma) is not
         text = (k.doc[:1].upper() + k.doc[1:] if first.isalpha() else k.doc).rstrip(".") + "." if k.doc else ""
-        lines.append("    " + " ".join(part for part in (text, f"Unit: {k.unit}." if k.unit else "") if part))
+        desc = " ".join(part for part in (text, f"Unit: {k.unit}." if k.unit else "") if part)
+        lines.append(textwrap.fill(desc, 116, initial_indent="    ", subsequent_indent="    "))
     return "\n".join(lines) + "\n"
 
 
