@@ -106,19 +106,12 @@ def _gain_terms(cp, o_kx, o_kxd, N, u, v, kz, s):
 
 @njit(cache=True)
 def _rate_pb(cp, o_pb, N, xs, xd):
-    """First three components of ``(P BB)^T z1`` with ``z1 = [x; xdot]`` (a tuple)."""
+    """First three components of ``(P BB)^T z1`` with ``z1 = [x; xdot]`` (a tuple; rows of ``2N`` at ``o_pb``)."""
     r0 = r1 = r2 = 0.0
-    for a in range(3):
-        s = 0.0
-        base = o_pb + a * 2 * N
-        for b in range(N):
-            s += cp[base + b] * xs[b] + cp[base + N + b] * xd[b]
-        if a == 0:
-            r0 = s
-        elif a == 1:
-            r1 = s
-        else:
-            r2 = s
+    for b in range(N):
+        r0 += cp[o_pb + b] * xs[b] + cp[o_pb + N + b] * xd[b]
+        r1 += cp[o_pb + 2 * N + b] * xs[b] + cp[o_pb + 3 * N + b] * xd[b]
+        r2 += cp[o_pb + 4 * N + b] * xs[b] + cp[o_pb + 5 * N + b] * xd[b]
     return (r0, r1, r2)
 
 
