@@ -5,7 +5,8 @@ The equations of motion and energies are in :mod:`cablequad.model.dynamics`, the
 """
 
 from .linearization import LinearModel, hover_input, linear_matrices, linearize
+from .flatness import FlatState, flat_state
 from .params import Params
 from .state import State
 
-__all__ = ["LinearModel", "Params", "State", "hover_input", "linear_matrices", "linearize"]
+__all__ = ["FlatState", "LinearModel", "Params", "State", "flat_state", "hover_input", "linear_matrices", "linearize"]
