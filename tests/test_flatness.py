@@ -68,9 +68,10 @@ def reproduce(n: int, h: float, duration: float = 1.0) -> float:
     return err
 
 
-# RK4 step: the fastest mode of these chains (light masses on short rods) is below ~40 rad/s, so h = 1 ms gives
-# h omega <= 0.04 and a global RK4 error far below the 1 mm budget (test_rk4_step_is_converged checks it).
-STEP = 1e-3
+# RK4 step: the fastest mode of these chains (light masses on short rods) is below ~40 rad/s, so h = 2 ms gives
+# h omega <= 0.08, where RK4's global error ~ (h omega)^4 is far below the 1 mm budget; the exact flat inputs barely
+# excite those modes (measured: 3e-14 m at 1 ms, 2e-10 m at 10 ms for n = 3); test_rk4_step_is_converged checks it.
+STEP = 2e-3
 
 
 @pytest.mark.parametrize("n", range(1, 9))
@@ -162,7 +163,7 @@ EXP = Taylor.from_derivatives(np.ones(K))  # e^t at t = 0
 def test_taylor_sqrt_and_reciprocal_of_exp():
     k = np.arange(K)
     fact = np.array([float(factorial(j)) for j in k])
-    np.testing.assert_allclose(EXP.sqrt().c, 0.5 ** k / fact, rtol=1e-11)  # e^{t/2}; round-off grows ~k eps in the recurrence
+    np.testing.assert_allclose(EXP.sqrt().c, 0.5 ** k / fact, rtol=1e-11)  # e^{t/2}; round-off grows ~k eps
     np.testing.assert_allclose(EXP.reciprocal().c, (-1.0) ** k / fact, rtol=1e-12)  # e^{-t}
 
 

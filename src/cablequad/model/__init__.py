@@ -4,8 +4,8 @@ The equations of motion and energies are in :mod:`cablequad.model.dynamics`, the
 :mod:`cablequad.model.geometry`.
 """
 
-from .linearization import LinearModel, hover_input, linear_matrices, linearize
 from .flatness import FlatState, flat_state
+from .linearization import LinearModel, hover_input, linear_matrices, linearize
 from .params import Params
 from .state import State
 

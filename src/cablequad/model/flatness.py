@@ -248,7 +248,7 @@ class Taylor:
 
 
 def _cauchy(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cauchy product ``(a b)_k = sum_{j<=k} a_j b_{k-j}`` of scalar coefficients ``a`` (K,) and ``b`` (K,) or (K, 3)."""
+    """Cauchy product ``(a b)_k = sum_{j<=k} a_j b_{k-j}`` of scalar ``a`` (K,) and ``b`` (K,) or (K, 3)."""
     K = a.shape[0]
     idx = np.subtract.outer(np.arange(K), np.arange(K))
     toeplitz = np.where(idx >= 0, a[np.clip(idx, 0, None)], 0.0)
@@ -259,7 +259,7 @@ def _cauchy(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class FlatState:
     """State and inputs that realize a given payload motion (the result of :func:`flat_state`).
 
-    Attributes
+    Parameters
     ----------
     state : State
         Full state ``(x, v, R, Omega, q_i, omega_i)`` (SI, inertial frame with e3 down; ``Omega`` body frame).
