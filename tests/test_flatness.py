@@ -128,7 +128,7 @@ def test_hover_and_constant_acceleration_closed_forms():
     np.testing.assert_allclose(fs.state.omega, 0.0, atol=1e-13)
 
 
-@pytest.mark.parametrize("n", [1, 5, 12])
+@pytest.mark.parametrize("n", [1, 5, 12, 50])
 def test_state_lies_on_the_manifold(n):
     params = random_params(n, seed=100 + n)
     fs = flat_state(params, lissajous(0.35, 2 * n + 5), b1d=(1.0, 1.0, 0.0))

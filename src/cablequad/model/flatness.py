@@ -64,8 +64,7 @@ class Taylor:
             The series (coefficients ``derivs[k] / k!``).
         """
         d = np.asarray(derivs, dtype=float)
-        fact = np.array([float(factorial(k)) for k in range(d.shape[0])])
-        return cls(d / fact.reshape((-1,) + (1,) * (d.ndim - 1)))
+        return cls(d / _factorials(d))
 
     @classmethod
     def constant(cls, value, order: int) -> "Taylor":
@@ -107,8 +106,7 @@ class Taylor:
         ndarray, shape (K,) or (K, 3)
             The derivatives.
         """
-        fact = np.array([float(factorial(k)) for k in range(self.c.shape[0])])
-        return self.c * fact.reshape((-1,) + (1,) * (self.c.ndim - 1))
+        return self.c * _factorials(self.c)
 
     def value(self, k: int = 0) -> np.ndarray:
         """The ``k``-th derivative at ``t0``.
@@ -189,17 +187,17 @@ class Taylor:
         return Taylor(sum(_cauchy(a[:, j], b[:, j]) for j in range(3)))
 
     def cross(self, other: "Taylor") -> "Taylor":
-        """Cross product of two vector series.
+        """Cross product ``u x w`` (a vector series) of this vector series ``u`` and ``other`` = ``w``.
 
         Parameters
         ----------
         other : Taylor
-            A vector series.
+            The right factor ``w``, a vector series.
 
         Returns
         -------
         Taylor
-            ``u x w`` (vector series).
+            ``(u x w)_k = sum_{j<=k} u_j x w_{k-j}``, as many orders as the shorter factor.
         """
         a, b = self._pair(other)
         comp = [_cauchy(a[:, (j + 1) % 3], b[:, (j + 2) % 3]) - _cauchy(a[:, (j + 2) % 3], b[:, (j + 1) % 3])
@@ -245,6 +243,12 @@ class Taylor:
             ``|u|`` (scalar series).
         """
         return self.dot(self).sqrt()
+
+
+def _factorials(c: np.ndarray) -> np.ndarray:
+    """``k!`` for ``k = 0..K-1``, shaped to broadcast against coefficients ``c`` of shape (K,) or (K, 3)."""
+    fact = np.array([float(factorial(k)) for k in range(c.shape[0])])
+    return fact.reshape((-1,) + (1,) * (c.ndim - 1))
 
 
 def _cauchy(a: np.ndarray, b: np.ndarray) -> np.ndarray:
