@@ -5,17 +5,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cablequad.model.geometry import (
-    dexpinv_left,
-    dexpinv_right,
+    dexpinv3,
     hat,
     is_rotation,
     rotate,
     sat,
     so3_exp,
     so3_log,
-    tangent_part,
     vee,
 )
+from cablequad.model.state import LINKS_START, State
+from cablequad.simulation.integrators import project
 
 finite = st.floats(-10.0, 10.0, allow_nan=False)
 vec3 = st.tuples(finite, finite, finite).map(np.array)
@@ -72,7 +72,7 @@ def test_dexpinv_right_inverts_right_jacobian(theta, v):
     if np.linalg.norm(theta) > 3.0:
         return  # Jr^-1 is singular at pi; the integrator uses it for |theta| = O(h) only.
     eps = 1e-6
-    d = dexpinv_right(theta, v)
+    d = np.array(dexpinv3(1.0, theta, v))  # the kernel of the integrator's R update
     num = (so3_exp(theta + eps * d) - so3_exp(theta - eps * d)) / (2 * eps)
     # 1e-7: central difference truncation eps^2 |v|^3 ~ 1e-9 plus rounding 1e-16/eps ~ 1e-10, times |v| <= 17.
     assert np.allclose(so3_exp(theta).T @ num, hat(v), atol=1e-7)
@@ -85,7 +85,7 @@ def test_dexpinv_left_inverts_left_jacobian(phi, v):
     if np.linalg.norm(phi) > 3.0:
         return
     eps = 1e-6
-    d = dexpinv_left(phi, v)
+    d = np.array(dexpinv3(-1.0, phi, v))  # the kernel of the integrator's q_i updates
     num = (so3_exp(phi + eps * d) - so3_exp(phi - eps * d)) / (2 * eps)
     assert np.allclose(num @ so3_exp(phi).T, hat(v), atol=1e-7)  # same budget as the right Jacobian
 
@@ -99,12 +99,18 @@ def test_s2_step_stays_on_sphere_and_equals_exp(w, q):
 
 
 @given(vec3.filter(lambda q: np.linalg.norm(q) > 1e-3), vec3)
-def test_tangent_part_is_orthogonal_and_idempotent(q, w):
-    q = q / np.linalg.norm(q)
-    t = tangent_part(q, w)
-    assert abs(np.dot(q, t)) < 1e-12 * (1 + np.linalg.norm(w))
-    assert np.allclose(tangent_part(q, t), t, atol=1e-12)
-    assert np.allclose(t, -hat(q) @ hat(q) @ w, atol=1e-12)
+def test_step_projection_puts_link_on_sphere_and_rate_in_tangent_plane(q, w):
+    # The end of every RKMK4 step: q_i renormalised, omega_i <- omega_i - (q_i . omega_i) q_i = -hat(q_i)^2 omega_i.
+    y = State.hanging(1).pack()
+    iq, iw = slice(LINKS_START, LINKS_START + 3), slice(LINKS_START + 3, LINKS_START + 6)
+    y[iq], y[iw] = q, w
+    project(y, 1)
+    qn, t = y[iq].copy(), y[iw].copy()
+    assert abs(np.linalg.norm(qn) - 1.0) < 1e-14  # rounding on a unit vector
+    assert abs(np.dot(qn, t)) < 1e-12 * (1 + np.linalg.norm(w))
+    assert np.allclose(t, -hat(qn) @ hat(qn) @ w, atol=1e-12)
+    project(y, 1)
+    assert np.allclose(y[iw], t, atol=1e-12)  # idempotent
 
 
 def test_sat_clips_elementwise():

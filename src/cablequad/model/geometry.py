@@ -167,18 +167,6 @@ def dexpinv3(sign, p, v):
             v[2] + sign * 0.5 * u[2] + c * w[2])
 
 
-@njit(cache=True)
-def dexpinv_right(theta, v):
-    """``Jr(theta)^-1 v = v + 1/2 theta x v + c(theta) theta x (theta x v)`` (valid for |theta| < pi)."""
-    return np.array(dexpinv3(1.0, theta, v))
-
-
-@njit(cache=True)
-def dexpinv_left(phi, v):
-    """``Jl(phi)^-1 v = v - 1/2 phi x v + c(phi) phi x (phi x v)`` (valid for |phi| < pi)."""
-    return np.array(dexpinv3(-1.0, phi, v))
-
-
 @njit(inline="always")
 def rotate3(w, q):
     """``exp(hat(w)) q = q + a w x q + b w x (w x q)`` on tuples (Rodrigues on a vector): the S^2 retraction."""
@@ -192,12 +180,6 @@ def rotate3(w, q):
 def rotate(w, q):
     """``exp(hat(w)) q`` without forming the matrix: :func:`rotate3` on arrays."""
     return np.array(rotate3(w, q))
-
-
-@njit(cache=True)
-def tangent_part(q, w):
-    """Projection of ``w`` onto the tangent plane of S^2 at unit ``q``: ``w - (q . w) q`` = ``-hat(q)^2 w``."""
-    return w - dot3(q, w) * q
 
 
 @njit(cache=True)
