@@ -163,16 +163,19 @@ EXP = Taylor.from_derivatives(np.ones(K))  # e^t at t = 0
 def test_taylor_sqrt_and_reciprocal_of_exp():
     k = np.arange(K)
     fact = np.array([float(factorial(j)) for j in k])
-    np.testing.assert_allclose(EXP.sqrt().c, 0.5 ** k / fact, rtol=1e-11)  # e^{t/2}; round-off grows ~k eps
-    np.testing.assert_allclose(EXP.reciprocal().c, (-1.0) ** k / fact, rtol=1e-12)  # e^{-t}
+    np.testing.assert_allclose(EXP.sqrt().c[:, 0], 0.5 ** k / fact, rtol=1e-11)  # e^{t/2}; round-off grows ~k eps
+    # e^{-t}: order k sums terms 1/(j! (k-j)!) of alternating sign, |terms| / |result| = 2^k, so the round-off
+    # bound is k 2^k eps (5e-12 at k = 11), order by order.
+    err = np.abs(EXP.reciprocal().c[:, 0] * fact * (-1.0) ** k - 1.0)
+    assert np.all(err <= np.maximum(k, 1) * 2.0 ** k * np.finfo(float).eps)
 
 
 def test_taylor_of_a_polynomial():
     # u = 1 + 2 t + 3 t^2 at t = 0: (1/u)' = -u'/u^2 = -2, (1/u)'' = (2 u'^2 - u u'')/u^3 = 8 - 6 = 2;
     # sqrt(u)' = u'/(2 sqrt u) = 1, sqrt(u)'' = u''/(2 sqrt u) - u'^2/(4 u^1.5) = 3 - 1 = 2.
     u = Taylor([1.0, 2.0, 3.0, 0.0])
-    np.testing.assert_allclose(u.reciprocal().derivatives()[:3], [1.0, -2.0, 2.0], atol=1e-14)
-    np.testing.assert_allclose(u.sqrt().derivatives()[:3], [1.0, 1.0, 2.0], atol=1e-14)
+    np.testing.assert_allclose(u.reciprocal().derivatives()[:3, 0], [1.0, -2.0, 2.0], atol=1e-14)
+    np.testing.assert_allclose(u.sqrt().derivatives()[:3, 0], [1.0, 1.0, 2.0], atol=1e-14)
 
 
 def test_taylor_vector_operations():
@@ -186,13 +189,13 @@ def test_taylor_vector_operations():
     helix = Taylor.from_derivatives(helix_d)
     # |helix| = sqrt(1 + t^2): value, first and second derivatives.
     s = np.sqrt(1 + t0 ** 2)
-    np.testing.assert_allclose(helix.norm().derivatives()[:3], [s, t0 / s, 1 / s ** 3], rtol=1e-13)
+    np.testing.assert_allclose(helix.norm().derivatives()[:3, 0], [s, t0 / s, 1 / s ** 3], rtol=1e-13)
     # circle . circle = 1 (all higher derivatives vanish); circle x circle' = e3.
-    np.testing.assert_allclose(circle.dot(circle).c, np.r_[1.0, np.zeros(K - 1)], atol=1e-14)
+    np.testing.assert_allclose(circle.dot(circle).c[:, 0], np.r_[1.0, np.zeros(K - 1)], atol=1e-14)
     np.testing.assert_allclose(circle.cross(circle.deriv()).c, np.r_[[E3], np.zeros((K - 2, 3))], atol=1e-14)
     # A scalar times a vector, and a derivative: d/dt (t e^t) at 0 has k-th derivative k.
     t = Taylor([0.0, 1.0] + [0.0] * (K - 2))
-    np.testing.assert_allclose((t * EXP).derivatives(), np.arange(K), rtol=1e-12)
+    np.testing.assert_allclose((t * EXP).derivatives()[:, 0], np.arange(K), rtol=1e-12)
     np.testing.assert_allclose(EXP.deriv().c, EXP.c[:-1], rtol=1e-15)
     with pytest.raises(TypeError):
         circle * circle

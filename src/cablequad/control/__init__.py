@@ -2,6 +2,7 @@
 
 from ..simulation.kinds import config_classes
 from .base import CompiledController, ControllerConfig, compile_controller
+from .flat_feedforward import FlatFeedforward
 from .geometric import Geometric, LinearSimplified
 from .geometric_pid import GeometricPID
 from .open_loop import OpenLoop
@@ -10,5 +11,5 @@ from .open_loop import OpenLoop
 #: :mod:`cablequad.simulation.kinds`): together, the scenario's ``[controller]`` table.
 CONTROLLER_CONFIGS = tuple(config_classes().values())
 
-__all__ = ["CONTROLLER_CONFIGS", "CompiledController", "ControllerConfig", "Geometric", "GeometricPID",
-           "LinearSimplified", "OpenLoop", "compile_controller"]
+__all__ = ["CONTROLLER_CONFIGS", "CompiledController", "ControllerConfig", "FlatFeedforward", "Geometric",
+           "GeometricPID", "LinearSimplified", "OpenLoop", "compile_controller"]

@@ -51,6 +51,7 @@ from ..simulation.kinds import DIAG_A, CompiledController, KindRecord, register_
 from . import design
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
 from .base import ControllerConfig
+from .tracking import EXTRA_ORDERS, desired_outputs, feedforward_table, nominal, ref_node, ref_offsets, ref_vec3
 
 STATUS_LINK_UP = 12
 GEOMETRIC_STATUS = {
@@ -63,7 +64,8 @@ GEOMETRIC_STATUS = {
  H_M00G) = range(13)
 H_XD, H_B1D, H_J = 13, 16, 19
 H_EI_MAX = 28
-HEADER = 29
+H_REF = 29  # offset of the reference table (control.tracking) in cp, or -1 without a reference
+HEADER = 30
 
 
 @njit(cache=True)
@@ -81,6 +83,45 @@ def _set_link_coordinates(out, i, d):
     """The link entries ``C^T(e3 x d) = (-d_y, d_x)`` of link ``i`` (``d``: ``q_i`` or one of its derivatives)."""
     out[3 + 2 * i] = -d[1]
     out[4 + 2 * i] = d[0]
+
+
+@njit(inline="always")
+def _frame_dot(cp, at, P, dt, first, a, d):
+    """``u^(a) . d`` for the stored column ``u`` (components ``first..first+2`` of a link block, width 6)."""
+    u = ref_vec3(cp, at, P, 6, first, a, dt)
+    return dot3(u, d)
+
+
+@njit(inline="always")
+def _frame_coordinate(cp, at, P, dt, first, k, d0, d1, d2, d3):
+    """Derivative ``k`` (0..3) of ``u . q`` by Leibniz' rule, with ``d0..d3`` the derivatives of ``q``."""
+    if k == 0:
+        return _frame_dot(cp, at, P, dt, first, 0, d0)
+    if k == 1:
+        return _frame_dot(cp, at, P, dt, first, 1, d0) + _frame_dot(cp, at, P, dt, first, 0, d1)
+    if k == 2:
+        return (_frame_dot(cp, at, P, dt, first, 2, d0) + 2.0 * _frame_dot(cp, at, P, dt, first, 1, d1)
+                + _frame_dot(cp, at, P, dt, first, 0, d2))
+    return (_frame_dot(cp, at, P, dt, first, 3, d0) + 3.0 * _frame_dot(cp, at, P, dt, first, 2, d1)
+            + 3.0 * _frame_dot(cp, at, P, dt, first, 1, d2) + _frame_dot(cp, at, P, dt, first, 0, d3))
+
+
+@njit(inline="always")
+def _set_coordinates(out, i, cp, at, P, dt, frames, k, d0, d1, d2, d3):
+    """Derivative ``k`` of link ``i``'s coordinates: ``C^T(e3 x p)`` with ``p = Q_i^T q_i`` in the frame of its
+    reference (``frames``; ``at`` its block), or ``C^T(e3 x q_i^(k))`` toward e3; ``d0..d3`` are ``q_i``'s
+    derivatives (those above ``k`` unused)."""
+    if frames:
+        out[3 + 2 * i] = -_frame_coordinate(cp, at, P, dt, 3, k, d0, d1, d2, d3)
+        out[4 + 2 * i] = _frame_coordinate(cp, at, P, dt, 0, k, d0, d1, d2, d3)
+    elif k == 0:
+        _set_link_coordinates(out, i, d0)
+    elif k == 1:
+        _set_link_coordinates(out, i, d1)
+    elif k == 2:
+        _set_link_coordinates(out, i, d2)
+    else:
+        _set_link_coordinates(out, i, d3)
 
 
 @njit(cache=True)
@@ -133,8 +174,26 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     kz, sigma = cp[H_KZ], cp[H_SIGMA]
     use_ex, use_ei = cp[H_USE_EX] > 0.5, cp[H_USE_EI] > 0.5
     antiwindup = cp[H_ANTIWINDUP] > 0.5
+    zero = (0.0, 0.0, 0.0)
+    o_ref = int(cp[H_REF])
+    if o_ref >= 0:  # the reference's x_d (orders 0..3) and A (0..2) at t, and the links' frames
+        at, dt = ref_node(cp, o_ref, t)
+        P, frames, at_A, _, _, at_links, link_stride = ref_offsets(cp, o_ref)
+        X0, X1 = ref_vec3(cp, at, P, 3, 0, 0, dt), ref_vec3(cp, at, P, 3, 0, 1, dt)
+        X2, X3 = ref_vec3(cp, at, P, 3, 0, 2, dt), ref_vec3(cp, at, P, 3, 0, 3, dt)
+        F0, F1 = ref_vec3(cp, at + at_A, P - 1, 3, 0, 0, dt), ref_vec3(cp, at + at_A, P - 1, 3, 0, 1, dt)
+        F2 = ref_vec3(cp, at + at_A, P - 1, 3, 0, 2, dt)
+    else:  # the set point and the hover thrust (eqn:A with the hover term's sign fixed)
+        at, dt, P, frames, at_links, link_stride = 0, 0.0, 0, False, 0, 0
+        X0, X1, X2, X3 = (cp[H_XD], cp[H_XD + 1], cp[H_XD + 2]), zero, zero, zero
+        F0, F1, F2 = (0.0, 0.0, -cp[H_M00G]), zero, zero
     for i in range(n):
-        if y[LINKS_START + 3 * i + 2] < cp[H_COS_LINK]:
+        if frames:  # the angle to the link's reference direction q_d,i
+            lat = at + at_links + i * link_stride
+            cos_link = dot3(link_vectors(y, n, i)[0], (cp[lat + 6 * P], cp[lat + 6 * P + 1], cp[lat + 6 * P + 2]))
+        else:
+            cos_link = y[LINKS_START + 3 * i + 2]
+        if cos_link < cp[H_COS_LINK]:
             return STATUS_LINK_UP, 0.0
 
     na = 6 + 3 * n
@@ -146,14 +205,16 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     jerk = buf[4 * N + na:4 * N + 2 * na]
     ws = buf[4 * N + 2 * na:]
 
-    # Linear state [dx; C^T(e3 x q_i)] and its rate [v; C^T(e3 x dq_i/dt)].
+    # Linear state [x - x_d; C^T(e3 x p_i)] and its rate (p_i = q_i, or q_i in its reference's frame).
     for k in range(3):
-        xs[k] = y[X_AT + k] - cp[H_XD + k]
-        xd[k] = y[V_AT + k]
+        xs[k] = y[X_AT + k] - X0[k]
+        xd[k] = y[V_AT + k] - X1[k]
     for i in range(n):
         q, w = link_vectors(y, n, i)
-        _set_link_coordinates(xs, i, q)
-        _set_link_coordinates(xd, i, link_velocity(q, w))
+        dq = link_velocity(q, w)
+        lat = at + at_links + i * link_stride
+        _set_coordinates(xs, i, cp, lat, P, dt, frames, 0, q, dq, zero, zero)
+        _set_coordinates(xd, i, cp, lat, P, dt, frames, 1, q, dq, zero, zero)
 
     # Integral e_x (first three components) and its saturated value.
     rate = _rate_pb(cp, o_pb, N, xs, xd)
@@ -170,9 +231,9 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
         for k in range(3):
             zdot[k] = 0.0
 
-    # Ideal thrust A (eqn:A with the hover term's sign fixed).
+    # Ideal thrust A (eqn:A): the feed-forward (the hover thrust without a reference) and the feedback.
     A0 = _gain_terms(cp, o_kx, o_kxd, N, xs, xd, kz, s)
-    A = (A0[0], A0[1], A0[2] - cp[H_M00G])
+    A = (F0[0] + A0[0], F0[1] + A0[1], F0[2] + A0[2])
 
     b3 = thrust_axis(y)
     for k in range(3):
@@ -194,13 +255,15 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
         zero3[k] = 0.0
     accelerations_ws(y, Fth, zero3, Pm, n, acc, ws)
     for k in range(3):
-        xdd[k] = acc[k]
+        xdd[k] = acc[k] - X2[k]
     for i in range(n):
         q, w = link_vectors(y, n, i)
         dq = link_velocity(q, w)
-        _set_link_coordinates(xdd, i, link_acceleration(q, w, vec3(acc, 6 + 3 * i), dq))
+        ddq = link_acceleration(q, w, vec3(acc, 6 + 3 * i), dq)
+        _set_coordinates(xdd, i, cp, at + at_links + i * link_stride, P, dt, frames, 2, q, dq, ddq, zero)
     sd = (inside[0] * zdot[0], inside[1] * zdot[1], inside[2] * zdot[2])
-    Ad = _gain_terms(cp, o_kx, o_kxd, N, xd, xdd, kz, sd)
+    Ad0 = _gain_terms(cp, o_kx, o_kxd, N, xd, xdd, kz, sd)
+    Ad = (F1[0] + Ad0[0], F1[1] + Ad0[1], F1[2] + Ad0[2])
 
     # Jerk of the model: forward-mode derivative of the accelerations along (dq/dt, domega/dt, dFth/dt).
     b3d = thrust_axis_rate(y)
@@ -208,18 +271,21 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     dF = (-fd * b3[0] - f * b3d[0], -fd * b3[1] - f * b3d[1], -fd * b3[2] - f * b3d[2])
     accelerations_tangent(y, Fth, dF, acc, Pm, n, jerk, ws)
     for k in range(3):
-        xddd[k] = jerk[k]
+        xddd[k] = jerk[k] - X3[k]
     for i in range(n):
         q, w = link_vectors(y, n, i)
         dw, ddw = vec3(acc, 6 + 3 * i), vec3(jerk, 6 + 3 * i)
         dq = link_velocity(q, w)
-        _set_link_coordinates(xddd, i, link_jerk(q, w, dw, ddw, dq, link_acceleration(q, w, dw, dq)))
+        ddq = link_acceleration(q, w, dw, dq)
+        _set_coordinates(xddd, i, cp, at + at_links + i * link_stride, P, dt, frames, 3, q, dq, ddq,
+                         link_jerk(q, w, dw, ddw, dq, ddq))
     if use_ex:
         rate_d = _rate_pb(cp, o_pb, N, xd, xdd)
         sdd = (inside[0] * rate_d[0], inside[1] * rate_d[1], inside[2] * rate_d[2])
     else:
-        sdd = (0.0, 0.0, 0.0)
-    Add = _gain_terms(cp, o_kx, o_kxd, N, xdd, xddd, kz, sdd)
+        sdd = zero
+    Add0 = _gain_terms(cp, o_kx, o_kxd, N, xdd, xddd, kz, sdd)
+    Add = (F2[0] + Add0[0], F2[1] + Add0[1], F2[2] + Add0[2])
 
     J = (cp[H_J], cp[H_J + 1], cp[H_J + 2], cp[H_J + 3], cp[H_J + 4], cp[H_J + 5], cp[H_J + 6], cp[H_J + 7],
          cp[H_J + 8])
@@ -245,8 +311,13 @@ class Geometric(ControllerConfig):
     """
 
     kind: Literal["geometric"] = setting("geometric", doc="the controller", title="controller kind")
-    position_desired: Vec3 = setting((0.0, 0.0, 0.0), unit="m", doc="set point x_d, inertial frame")
-    b1_desired: Heading = setting((1.0, 0.0, 0.0), doc="desired direction b1d of the first body axis (Sec. 4.1)")
+    position_desired: Vec3 = setting((0.0, 0.0, 0.0), unit="m", doc="set point x_d, inertial frame (without a "
+                                     "[reference]; with one, x_d follows it)")
+    b1_desired: Heading = setting((1.0, 0.0, 0.0), doc="desired direction b1d of the first body axis (Sec. 4.1; "
+                                  "with a [reference], its heading)")
+    feedforward: Flag = setting(True, doc="with a [reference]: the flat state and inputs as feed-forward, the "
+                                "feedback on the errors from them; false: track the point the cable's length above "
+                                "the payload's reference, links fed back toward e3 (the baseline)")
     gains: Literal["paper", "lqr"] = setting("paper", doc="translational gains: the paper's structure from "
                                              "k_x, k_v, k_q, k_omega, or LQR with Bryson weights")
     gain_structure: Literal["consistent", "printed"] = setting(
@@ -388,7 +459,7 @@ def lyapunov_weight_matrix(weights, n: int) -> np.ndarray:
     return np.diag(np.concatenate([np.full(3, wx), np.full(2 * n, wq), np.full(3, wv), np.full(2 * n, ww)]))
 
 
-def _pack(config: Geometric, params, simplified: bool):
+def _pack(config: Geometric, params, horizon, simplified: bool):
     config = config.resolve(params)
     n = params.n
     Kx, Kxd = translational_gains(config, params)
@@ -422,9 +493,26 @@ def _pack(config: Geometric, params, simplified: bool):
     head[H_B1D:H_B1D + 3] = np.asarray(config.b1_desired, float) / np.linalg.norm(config.b1_desired)
     head[H_J:H_J + 9] = params.inertia.ravel()
     head[H_EI_MAX] = config.integral_R_max
-    cp = np.concatenate([head, Kx.ravel(), Kxd.ravel(), PBt.ravel(), pack_params(model_params)])
+    parts = [head, Kx.ravel(), Kxd.ravel(), PBt.ravel(), pack_params(model_params)]
+    reference = None if horizon is None else horizon.reference
+    outputs = None
+    head[H_REF] = -1.0
+    if reference is not None:  # the feed-forward on the disturbance-free model (control.tracking)
+        spacing, on_nodes = horizon.spacing(config.rate)
+        design_model = nominal(params)
+        head[H_REF] = sum(p.size for p in parts)
+        head[H_B1D:H_B1D + 3] = reference.heading
+        parts.append(feedforward_table(design_model, reference, horizon.duration, spacing,
+                                       feedforward=config.feedforward, extra=0 if on_nodes else EXTRA_ORDERS,
+                                       max_link_angle=config.max_link_angle))
+        feedforward = config.feedforward
+
+        def outputs(t):
+            return desired_outputs(design_model, reference, t, feedforward)
+    cp = np.concatenate(parts)
     return CompiledController(kind=(LINEAR_SIMPLIFIED if simplified else GEOMETRIC).code, cp=cp, z0=np.zeros(6),
-                              rate_hz=config.rate, simplified=simplified, workspace=workspace_size(n))
+                              rate_hz=config.rate, simplified=simplified, workspace=workspace_size(n),
+                              outputs=outputs)
 
 
 @njit(cache=True, inline="always")
@@ -439,9 +527,9 @@ def _linear_simplified_call(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
 
 GEOMETRIC = register_kind(KindRecord(
     name="geometric", code=1, law=_geometric_call, config=Geometric,
-    compile=lambda config, params: _pack(config, params, simplified=False), status_messages=GEOMETRIC_STATUS,
-    setpoint=H_XD))
+    compile=lambda config, params, horizon: _pack(config, params, horizon, simplified=False),
+    status_messages=GEOMETRIC_STATUS, setpoint=H_XD, tracks=True))
 LINEAR_SIMPLIFIED = register_kind(KindRecord(
     name="linear_simplified", code=2, law=_linear_simplified_call, config=LinearSimplified,
-    compile=lambda config, params: _pack(config, params, simplified=True), status_messages=GEOMETRIC_STATUS,
-    setpoint=H_XD))
+    compile=lambda config, params, horizon: _pack(config, params, horizon, simplified=True),
+    status_messages=GEOMETRIC_STATUS, setpoint=H_XD, tracks=True))

@@ -172,7 +172,7 @@ class GeometricPID(ControllerConfig):
                                          "k_i sat(e_i)")
 
 
-def _pack(config: GeometricPID, params) -> CompiledController:
+def _pack(config: GeometricPID, params, horizon=None) -> CompiledController:
     mc = params.mass if config.mass is None else float(config.mass)
     b1d = np.asarray(config.b1_desired, float)
     cp = np.zeros(SIZE)

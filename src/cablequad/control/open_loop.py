@@ -52,7 +52,7 @@ def open_loop_law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
     return STATUS_OK, f
 
 
-def compile_open_loop(config, params) -> CompiledController:
+def compile_open_loop(config, params, horizon=None) -> CompiledController:
     config = config.resolve(params)
     cp = np.concatenate([[config.thrust], np.asarray(config.moment, float)])
     return CompiledController(kind=OPEN_LOOP.code, cp=cp)

@@ -11,10 +11,13 @@ from typing import TYPE_CHECKING, Annotated, Any, Union
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..control import CONTROLLER_CONFIGS, ControllerConfig, OpenLoop
+from ..control import CONTROLLER_CONFIGS, ControllerConfig, OpenLoop, compile_controller
 from ..errors import ScenarioError
+from ..model.flatness import Reference, flat_state
 from ..model.params import Params
+from ..model.paths import PATH_CONFIGS, PathConfig
 from ..model.state import State
+from ..simulation.kinds import Horizon
 from ..schema import Table, fail, input_error, multiple, setting
 from .tables import (
     CableTable,
@@ -32,8 +35,10 @@ PERPENDICULAR_TOL = 1e-9
 
 if TYPE_CHECKING:  # the union of the registered kinds, built at import: statically, one controller configuration
     ControllerTable = ControllerConfig
+    ReferenceTable = PathConfig
 else:
     ControllerTable = Annotated[Union[CONTROLLER_CONFIGS], Field(discriminator="kind")]
+    ReferenceTable = Annotated[Union[PATH_CONFIGS], Field(discriminator="kind")]
 
 
 class ScenarioModel(Table):
@@ -46,6 +51,8 @@ class ScenarioModel(Table):
     environment: EnvironmentTable = Field(default_factory=EnvironmentTable, description="gravity, disturbances")
     initial: InitialTable = Field(default_factory=InitialTable, description="the initial state")
     controller: ControllerTable = Field(default_factory=OpenLoop, description="the controller")
+    reference: ReferenceTable | None = Field(default=None, description="the payload's reference path; none: the "
+                                             "controller's set point")
     simulation: SimulationTable = setting(doc="the integration")
     montecarlo: MonteCarloPlaceholder = Field(default_factory=MonteCarloPlaceholder,
                                               description="distributions for cablequad montecarlo")
@@ -57,6 +64,8 @@ class ScenarioModel(Table):
             given = getattr(self.initial, name)
             if given is not None and len(given) != n:
                 raise fail(per_link(n, len(given)), at=("initial", name))
+        if self.initial.from_reference and self.reference is None:
+            raise fail("needs a [reference] table (the path to start on)", at=("initial", "from_reference"))
         rate = getattr(self.controller, "rate", None)
         if rate is not None and not multiple(1.0 / rate, self.simulation.step):
             raise fail(f"the control period 1/rate = {1.0 / rate!r} s must be an integer multiple of "
@@ -128,6 +137,9 @@ class Scenario:
         resolved (:meth:`~cablequad.control.ControllerConfig.resolve`).
     simulation : SimulationConfig
         The integration settings.
+    reference : cablequad.model.flatness.Reference or None
+        The payload's reference path bound to the chain (``[reference]``), checked feasible on the controller's
+        time grid, or None.
     source : pathlib.Path or None
         The file it was read from, if any (it prefixes error messages).
     data : dict
@@ -146,6 +158,7 @@ class Scenario:
     source: Path | None
     data: dict
     raw: dict = field(repr=False)
+    reference: Reference | None = None
 
     def __eq__(self, other):
         if not isinstance(other, Scenario):
@@ -189,23 +202,39 @@ def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
         link_lengths=np.asarray(cable.link_lengths), gravity=env.gravity,
         force_disturbance=np.asarray(env.force_disturbance), moment_disturbance=np.asarray(env.moment_disturbance),
     )
-    q, w = ini.links(params.n)
-    initial = State(x=np.asarray(ini.position), v=np.asarray(ini.velocity), R=np.asarray(ini.attitude),
-                    Omega=np.asarray(ini.angular_velocity), q=np.asarray(q), omega=np.asarray(w))
-    try:
-        controller = model.controller.resolve(params)
-    except ScenarioError as exc:
-        raise input_error(f"scenario.{exc.field}", exc.reason, source) from None
     assert sim.output_interval is not None  # SimulationTable fills it in when it validates
     simulation = SimulationConfig(duration=sim.duration, step=sim.step, output_interval=sim.output_interval,
                                   integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol)
+    try:
+        controller = model.controller.resolve(params)
+        reference = None
+        if model.reference is not None:
+            reference = Reference.bind(model.reference, params.n, None if source is None else source.parent)
+            # Compiled here for what only the model and the law decide: the reference's feasibility on the law's
+            # time grid (control.tracking; the table is kept for the run).
+            compile_controller(controller, params, Horizon(duration=sim.duration, step=sim.step,
+                                                           integrator=sim.integrator, reference=reference))
+    except ScenarioError as exc:
+        raise input_error(f"scenario.{exc.field}", exc.reason, source) from None
+    if ini.from_reference:
+        assert reference is not None  # ScenarioModel refuses from_reference without a reference
+        start = flat_state(params, reference.curve(np.zeros(1), 2 * params.n + 4)[:, 0], b1d=reference.heading)
+        initial = start.state
+        q, w = initial.q.tolist(), initial.omega.tolist()
+    else:
+        q, w = ini.links(params.n)
+        initial = State(x=np.asarray(ini.position), v=np.asarray(ini.velocity), R=np.asarray(ini.attitude),
+                        Omega=np.asarray(ini.angular_velocity), q=np.asarray(q), omega=np.asarray(w))
     data = {
         "vehicle": {"mass": vehicle.mass, "inertia": params.inertia.tolist()},
         "cable": cable.model_dump(mode="json"),
         "environment": env.model_dump(mode="json"),
-        "initial": {**ini.model_dump(mode="json"), "link_directions": q, "link_angular_velocities": w},
+        "initial": ({"from_reference": True} if ini.from_reference else
+                    {**ini.model_dump(mode="json"), "link_directions": q, "link_angular_velocities": w}),
         "controller": controller.model_dump(mode="json"),
         "simulation": dataclasses.asdict(simulation),
     }
+    if model.reference is not None:
+        data["reference"] = model.reference.model_dump(mode="json")
     return Scenario(params=params, initial=initial, controller=controller, simulation=simulation,
-                    source=source, data=copy.deepcopy(data), raw=raw)
+                    source=source, data=copy.deepcopy(data), raw=raw, reference=reference)

@@ -14,6 +14,7 @@ from pydantic import AfterValidator, model_validator
 
 from ..model.geometry import is_rotation
 from ..schema import (
+    Flag,
     Inertia,
     LinkValues,
     Mat3,
@@ -95,6 +96,17 @@ class InitialTable(Table):
                                                            "all e3 (hanging)")
     link_angular_velocities: tuple[Vec3, ...] | None = setting(None, unit="rad/s", doc="omega_i(0), inertial, "
                                                                "each perpendicular to q_i; none: all 0")
+    from_reference: Flag = setting(False, doc="start exactly on the [reference]: the whole flat state at t = 0 "
+                                   "(the other keys of this table are then not given)")
+
+    @model_validator(mode="after")
+    def _nothing_beside_from_reference(self) -> InitialTable:
+        if self.from_reference:
+            given = sorted(self.model_fields_set - {"from_reference"})
+            if given:
+                raise fail("not used with from_reference = true (the reference gives the whole initial state)",
+                           at=(given[0],))
+        return self
 
     def links(self, n: int) -> tuple[list[list[float]], list[list[float]]]:
         """(q_i, omega_i) for n links, defaults (all e3, all 0) filled in, as lists."""

@@ -36,6 +36,8 @@ from numba import types
 from numba.core.errors import TypingError
 from numba.extending import overload
 
+from ..errors import ScenarioError
+
 STATUS_OK = 0
 FIRST_LAW_STATUS = 10  # status codes below this are the simulation loop's own (cablequad.simulation.loop)
 
@@ -62,11 +64,14 @@ class KindRecord:
     config : type or None
         The configuration class (None for a kind no scenario configures, e.g. the rotors).
     compile : callable or None
-        ``fn(config, params) -> CompiledController`` (None together with ``config``).
+        ``fn(config, params, horizon) -> CompiledController`` (None together with ``config``); ``horizon`` is a
+        :class:`Horizon` or None.
     status_messages : dict
         Text for each status code ``>= FIRST_LAW_STATUS`` the law can return.
     setpoint : int or None
         Index in ``cp`` of the position set point ``x_d`` (3 floats, m, inertial frame), or None.
+    tracks : bool
+        Whether the law follows a payload reference (:attr:`Horizon.reference`); a kind that does not refuses one.
 
     Raises
     ------
@@ -78,9 +83,10 @@ class KindRecord:
     code: int
     law: Callable
     config: type | None = None
-    compile: Callable[[Any, Any], "CompiledController"] | None = None
+    compile: Callable[[Any, Any, Any], "CompiledController"] | None = None
     status_messages: dict = field(default_factory=dict)
     setpoint: int | None = None
+    tracks: bool = False
 
     def __post_init__(self):
         if (self.config is None) != (self.compile is None):
@@ -123,6 +129,9 @@ class CompiledController:
         True when the law drives the simplified model (the force ``u`` acts directly, ``eqn:xddot_sim``).
     workspace : int
         Floats of scratch space the law needs (allocated once per run, see :meth:`scratch`).
+    outputs : callable or None
+        ``outputs(t) -> dict`` of arrays the run records with its samples at the times ``t`` (s), e.g. a tracking
+        law's ``payload_desired`` and ``x_desired``; None for none.
     """
 
     kind: int
@@ -131,6 +140,7 @@ class CompiledController:
     rate_hz: float | None = None
     simplified: bool = False
     workspace: int = 0
+    outputs: Callable[[np.ndarray], dict] | None = None
 
     @property
     def nz(self) -> int:
@@ -163,6 +173,53 @@ class CompiledController:
             Uninitialised floats, at least one (so that compiled code always gets an array).
         """
         return np.empty(max(self.workspace, 1))
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """What a law may know of its run before it starts: the times it will be evaluated at, and the reference.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time (s).
+    step : float
+        Integrator step (s); a law evaluated at every stage sees the times ``k step / 2``.
+    integrator : str, optional
+        ``"rkmk4"`` (fixed stages) or ``"dop853"`` (adaptive: any time in ``[0, duration]``).
+    sample_interval : float or None, optional
+        When the caller samples the law itself with zero-order hold (the experiment), its period (s): the law
+        then sees the times ``k sample_interval``.
+    reference : object, optional
+        The payload reference to follow (:class:`cablequad.control.tracking.Reference`), or None.
+    """
+
+    duration: float
+    step: float
+    integrator: str = "rkmk4"
+    sample_interval: float | None = None
+    reference: Any = None
+
+    def spacing(self, rate_hz: float | None) -> tuple[float, bool]:
+        """The spacing of the times a law with zero-order-hold ``rate_hz`` (or None) sees, and whether it sees
+        only multiples of it.
+
+        Parameters
+        ----------
+        rate_hz : float or None
+            The law's own sample rate (Hz).
+
+        Returns
+        -------
+        tuple of (float, bool)
+            ``(1 / rate_hz, True)``, ``(sample_interval, True)``, ``(step / 2, True)`` for RKMK4's stages, or
+            ``(step / 2, False)`` for an adaptive integrator.
+        """
+        if rate_hz is not None:
+            return 1.0 / rate_hz, True
+        if self.sample_interval is not None:
+            return self.sample_interval, True
+        return self.step / 2.0, self.integrator == "rkmk4"
 
 
 _BY_NAME: dict[str, KindRecord] = {}
@@ -290,7 +347,7 @@ def kind_of_config(config) -> KindRecord:
     return record
 
 
-def compile_controller(config, params) -> CompiledController:
+def compile_controller(config, params, horizon: Horizon | None = None) -> CompiledController:
     """Compile a controller configuration for a model, through its kind's compile function.
 
     Parameters
@@ -299,15 +356,26 @@ def compile_controller(config, params) -> CompiledController:
         The configuration (e.g. :class:`~cablequad.control.Geometric`).
     params : Params
         The model the law is designed for (gains may depend on it).
+    horizon : Horizon, optional
+        The run's times and reference; None for a law that needs neither.
 
     Returns
     -------
     CompiledController
         The law's code, flat parameters and initial states.
+
+    Raises
+    ------
+    ScenarioError
+        ``reference``: the horizon has a reference and the kind does not follow one.
     """
-    compile_fn = kind_of_config(config).compile
-    assert compile_fn is not None  # kind_of_config refuses a kind without one
-    return compile_fn(config, params)
+    record = kind_of_config(config)
+    assert record.compile is not None  # kind_of_config refuses a kind without one
+    if horizon is not None and horizon.reference is not None and not record.tracks:
+        followers = sorted(r.name for r in kinds() if r.tracks)
+        raise ScenarioError("reference", f"controller kind {record.name!r} does not follow a reference; "
+                            f"kinds that do: {followers}")
+    return record.compile(config, params, horizon)
 
 
 def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):

@@ -13,11 +13,12 @@ import numpy as np
 from numba import njit
 
 from ..model.dynamics.fast import accelerations_into, pack_params
+from ..model.flatness import as_reference
 from ..model.geometry import hat
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, State
 from .integrators import input_power, make_workspace, rkmk4_step
-from .kinds import DIAG_SIZE, compile_controller, config_classes, control_law, kind_by_code
+from .kinds import DIAG_SIZE, Horizon, compile_controller, config_classes, control_law, kind_by_code
 from .samples import Samples, record
 from .trajectory import TerminationReason, Trajectory
 
@@ -125,7 +126,7 @@ def _timing(duration, step, output_interval):
 
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
         output_interval: float | None = None, integrator: str = "rkmk4", rtol: float = 1e-12,
-        atol: float = 1e-12, progress: bool = False) -> Trajectory:
+        atol: float = 1e-12, reference=None, progress: bool = False) -> Trajectory:
     """Simulate ``params`` from ``initial`` under ``controller``.
 
     The run stops early on NaN/inf or when the control law leaves its domain; what was computed is kept and the
@@ -150,6 +151,10 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         (the high-accuracy reference; continuous-time controllers only).
     rtol, atol : float, optional
         Tolerances of ``dop853``.
+    reference : object, optional
+        A payload reference for a tracking controller: a path configuration (:mod:`cablequad.model.paths`) or a
+        bound :class:`cablequad.control.tracking.Reference`; the trajectory then records ``payload_desired`` and
+        ``x_desired`` at its samples.
     progress : bool, optional
         Show a progress bar.
 
@@ -170,7 +175,8 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     n_steps, spo = _timing(duration, step, output_interval)
     if controller is None:
         controller = config_classes()[DEFAULT_KIND]()
-    ctrl = compile_controller(controller, params)
+    ctrl = compile_controller(controller, params, Horizon(duration=duration, step=step, integrator=integrator,
+                                                          reference=as_reference(reference, params.n)))
     if ctrl.rate_hz is not None:
         ctrl_every = int(round(1.0 / (ctrl.rate_hz * step)))
         if ctrl_every < 1 or abs(ctrl_every * step * ctrl.rate_hz - 1.0) > 1e-9:
@@ -210,11 +216,14 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
             msg = f"{ctrl.record.message(status)} at t = {t_stop:.6g} s"
     return outs.trajectory(count, output_interval, n, termination=reason, message=msg,
                            t_end=t_stop if status else duration, wall_time=wall, params=params,
-                           extra=_extra(controller))
+                           extra=_extra(controller, ctrl, np.arange(count) * output_interval))
 
 
-def _extra(controller) -> dict:
-    """What the trajectory records of the controller: its set point, where it has one."""
+def _extra(controller, ctrl, t) -> dict:
+    """What the trajectory records of the controller: what its law records at the sample times ``t`` (a tracking
+    law's reference), else its set point, where it has one."""
+    if ctrl.outputs is not None:
+        return ctrl.outputs(t)
     xd = getattr(controller, "position_desired", None)
     return {} if xd is None else {"x_desired": np.asarray(xd, dtype=float).copy()}
 
@@ -359,4 +368,4 @@ def simulate(scenario, progress: bool = False) -> Trajectory:
     sim = scenario.simulation
     return run(scenario.params, scenario.initial, scenario.controller, duration=sim.duration, step=sim.step,
                output_interval=sim.output_interval, integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol,
-               progress=progress)
+               reference=scenario.reference, progress=progress)
