@@ -7,10 +7,13 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
+from ..model.dynamics.energy import mass_positions
+from ..model.dynamics.fast import pack_params, tensions_into
 from ..model.params import Params
 from ..model.state import State
 from .io import read_npz, write_trajectory
@@ -79,7 +82,8 @@ class Trajectory:
     params : Params or None, optional
         The model that was simulated (saved with the arrays).
     extra : dict, optional
-        Further fields saved with the run (e.g. ``x_desired``).
+        Further fields saved with the run: ``x_desired`` (m, inertial; shape (3,) or (N, 3)), and for a run that
+        follows a payload reference ``payload_desired`` (N, 3) (m, inertial) and ``settle_time`` (s).
     """
 
     t: np.ndarray
@@ -130,6 +134,53 @@ class Trajectory:
             block = self.diag[:, k:k + width]
             out[name] = block[:, 0] if width == 1 else block
             k += width
+        return out
+
+    def _model(self, what: str) -> Params:
+        if self.params is None:
+            raise ValueError(f"the trajectory carries no model parameters: its {what} cannot be computed")
+        return self.params
+
+    @cached_property
+    def payload(self) -> np.ndarray:
+        """Payload position ``x_n = x + sum_i l_i q_i`` at each sample (m, inertial frame, e3 down).
+
+        Returns
+        -------
+        ndarray, shape (N, 3)
+            The last mass of :func:`~cablequad.model.dynamics.energy.mass_positions` (``posvec33``).
+
+        Raises
+        ------
+        ValueError
+            If the trajectory carries no model parameters (the link lengths).
+        """
+        return mass_positions(self, self._model("payload"))[:, -1, :]
+
+    @cached_property
+    def tension(self) -> np.ndarray:
+        """Rod tensions at each sample (N), positive when the rod pulls (taut), link 1 at the quadrotor.
+
+        Computed from the state and the applied force ``u`` by the dynamics' own O(n) solve
+        (:func:`~cablequad.model.dynamics.fast.tensions_into`, Prop. 1): rod ``i`` pulls mass ``i`` by ``-t_i q_i``.
+
+        Returns
+        -------
+        ndarray, shape (N, n)
+            ``t_1 .. t_n`` in N (NaN where the state is not finite).
+
+        Raises
+        ------
+        ValueError
+            If the trajectory carries no model parameters.
+        """
+        params = self._model("tension")
+        N = len(self)
+        Y = np.concatenate([self.x, self.v, self.R.reshape(N, 9), self.Omega, self.q.reshape(N, -1),
+                            self.omega.reshape(N, -1)], axis=1)  # the flat layout of cablequad.model.state
+        out = np.empty((N, self.n))
+        tensions_into(np.ascontiguousarray(Y, dtype=float), np.ascontiguousarray(self.u, dtype=float),
+                      pack_params(params), self.n, out)
         return out
 
     def state(self, i: int) -> State:

@@ -99,14 +99,15 @@ def _link(y, n, i):
     return q, w, link_velocity(q, w)
 
 
-@njit(cache=True)
-def accelerations_ws(y, Fth, M, P, n, out, ws):
-    """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``3 n`` floats.
+@njit(inline="always")
+def _solve_tensions(y, Fth, P, n, ws):
+    """Internal: the rod tensions ``T_1..T_n`` (N) of flat state ``y`` under ``Fth``: the tridiagonal system of the
+    module docstring, solved by the Thomas algorithm in ``ws`` (at least ``3 n`` floats).
 
-    Written in scalar arithmetic with no allocation: it is the innermost loop of every simulation.
+    Returns ``(F0, T)``: the quadrotor's non-rod force (a tuple) and the view ``ws[2 n:3 n]`` holding the tensions.
     """
     g, inv_m = P[P_G], P[P_INVM]
-    _, ll0, im0, il0, dd0 = _link_offsets(n)
+    _, ll0, im0, _, dd0 = _link_offsets(n)
     # Tridiagonal system  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (d_i constant, in P; workspace: e, r, T).
     F0, e, r, T = _tension_system(Fth, P, n, ws)
     for i in range(n):
@@ -127,6 +128,19 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
         e[i] = -e[i] * iden
     for i in range(n - 2, -1, -1):
         T[i] -= e[i] * T[i + 1]
+    return F0, T
+
+
+@njit(cache=True)
+def accelerations_ws(y, Fth, M, P, n, out, ws):
+    """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``3 n`` floats.
+
+    Written in scalar arithmetic with no allocation: it is the innermost loop of every simulation.
+    """
+    g, inv_m = P[P_G], P[P_INVM]
+    _, _, im0, il0, _ = _link_offsets(n)
+    F0, T = _solve_tensions(y, Fth, P, n, ws)
+    q1 = vec3(y, LINKS_START)
 
     # Quadrotor acceleration a_0 = (F0 + T_1 q_1) / m, then each link: ddq_i = (a_i - a_{i-1}) / l_i.
     apx = (F0[0] + T[0] * q1[0]) * inv_m
@@ -161,6 +175,35 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
     tz = M[2] + P[P_DR + 2] - g3[2]
     for a in range(3):
         out[3 + a] = P[P_JINV + 3 * a] * tx + P[P_JINV + 3 * a + 1] * ty + P[P_JINV + 3 * a + 2] * tz
+
+
+@njit(cache=True)
+def tensions_into(Y, U, P, n, out):
+    """Rod tensions along a run: row ``k`` of ``out`` gets ``T_1..T_n`` (N) of flat state ``Y[k]`` under ``U[k]``.
+
+    The same O(n) solve as :func:`accelerations_ws` (Prop. 1's tridiagonal system, Thomas algorithm). ``U[k]`` is
+    the control force on the quadrotor (N, inertial: ``-f R e3``, or the simplified model's ``u``); the moment
+    ``M`` does not enter (the tensions see the attitude only through ``U``). Sign as in the module docstring: rod
+    ``i`` pulls mass ``i`` by ``-T_i q_i`` and the body above it by ``+T_i q_i``, so ``T_i > 0`` is a taut rod.
+
+    Parameters
+    ----------
+    Y : ndarray, shape (N, 18 + 6 n)
+        Flat states (layout of :mod:`cablequad.model.state`).
+    U : ndarray, shape (N, 3)
+        Force on the quadrotor at each state, N, inertial frame (e3 down).
+    P : ndarray
+        The packed model (:func:`pack_params`).
+    n : int
+        Number of links.
+    out : ndarray, shape (N, n)
+        Filled with the tensions, N.
+    """
+    ws = np.empty(3 * n)
+    for k in range(Y.shape[0]):
+        _, T = _solve_tensions(Y[k], U[k], P, n, ws)
+        for i in range(n):
+            out[k, i] = T[i]
 
 
 @njit(cache=True)

@@ -1,0 +1,121 @@
+"""Rod tensions of a run (``Trajectory.tension``, the dynamics' own O(n) solve) and the payload position."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from cablequad.control import OpenLoop
+from cablequad.model.dynamics.fast import pack_params, tensions_into, thrust_force
+from cablequad.model.dynamics.reference import accelerations_dense
+from cablequad.model.params import Params
+from cablequad.model.state import State
+from cablequad.simulation.loop import run
+from conftest import random_params, random_state
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+def _tensions(state: State, Fth, params: Params) -> np.ndarray:
+    out = np.empty((1, state.n))
+    tensions_into(state.pack()[None, :], np.asarray(Fth, dtype=float)[None, :], pack_params(params), state.n, out)
+    return out[0]
+
+
+@given(masses=st.lists(st.floats(0.01, 2.0), min_size=1, max_size=6), quad=st.floats(0.1, 3.0),
+       thrust_ratio=st.floats(0.0, 3.0))
+def test_a_hanging_chain_under_vertical_thrust_carries_its_share_of_the_thrust_below_each_rod(masses, quad,
+                                                                                            thrust_ratio):
+    # At rest with every q_i = e3 and a vertical thrust F, the chain moves as one body (a = g - F / M00, e3 down):
+    # m_a a = m_a g - t_a + t_{a+1} summed from the payload up gives t_i = (F / M00) sum_{a>=i} m_a; at hover
+    # (F = M00 g) each rod carries the weight below it.
+    n = len(masses)
+    p = Params(mass=quad, inertia=[0.01, 0.01, 0.02], link_masses=masses, link_lengths=np.linspace(0.1, 0.5, n),
+               gravity=9.81)
+    F = thrust_ratio * p.M00 * p.gravity
+    t = _tensions(State.hanging(n, x=[0.3, -1.0, 2.0]), -F * E3, p)
+    # Round-off of O(n) operations on forces of the weight's size (g - g cancels when F -> 0).
+    np.testing.assert_allclose(t, F / p.M00 * p.tail_masses, rtol=1e-12, atol=1e-12 * p.M00 * p.gravity)
+
+
+def _balance_tensions(state: State, f: float, params: Params):
+    """Tensions from Newton's law of each mass, with the accelerations of the DENSE solver (eqn:ELwm).
+
+    From the payload inward ``t_i q_i = m_i g e3 + t_{i+1} q_{i+1} - m_i a_i``; returns the tensions and the largest
+    part of those vectors off ``q_i`` (zero when the dense motion is the rods' motion).
+    """
+    ddx, _, domega = accelerations_dense(0.0, state, (f, np.zeros(3)), params)
+    q, w = state.q, state.omega
+    ddq = np.cross(domega, q) + np.cross(w, np.cross(w, q))  # eqn:qidot differentiated
+    a = ddx + np.cumsum(params.link_lengths[:, None] * ddq, axis=0)  # accelerations of the masses
+    n, g = state.n, params.gravity
+    t, off, below = np.zeros(n), 0.0, np.zeros(3)
+    for i in range(n - 1, -1, -1):
+        vec = params.link_masses[i] * (g * E3 - a[i]) + below
+        t[i] = vec @ q[i]
+        off = max(off, float(np.linalg.norm(vec - t[i] * q[i])))
+        below = t[i] * q[i]
+    quad = params.mass * ddx - (thrust_force(f, state.R) + params.mass * g * E3 + params.force_disturbance + below)
+    return t, off, float(np.linalg.norm(quad))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6])
+def test_tensions_balance_each_mass_under_the_dense_solvers_accelerations(n, rng):
+    for _ in range(10):
+        p, s = random_params(n, rng), random_state(n, rng, spin=2.0)
+        f = float(rng.uniform(0.0, 3.0) * p.M00 * p.gravity)
+        ref, off, quad = _balance_tensions(s, f, p)
+        scale = p.M00 * p.gravity + float(np.max(np.abs(ref)))
+        # Two O(n^3) dense solves against the O(n) one: agreement to round-off of the force scale (N).
+        assert off < 1e-10 * scale and quad < 1e-10 * scale
+        np.testing.assert_allclose(_tensions(s, thrust_force(f, s.R), p), ref, rtol=0, atol=1e-10 * scale)
+
+
+def _one_link_run(quad_mass, duration):
+    p = Params(mass=quad_mass, inertia=[0.01, 0.01, 0.02], link_masses=[0.1], link_lengths=[0.4], gravity=9.81)
+    theta0 = np.radians(40.0)
+    s0 = State(x=np.zeros(3), v=np.zeros(3), R=np.eye(3), Omega=np.zeros(3),
+               q=[[np.sin(theta0), 0.0, np.cos(theta0)]], omega=np.zeros((1, 3)))
+    return p, theta0, run(p, s0, OpenLoop(), duration=duration, step=1e-3, output_interval=1e-2)
+
+
+def test_one_link_tension_is_the_newton_closed_form_at_every_sample():
+    # n = 1: m a_0 = u + m g e3 + t q, m_1 a_1 = m_1 g e3 - t q and q . (a_1 - a_0) = -l |dq/dt|^2 give
+    # t = mu (l |omega|^2 - q . u / m) with mu = m m_1 / (m + m_1) (omega tangent).
+    p, _, traj = _one_link_run(0.5, 2.0)
+    q, w, m, m1 = traj.q[:, 0], traj.omega[:, 0], p.mass, p.link_masses[0]
+    closed = m * m1 / (m + m1) * (p.link_lengths[0] * np.sum(w * w, axis=1) - np.sum(q * traj.u, axis=1) / m)
+    np.testing.assert_allclose(traj.tension[:, 0], closed, rtol=1e-12)  # the same formula, round-off apart
+    assert np.all(traj.tension > 0)  # a swinging pendulum under hover thrust stays taut
+
+
+def test_a_pendulum_under_a_heavy_quadrotor_has_the_energy_closed_form_tension():
+    # A quadrotor 1e5 times heavier than the bob at hover thrust is a fixed pivot to O(m_1 / m): then
+    # l thetadot^2 = 2 g (cos(theta) - cos(theta_0)) (energy) and t = m_1 g cos(theta) + m_1 l thetadot^2
+    # = m_1 g (3 cos(theta) - 2 cos(theta_0)) along the swing.
+    p, theta0, traj = _one_link_run(1e4, 3.0)
+    cos_theta = traj.q[:, 0, 2]
+    m1 = p.link_masses[0]
+    expected = m1 * p.gravity * (3.0 * cos_theta - 2.0 * np.cos(theta0))
+    swing = np.degrees(np.arccos(cos_theta))
+    assert swing.min() < 1.0 and swing.max() > 39.0  # the run sweeps the whole swing
+    # O(m_1 / m) = 1e-5 from the moving pivot, plus the RKMK4 energy error at h = 1 ms (far smaller).
+    np.testing.assert_allclose(traj.tension[:, 0], expected, rtol=1e-4)
+
+
+def test_payload_is_the_last_mass_of_the_chain(rng):
+    p = random_params(4, rng)
+    traj = run(p, random_state(4, rng, spin=0.5), OpenLoop(), duration=0.05, step=1e-3)
+    expected = traj.x + np.einsum("i,nij->nj", p.link_lengths, traj.q)  # x + sum_i l_i q_i
+    np.testing.assert_allclose(traj.payload, expected, rtol=0, atol=1e-12)
+
+
+def test_tension_and_payload_need_the_model(rng):
+    import dataclasses
+
+    p = random_params(2, rng)
+    traj = dataclasses.replace(run(p, State.hanging(2), None, duration=0.01, step=1e-3), params=None)
+    with pytest.raises(ValueError, match="no model parameters"):
+        _ = traj.tension
+    with pytest.raises(ValueError, match="no model parameters"):
+        _ = traj.payload
