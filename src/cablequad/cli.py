@@ -33,6 +33,7 @@ def _out_dir(path: str) -> Path:
 
 
 def _cmd_simulate(args) -> int:
+    from .analysis.metrics import min_tension, payload_tracking
     from .scenario import load_scenario
     from .simulation.io import energy_report, write_json, write_trajectory
     from .simulation.loop import simulate
@@ -56,8 +57,12 @@ def _cmd_simulate(args) -> int:
         "termination": traj.termination.value,
         "message": traj.message,
         "energy": energy_report(traj, scenario.params),
+        "tension_min": min_tension(traj),
         "files": [traj_path.name, "summary.json"],
     }
+    tracking = payload_tracking(traj)
+    if tracking is not None:
+        summary["tracking"] = tracking
     write_json(summary, out / "summary.json")
     if traj.termination.value != "completed":
         print(f"cablequad: run stopped early: {traj.message}; {len(traj)} samples kept in {traj_path}",

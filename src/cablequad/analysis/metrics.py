@@ -3,6 +3,8 @@
 - ``e_q = sum_i |q_i - e3|`` and ``e_omega = sum_i |omega_i|``: the paper's link error functions (Sec. 5).
 - link deflection from the vertical, ``theta_i = arccos(q_i . e3)`` (deg; Sec. 6, Fig. 6).
 - settling time of a signal: the first time after which it stays within a threshold (s).
+- payload tracking: ``|x_n - y_d|`` against a payload reference ``y_d(t)`` (m), its RMS and maximum over the run
+  and after a settling time; the smallest rod tension of a run (N, where a cable comes closest to going slack).
 """
 
 from __future__ import annotations
@@ -125,3 +127,92 @@ def final_errors(traj, x_desired) -> dict:
         "e_omega_rad_s": float(link_rate_error(traj)[-1]),
         "Psi": float(traj.diagnostics["Psi"][-1]),
     }
+
+
+def payload_tracking_error(traj, payload_desired=None) -> np.ndarray:
+    """``|x_n - y_d|`` (m), the distance of the payload from its reference at each sample, shape (N,).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A run carrying its model (the payload ``x_n = x + sum_i l_i q_i``, m, inertial frame, e3 down).
+    payload_desired : array_like, shape (N, 3) or (3,), optional
+        The payload reference ``y_d`` at the sample times (m, inertial frame); by default
+        ``traj.extra["payload_desired"]``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        The distance at each sample, m (NaN where the state is not finite).
+
+    Raises
+    ------
+    KeyError
+        If no reference is given and the trajectory has none.
+    """
+    yd = traj.extra["payload_desired"] if payload_desired is None else payload_desired
+    return np.linalg.norm(traj.payload - np.asarray(yd, dtype=float), axis=-1)
+
+
+def _rms_max(error) -> tuple[float, float]:
+    """RMS and maximum of the finite values of ``error`` (NaN, NaN when there are none)."""
+    e = error[np.isfinite(error)]
+    if e.size == 0:
+        return float("nan"), float("nan")
+    return float(np.sqrt(np.mean(e * e))), float(np.max(e))
+
+
+def payload_tracking(traj) -> dict | None:
+    """Payload tracking errors of a run that follows a reference; None for a run without one.
+
+    RMS over the samples (they are evenly spaced in time) and maximum of :func:`payload_tracking_error`, over the
+    whole run and over ``t >= settle_time`` (``traj.extra["settle_time"]``; the transient from the initial state
+    left out). Samples where the state is not finite are left out (the trajectory's termination says why).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A run with ``extra["payload_desired"]`` (N, 3) (m, inertial frame) and optionally ``extra["settle_time"]``
+        (s).
+
+    Returns
+    -------
+    dict or None
+        ``payload_rms``, ``payload_max``, ``payload_rms_after_settle``, ``payload_max_after_settle`` (m) and
+        ``settle_time`` (s); the after-settle values and ``settle_time`` are None without a settling time, and NaN
+        when no sample lies after it. None when the run has no payload reference.
+    """
+    if "payload_desired" not in traj.extra:
+        return None
+    error = payload_tracking_error(traj)
+    rms, peak = _rms_max(error)
+    settle = traj.extra.get("settle_time")
+    if settle is None:
+        rms_after = peak_after = None
+    else:
+        settle = float(settle)
+        rms_after, peak_after = _rms_max(error[np.asarray(traj.t) >= settle])
+    return {"payload_rms": rms, "payload_max": peak, "payload_rms_after_settle": rms_after,
+            "payload_max_after_settle": peak_after, "settle_time": settle}
+
+
+def min_tension(traj) -> dict:
+    """The smallest rod tension of a run: how close the cable came to going slack (``t_i > 0`` is taut).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A run carrying its model (its :attr:`~cablequad.simulation.trajectory.Trajectory.tension`, N).
+
+    Returns
+    -------
+    dict
+        ``value`` (N), ``t`` (s) and ``link`` (1-based, link 1 at the quadrotor) of the smallest finite tension;
+        all None when the run has no finite tension.
+    """
+    tension = traj.tension
+    tension = np.where(np.isfinite(tension), tension, np.inf)
+    if tension.size == 0 or not np.isfinite(tension.min()):
+        return {"value": None, "t": None, "link": None}
+    k, i = np.unravel_index(int(np.argmin(tension)), tension.shape)
+    return {"value": float(tension[k, i]), "t": float(traj.t[k]), "link": int(i) + 1}

@@ -25,6 +25,11 @@ from .kinds import DIAG_LAYOUT, DIAG_SIZE
 FORMATS = ("npz", "csv", "mat")
 # The arrays of the simulate format, with their shapes (N samples, n links).
 ARRAY_FIELDS = ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u")
+# What the model gives from those (saved for readers of the file; a Trajectory recomputes them from its params).
+DERIVED_FIELDS = ("payload", "tension")
+# The entries of ``Trajectory.extra`` that are saved and read back: x_d ((3,) or (N, 3), m), the payload reference
+# y_d (N, 3) (m) and the time after which tracking is judged (s).
+EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time")
 _PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
                  "moment_disturbance")
 
@@ -69,22 +74,25 @@ def params_from_arrays(d) -> Params:
 
 def trajectory_arrays(traj) -> dict:
     """The arrays of the simulate file format: :data:`ARRAY_FIELDS`, ``z``, ``work``, the diagnostics by name,
-    the model (:func:`params_arrays`) and ``x_desired`` where the run has one."""
+    the model (:func:`params_arrays`) with what it gives, ``payload`` (N, 3) (m) and ``tension`` (N, n) (N, positive
+    when taut), and the :data:`EXTRA_FIELDS` the run has."""
     d = {k: getattr(traj, k) for k in ARRAY_FIELDS}
     d["z"] = traj.z
     d["work"] = traj.work
     d.update(traj.diagnostics)
     if traj.params is not None:
         d.update(params_arrays(traj.params))
-    if "x_desired" in traj.extra:
-        d["x_desired"] = np.asarray(traj.extra["x_desired"], dtype=float)
+        d.update({k: getattr(traj, k) for k in DERIVED_FIELDS})
+    d.update({k: np.asarray(traj.extra[k], dtype=float) for k in EXTRA_FIELDS if k in traj.extra})
     return d
 
 
 def read_npz(path: Path) -> dict:
     """The fields of a trajectory from a file of :func:`write_trajectory`.
 
-    Files from older versions lack some arrays: ``z`` is then empty, ``work`` and the diagnostics NaN.
+    Files from older versions lack some arrays: ``z`` is then empty, ``work`` and the diagnostics NaN, and
+    ``extra`` holds only the :data:`EXTRA_FIELDS` present (``settle_time`` as a float). The :data:`DERIVED_FIELDS`
+    are not read: the trajectory recomputes them from its state and model.
 
     Parameters
     ----------
@@ -106,7 +114,7 @@ def read_npz(path: Path) -> dict:
         term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
         t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
         params = params_from_arrays(d) if "param_mass" in d else None
-        extra = {"x_desired": d["x_desired"]} if "x_desired" in d else {}
+        extra = {k: (float(d[k]) if k == "settle_time" else d[k]) for k in EXTRA_FIELDS if k in d}
     return dict(**arrays, z=z, work=work, diag=diag, params=params, termination=term, message=msg, t_end=t_end,
                 extra=extra)
 
@@ -203,5 +211,6 @@ def _finite(obj):
     return obj
 
 
-__all__ = ["ARRAY_FIELDS", "FORMATS", "atomic_path", "csv_columns", "energy_report", "params_arrays",
-           "params_from_arrays", "read_npz", "trajectory_arrays", "write_json", "write_trajectory"]
+__all__ = ["ARRAY_FIELDS", "DERIVED_FIELDS", "EXTRA_FIELDS", "FORMATS", "atomic_path", "csv_columns",
+           "energy_report", "params_arrays", "params_from_arrays", "read_npz", "trajectory_arrays", "write_json",
+           "write_trajectory"]

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -141,7 +140,7 @@ class Trajectory:
             raise ValueError(f"the trajectory carries no model parameters: its {what} cannot be computed")
         return self.params
 
-    @cached_property
+    @property
     def payload(self) -> np.ndarray:
         """Payload position ``x_n = x + sum_i l_i q_i`` at each sample (m, inertial frame, e3 down).
 
@@ -157,12 +156,13 @@ class Trajectory:
         """
         return mass_positions(self, self._model("payload"))[:, -1, :]
 
-    @cached_property
+    @property
     def tension(self) -> np.ndarray:
         """Rod tensions at each sample (N), positive when the rod pulls (taut), link 1 at the quadrotor.
 
-        Computed from the state and the applied force ``u`` by the dynamics' own O(n) solve
-        (:func:`~cablequad.model.dynamics.fast.tensions_into`, Prop. 1): rod ``i`` pulls mass ``i`` by ``-t_i q_i``.
+        Computed on each access (one compiled O(N n) pass) from the state and the applied force ``u`` by the
+        dynamics' own O(n) solve (:func:`~cablequad.model.dynamics.fast.tensions_into`, Prop. 1): rod ``i`` pulls
+        mass ``i`` by ``-t_i q_i``.
 
         Returns
         -------
