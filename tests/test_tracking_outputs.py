@@ -5,6 +5,8 @@ The lead's tracking runs put ``payload_desired`` (N, 3), ``x_desired`` ((3,) or 
 """
 
 import dataclasses
+import json
+import re
 
 import numpy as np
 import pytest
@@ -18,6 +20,7 @@ from cablequad.simulation import loop
 from cablequad.simulation.io import ARRAY_FIELDS, write_trajectory
 from cablequad.simulation.loop import run
 from cablequad.simulation.trajectory import Trajectory
+from cablequad.viz.viewer import viewer_html, write_viewer
 from conftest import curved_cable, paper_params
 from helpers import cablequad, read_json
 from test_cli import BASE
@@ -181,3 +184,108 @@ def test_simulate_summary_reports_tracking_when_the_run_has_a_reference(tmp_path
     assert s["tracking"] == pytest.approx(metrics.payload_tracking(loaded), rel=1e-15)
     assert s["tracking"]["settle_time"] == SETTLE and s["tracking"]["payload_rms"] > 0
     assert s["tension_min"] == metrics.min_tension(loaded)
+
+
+DPI = 200  # plots.RC savefig.dpi
+
+
+def _png_size(path):
+    Image = pytest.importorskip("PIL.Image")
+    with Image.open(path) as im:
+        return im.size
+
+
+def test_plot_adds_the_tracking_row_for_a_run_with_a_reference(tracked_npz, base, tmp_path):
+    pytest.importorskip("matplotlib")
+    r = cablequad("plot", tracked_npz, "--out", tmp_path / "figs")
+    assert r.returncode == 0, r.stderr
+    # Four rows of panels instead of three: (g) the tracking error and (h) the payload's path against y_d.
+    assert _png_size(tmp_path / "figs" / "figure.png") == (round(7.0 * DPI), round(11.45 * DPI))
+    assert (tmp_path / "figs" / "figure.pdf").stat().st_size > 10_000
+    plain = tmp_path / "plain.npz"
+    base.save_npz(plain)
+    assert cablequad("plot", plain, "--out", tmp_path / "plain").returncode == 0
+    assert _png_size(tmp_path / "plain" / "figure.png") == (round(7.0 * DPI), round(8.6 * DPI))
+
+
+def test_tracking_panels_draw_the_error_in_mm_and_both_paths(tracked, tmp_path, monkeypatch):
+    pytest.importorskip("matplotlib")
+    from cablequad.viz import plots
+
+    drawn = {}
+    real = plots._tracking_row
+
+    def spy(left, right, traj, t, caption):
+        real(left, right, traj, t, caption)
+        drawn["error"] = left.axes[0].lines[0].get_ydata()
+        drawn["paths"] = [np.column_stack(line.get_data()) for line in right.axes[0].lines[:2]]
+
+    monkeypatch.setattr(plots, "_tracking_row", spy)
+    plots.paper_figure(tracked, tmp_path / "f")
+    err_mm = 1e3 * np.linalg.norm(tracked.payload - tracked.extra["payload_desired"], axis=1)
+    low = drawn["error"].min()
+    np.testing.assert_allclose(drawn["error"], np.maximum(err_mm, low), rtol=1e-12)  # floor of the log axis only
+    ref, pay = drawn["paths"]
+    np.testing.assert_allclose(ref, tracked.extra["payload_desired"][:, :2] * [1, -1], rtol=1e-12)  # seen from above
+    np.testing.assert_allclose(pay, tracked.payload[:, :2] * [1, -1], rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------------- viewer
+
+def _embedded(text):
+    blocks = re.findall(r'<script type="application/json" id="cablequad-data">(.*?)</script>', text, re.S)
+    assert len(blocks) == 1
+    return json.loads(blocks[0])
+
+
+def test_view_embeds_the_reference_path_and_the_payload_error(tracked, tracked_npz, tmp_path):
+    page = tmp_path / "viewer.html"
+    r = cablequad("view", tracked_npz, "--out", page)
+    assert r.returncode == 0, r.stderr
+    c = _embedded(page.read_text(encoding="utf-8"))["cases"][0]
+    N = len(c["t"])
+    assert N == len(tracked) and len(c["yd"]) == 3 * N and len(c["xd"]) == 3 * N
+    np.testing.assert_allclose(np.reshape(c["yd"], (N, 3)), tracked.extra["payload_desired"], atol=1e-5)  # 5 digits
+    err = np.linalg.norm(tracked.payload - tracked.extra["payload_desired"], axis=1)
+    np.testing.assert_allclose(c["series"]["pay_err"], err, rtol=1e-4)  # 5 significant digits
+    plain = _embedded(viewer_html({"plain": dataclasses.replace(tracked, extra={})}))["cases"][0]
+    assert "yd" not in plain and "pay_err" not in plain["series"]
+
+
+from test_viewer import CHROMIUM, _headless, _load, needs_chromium  # noqa: E402  (the headless helpers)
+
+
+@pytest.fixture(scope="module")
+def pages(tracked, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("pages")
+    return (write_viewer({"tracked": tracked}, folder / "tracked.html"),
+            write_viewer({"tracked": dataclasses.replace(tracked, extra={"x_desired": tracked.extra["x_desired"]})},
+                         folder / "plain.html"))
+
+
+@needs_chromium
+def test_the_tracking_page_renders_and_every_control_works(pages, tmp_path):
+    assert CHROMIUM
+    body, console = _load(pages[0].as_uri() + "#selftest=1", tmp_path)
+    assert body.get("data-selftest") == "ok", body.get("data-errors")
+    assert "data-errors" not in body and console == [], (body.get("data-errors"), console)
+    plain, _ = _load(pages[1].as_uri() + "#t=0.8&paused=1", tmp_path)
+    ref, _ = _load(pages[0].as_uri() + "#t=0.8&paused=1", tmp_path)
+    # The reference polyline (about 100 segments), the y_d(t) ring and the payload's path add primitives.
+    assert int(ref["data-primitives"]) >= int(plain["data-primitives"]) + 100
+
+
+@needs_chromium
+def test_the_reference_path_is_drawn_in_green(pages, tmp_path):
+    Image = pytest.importorskip("PIL.Image")
+
+    def green_pixels(page):
+        png = tmp_path / f"{page.stem}.png"
+        _headless(page.as_uri() + "#t=0.8&paused=1", tmp_path, f"--screenshot={png}")
+        img = np.asarray(Image.open(png).convert("RGB")).astype(int)[:480]  # the 3-D scene, above the plots
+        r, g, b = img[..., 0], img[..., 1], img[..., 2]
+        return int(((g - r > 50) & (g - b > 30)).sum())
+
+    with_ref, without = green_pixels(pages[0]), green_pixels(pages[1])
+    print(f"green pixels: {with_ref} with the reference, {without} without")
+    assert with_ref > without + 300  # a ~0.4 m circle drawn 1.6 px wide, far more than the x_d marker alone

@@ -4,6 +4,10 @@
 (c) Omega (blue) against Omega_c (red) per body axis; (d) control force u; (e) quadrotor position (x_d dashed);
 (f) quadrotor velocity. Psi, e_q and e_omega span decades, so they are drawn on a log axis with a floor.
 Third components of u, x and v are drawn negated (positive up; the model's e3 points down).
+
+A run that follows a payload reference (``traj.extra["payload_desired"]``) gets a fourth row: (g) the payload
+tracking error ``|x_n - y_d|`` in mm (log axis, the settling time marked) and (h) the payload's path against the
+reference (dashed) in the horizontal plane, seen from above (``x_1`` right, ``-x_2`` up, as the 3-D views draw it).
 """
 
 from __future__ import annotations
@@ -119,7 +123,8 @@ def paper_figure(traj, path_stem, title=None, x_desired=None) -> list[Path]:
 
     ``x_desired``: the desired position x_d (m, shape (3,) or (N,3), inertial frame, e3 down), drawn dashed on
     panel (e); when None, ``traj.extra["x_desired"]`` is used if present, else no x_d line. Panels without data
-    (Psi and Omega_c of an open-loop run) say so instead of plotting. Returns the two paths.
+    (Psi and Omega_c of an open-loop run) say so instead of plotting. A run with ``extra["payload_desired"]`` and
+    its model also gets the tracking row (g), (h) of the module docstring. Returns the two paths.
     """
     import matplotlib
     from matplotlib.figure import Figure
@@ -131,11 +136,14 @@ def paper_figure(traj, path_stem, title=None, x_desired=None) -> list[Path]:
         x_desired = traj.extra.get("x_desired") if isinstance(traj.extra, dict) else None
     xd = None if x_desired is None else np.broadcast_to(np.asarray(x_desired, dtype=float), traj.x.shape)
     up = np.array([1.0, 1.0, -1.0])  # display the third component positive up
+    extra = traj.extra if isinstance(traj.extra, dict) else {}
+    tracking = "payload_desired" in extra and traj.params is not None
+    rows = 4 if tracking else 3
 
     with matplotlib.rc_context(RC):
-        fig = Figure(figsize=(7.0, 8.6),
+        fig = Figure(figsize=(7.0, 2.85 * rows + 0.05),
                      layout=ConstrainedLayoutEngine(w_pad=0.03, h_pad=0.03, wspace=0.04, hspace=0.04))
-        sf = cast(np.ndarray, fig.subfigures(3, 2, wspace=0.02, hspace=0.01))  # a 3 x 2 grid is an array
+        sf = cast(np.ndarray, fig.subfigures(rows, 2, wspace=0.02, hspace=0.01))  # a rows x 2 grid is an array
 
         def caption(s, text):
             s.suptitle(text, fontsize=9, x=0.02, ha="left")
@@ -197,6 +205,9 @@ def paper_figure(traj, path_stem, title=None, x_desired=None) -> list[Path]:
         _vector_panel(sf[2, 1], t, [(traj.v * up, dict(color=BLUE))],
                       [r"$v_1$ (m/s)", r"$v_2$ (m/s)", r"$-v_3$ (m/s, up)"])
 
+        if tracking:
+            _tracking_row(sf[3, 0], sf[3, 1], traj, t, caption)
+
         head = title or ""
         term = getattr(traj, "termination", None)
         if term is not None and getattr(term, "value", term) != "completed":
@@ -204,3 +215,40 @@ def paper_figure(traj, path_stem, title=None, x_desired=None) -> list[Path]:
         if head:
             fig.suptitle(head)
         return save_png_pdf(fig, path_stem)
+
+
+def _tracking_row(left, right, traj, t, caption):
+    """Panels (g) ``|x_n - y_d|`` (mm, log) and (h) the payload's horizontal path against ``y_d`` (from above)."""
+    # (g) tracking error, mm
+    caption(left, r"(g) Payload tracking error $\|x_n - y_d\|$")
+    ax = left.subplots()
+    _time_axis(ax, t)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("error (mm)")
+    err = 1e3 * metrics.payload_tracking_error(traj)
+    lim = _log_floor(err)
+    if lim is None:
+        _no_data(ax, "no finite tracking error")
+    else:
+        ax.set_yscale("log")
+        ax.plot(t, np.maximum(err, lim[0]), color=BLUE)
+        ax.set_ylim(*lim)
+        settle = traj.extra.get("settle_time")
+        if settle is not None and np.isfinite(settle):
+            ax.axvline(float(settle), color="0.4", ls=":", label=f"settle time {float(settle):g} s")
+            ax.legend(loc="best")
+
+    # (h) horizontal path, seen from above: (x_1, -x_2) as the 3-D views draw it
+    caption(right, r"(h) Payload path $x_n$, reference $y_d$ dashed (from above)")
+    ax = right.subplots()
+    pay = np.asarray(traj.payload, dtype=float)
+    ref = np.broadcast_to(np.asarray(traj.extra["payload_desired"], dtype=float), pay.shape)
+    ax.plot(ref[:, 0], -ref[:, 1], color=RED, ls="--", label=r"$y_d$")
+    ax.plot(pay[:, 0], -pay[:, 1], color=BLUE, label=r"$x_n$")
+    if _finite(pay[0]):
+        ax.plot(pay[0, 0], -pay[0, 1], "o", color=BLUE, ms=3.5, label="start")
+    ax.set_xlabel(r"$x_1$ (m)")
+    ax.set_ylabel(r"$-x_2$ (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.08)
+    ax.legend(loc="best")

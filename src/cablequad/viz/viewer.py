@@ -6,7 +6,9 @@ third-party JavaScript, no network requests, no fonts) draws the quadrotor from 
 the thrust arrow), the cable through the mass points, the link masses and the payload, the desired position
 ``x_d`` with the cable hanging straight below it, a fading payload trail, a ground grid with shadows, and a linked
 panel of ``|x - x_d|``, ``e_q`` and ``Psi`` for every case (log axes where a signal spans decades) whose cursor
-follows the playback; clicking the panel seeks.
+follows the playback; clicking the panel seeks. A run that follows a payload reference
+(``extra["payload_desired"]``) also shows the reference path ``y_d`` as a fixed polyline with a marker at
+``y_d(t)``, the payload's whole path so far, and ``|x_n - y_d|`` in the panel.
 
 Controls: play/pause (space), previous/next frame (arrow keys), time slider, speed 0.1x-4x, case selector,
 camera follow, trail on/off; drag to orbit, shift- or right-drag to pan, wheel or pinch to zoom, double-click to
@@ -83,8 +85,10 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
 
     Per case: ``name, n, link_lengths, hover_thrust, termination, message, xd_assumed`` and flat arrays in the
     model's frame (e3 down): ``t (N)``, ``x (N*3)``, ``R (N*9)`` row-major body to inertial, ``masses (N*n*3)``
-    (``mass_positions``), ``f (N)``, ``xd (3 or N*3)``, ``series: {pos_err, e_q, psi}`` (null where not finite;
-    ``psi`` left out when the controller has none).
+    (``mass_positions``), ``f (N)``, ``xd (3 or N*3)``, ``series: {pos_err, e_q, psi, pay_err}`` (null where not
+    finite; ``psi`` left out when the controller has none). A case whose trajectory has
+    ``extra["payload_desired"]`` also gets ``yd (N*3)``, the payload reference (m), and ``series.pay_err``,
+    ``|x_n - y_d|`` (m).
     """
     from ..simulation.trajectory import Trajectory
 
@@ -102,13 +106,14 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
             raise ValueError(f"case {name!r}: the trajectory carries no model parameters; pass params=")
         if len(traj) == 0:
             raise ValueError(f"case {name!r}: the trajectory has no samples")
+        extra = traj.extra if isinstance(traj.extra, dict) else {}
         xd_given = _pick(x_desired, name)
-        if xd_given is None and isinstance(traj.extra, dict):
-            xd_given = traj.extra.get("x_desired")
-        prepared.append((str(name), traj, p, xd_given))
+        if xd_given is None:
+            xd_given = extra.get("x_desired")
+        prepared.append((str(name), traj, p, xd_given, extra.get("payload_desired")))
 
     geometry = []
-    for name, traj, p, xd_given in prepared:
+    for name, traj, p, xd_given, yd_given in prepared:
         masses = mass_positions(traj, p)
         ok = (np.all(np.isfinite(traj.x), axis=1) & np.all(np.isfinite(traj.R.reshape(len(traj), -1)), axis=1)
               & np.all(np.isfinite(masses.reshape(len(traj), -1)), axis=1) & np.isfinite(traj.t))
@@ -118,15 +123,16 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
         idx = keep[np.unique(np.round(np.linspace(0, len(keep) - 1, min(len(keep), max_frames))).astype(int))]
         xd_assumed = xd_given is None
         xd_full = np.broadcast_to(np.zeros(3) if xd_assumed else np.asarray(xd_given, dtype=float), traj.x.shape)
-        geometry.append((name, traj, p, idx, masses, xd_full, xd_assumed))
+        yd_full = None if yd_given is None else np.broadcast_to(np.asarray(yd_given, dtype=float), traj.x.shape)
+        geometry.append((name, traj, p, idx, masses, xd_full, xd_assumed, yd_full))
 
     # Positions are rounded to `digits` significant digits of the scene's size (a common absolute resolution).
-    scale = max(float(np.max(np.abs(np.concatenate([traj.x[idx].ravel(), masses[idx].ravel(),
-                                                             xd[idx].ravel()])))) for _, traj, _, idx, masses, xd, _
-                in geometry)
+    scale = max(float(np.nanmax(np.abs(np.concatenate([traj.x[idx].ravel(), masses[idx].ravel(), xd[idx].ravel()]
+                                                       + ([] if yd is None else [yd[idx].ravel()])))))
+                for _, traj, _, idx, masses, xd, _, yd in geometry)
     pos_decimals = max(0, digits - 1 - int(math.floor(math.log10(scale)))) if scale > 0 else digits
     out_cases: list[dict[str, Any]] = []
-    for name, traj, p, idx, masses, xd_full, xd_assumed in geometry:
+    for name, traj, p, idx, masses, xd_full, xd_assumed, yd_full in geometry:
         xd_s = xd_full[idx]
         varying = bool(np.ptp(xd_s, axis=0).max() > 0) if len(idx) > 1 else False
         psi = np.asarray(traj.diagnostics["Psi"], dtype=float)[idx]
@@ -136,8 +142,10 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
         }
         if np.any(np.isfinite(psi)):
             series["psi"] = _sig(psi, digits)
+        if yd_full is not None:
+            series["pay_err"] = _sig(np.linalg.norm(masses[idx, -1] - yd_full[idx], axis=-1), digits)
         cable = float(np.sum(p.link_lengths))
-        out_cases.append({
+        case: dict[str, Any] = {
             "name": name,
             "n": int(traj.n),
             "link_lengths": _fixed(np.asarray(p.link_lengths, dtype=float), 6),
@@ -153,7 +161,10 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
             "xd": _fixed(xd_s if varying else xd_s[0], pos_decimals),
             "series": series,
             "_cable": cable,
-        })
+        }
+        if yd_full is not None:
+            case["yd"] = _fixed(yd_full[idx], pos_decimals)
+        out_cases.append(case)
     if arm_length is None:
         cable = max(c["_cable"] for c in out_cases)
         arm_length = float(np.clip(0.3 * cable, 0.05, 0.6)) if cable > 0 else 0.15
