@@ -7,6 +7,8 @@ The equations of motion and energies are in :mod:`cablequad.model.dynamics`, the
 from .flatness import FlatState, flat_state
 from .linearization import LinearModel, hover_input, linear_matrices, linearize
 from .params import Params
+from .paths import PATH_CONFIGS, Circle, Curve, Lissajous, PathConfig, PythonPath, Waypoints, WaypointSpline
 from .state import State
 
-__all__ = ["FlatState", "LinearModel", "Params", "State", "flat_state", "hover_input", "linear_matrices", "linearize"]
+__all__ = ["FlatState", "LinearModel", "Params", "State", "flat_state", "hover_input", "linear_matrices", "linearize",
+           "PATH_CONFIGS", "Circle", "Curve", "Lissajous", "PathConfig", "PythonPath", "Waypoints", "WaypointSpline"]
