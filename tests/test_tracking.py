@@ -123,8 +123,9 @@ def test_converges_onto_the_reference_from_rest_elsewhere():
 def test_zero_order_hold_tracks_with_the_table_at_the_sample_times():
     ref = figure8()
     traj = track(nominal(PAPER), Geometric(rate=250.0), ref, duration=4.0)
-    # 4 ms hold of inputs that change at ~2 rad/s: the error is the hold's, O(1e-4) m, far below the baseline's.
-    assert payload_error(traj).max() <= 2e-3
+    # A 4 ms hold delays the inputs by 2 ms on a path at up to 1.8 m/s: a few mm (measured 5 mm over 4 s); a table
+    # read at the wrong nodes (the stage grid instead of the samples) would put the payload metres off.
+    assert payload_error(traj).max() <= 1e-2
 
 
 def test_a_kind_that_does_not_track_refuses_a_reference():

@@ -14,7 +14,7 @@ Names of the analysis and the studies (:func:`linearize`, :func:`paper_gains`, :
 
 Layers. Subpackages are layers; a module imports only from its own layer and the layers before it::
 
-    errors, schema -> model -> simulation -> control -> analysis -> referees -> vehicle -> scenario -> viz
+    errors, schema, userobjects -> model -> simulation -> control -> analysis -> referees -> vehicle -> scenario -> viz
     -> studies -> cli
 
 (viz draws any trajectory; the studies compose whole studies, their figures included.)

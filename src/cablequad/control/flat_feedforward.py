@@ -16,13 +16,20 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
-from ..errors import ScenarioError
 from ..model.state import thrust_axis
 from ..schema import Flag, Positive, setting
 from ..simulation.kinds import STATUS_OK, CompiledController, KindRecord, register_kind
 from .base import ControllerConfig
-from .tracking import (EXTRA_ORDERS, desired_outputs, feedforward_table, nominal, ref_node, ref_offsets,
-                       ref_value, ref_vec3)
+from .tracking import (
+    EXTRA_ORDERS,
+    desired_outputs,
+    feedforward_table,
+    nominal,
+    ref_node,
+    ref_offsets,
+    ref_value,
+    ref_vec3,
+)
 
 
 class FlatFeedforward(ControllerConfig):
@@ -53,9 +60,7 @@ def flat_feedforward_law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
 
 
 def _pack(config: FlatFeedforward, params, horizon) -> CompiledController:
-    reference = None if horizon is None else horizon.reference
-    if reference is None:
-        raise ScenarioError("reference", "required by controller kind 'flat_feedforward' (the path it flies)")
+    reference = horizon.reference  # compile_controller refuses this kind without one (needs_reference)
     spacing, on_nodes = horizon.spacing(config.rate)
     design_model = params if config.known_disturbances else nominal(params)
     cp = feedforward_table(design_model, reference, horizon.duration, spacing, feedforward=True, links=False,
@@ -65,4 +70,5 @@ def _pack(config: FlatFeedforward, params, horizon) -> CompiledController:
 
 
 FLAT_FEEDFORWARD = register_kind(KindRecord(
-    name="flat_feedforward", code=5, law=flat_feedforward_law, config=FlatFeedforward, compile=_pack, tracks=True))
+    name="flat_feedforward", code=5, law=flat_feedforward_law, config=FlatFeedforward, compile=_pack, tracks=True,
+    needs_reference=True))

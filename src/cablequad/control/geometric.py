@@ -51,7 +51,7 @@ from ..simulation.kinds import DIAG_A, CompiledController, KindRecord, register_
 from . import design
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
 from .base import ControllerConfig
-from .tracking import EXTRA_ORDERS, desired_outputs, feedforward_table, nominal, ref_node, ref_offsets, ref_vec3
+from .tracking import EXTRA_ORDERS, desired_outputs, feedforward_table, nominal, ref_node, ref_offsets, ref_value
 
 STATUS_LINK_UP = 12
 GEOMETRIC_STATUS = {
@@ -78,50 +78,44 @@ def _offsets(n):
     return N, o_kx, o_kxd, o_pb, o_p
 
 
-@njit(inline="always")
-def _set_link_coordinates(out, i, d):
-    """The link entries ``C^T(e3 x d) = (-d_y, d_x)`` of link ``i`` (``d``: ``q_i`` or one of its derivatives)."""
-    out[3 + 2 * i] = -d[1]
-    out[4 + 2 * i] = d[0]
+@njit(cache=True)
+def _targets(cp, t, X, F):
+    """What the errors are measured from at ``t``: ``X[k]`` the derivative ``k = 0..3`` of the reference's ``x_d``,
+    ``F[k]`` of its feed-forward ``A_d`` (``k = 0..2``; control.tracking). Returns ``(at, dt, P, frames, at_links,
+    link_stride)`` of the reference's node (``frames``: link frames are stored)."""
+    o_ref = int(cp[H_REF])
+    at, dt = ref_node(cp, o_ref, t)
+    P, frames, at_A, _, _, at_links, link_stride = ref_offsets(cp, o_ref)
+    for k in range(4):
+        for j in range(3):
+            X[k, j] = ref_value(cp, at, P, 3, j, k, dt)
+            if k < 3:
+                F[k, j] = ref_value(cp, at + at_A, P - 1, 3, j, k, dt)
+    return at, dt, P, frames, at_links, link_stride
+
+
+@njit(cache=True)
+def _set_coordinates(out, i, k, D, cp, at, P, dt, frames):
+    """Derivative ``k`` (0..3) of link ``i``'s coordinates from ``D[m]``, the derivatives of ``q_i``: ``C^T(e3 x
+    p)`` with ``p = Q_i^T q_i`` in its reference's frame (``frames``: columns ``u1, u2`` of ``Q_i`` stored at
+    ``cp[at:]``), by Leibniz' rule ``(u . q)^(k) = sum_a C(k, a) u^(a) . q^(k-a)``; else ``C^T(e3 x q_i^(k))``."""
+    if not frames:
+        out[3 + 2 * i] = -D[k, 1]
+        out[4 + 2 * i] = D[k, 0]
+        return
+    p = np.zeros(2)
+    for a in range(k + 1):
+        c = 1.0 if a == 0 or a == k else (2.0 if k == 2 else 3.0)  # C(k, a) for k <= 3
+        for col in range(2):
+            for j in range(3):
+                p[col] += c * ref_value(cp, at, P, 6, 3 * col + j, a, dt) * D[k - a, j]
+    out[3 + 2 * i] = -p[1]
+    out[4 + 2 * i] = p[0]
 
 
 @njit(inline="always")
-def _frame_dot(cp, at, P, dt, first, a, d):
-    """``u^(a) . d`` for the stored column ``u`` (components ``first..first+2`` of a link block, width 6)."""
-    u = ref_vec3(cp, at, P, 6, first, a, dt)
-    return dot3(u, d)
-
-
-@njit(inline="always")
-def _frame_coordinate(cp, at, P, dt, first, k, d0, d1, d2, d3):
-    """Derivative ``k`` (0..3) of ``u . q`` by Leibniz' rule, with ``d0..d3`` the derivatives of ``q``."""
-    if k == 0:
-        return _frame_dot(cp, at, P, dt, first, 0, d0)
-    if k == 1:
-        return _frame_dot(cp, at, P, dt, first, 1, d0) + _frame_dot(cp, at, P, dt, first, 0, d1)
-    if k == 2:
-        return (_frame_dot(cp, at, P, dt, first, 2, d0) + 2.0 * _frame_dot(cp, at, P, dt, first, 1, d1)
-                + _frame_dot(cp, at, P, dt, first, 0, d2))
-    return (_frame_dot(cp, at, P, dt, first, 3, d0) + 3.0 * _frame_dot(cp, at, P, dt, first, 2, d1)
-            + 3.0 * _frame_dot(cp, at, P, dt, first, 1, d2) + _frame_dot(cp, at, P, dt, first, 0, d3))
-
-
-@njit(inline="always")
-def _set_coordinates(out, i, cp, at, P, dt, frames, k, d0, d1, d2, d3):
-    """Derivative ``k`` of link ``i``'s coordinates: ``C^T(e3 x p)`` with ``p = Q_i^T q_i`` in the frame of its
-    reference (``frames``; ``at`` its block), or ``C^T(e3 x q_i^(k))`` toward e3; ``d0..d3`` are ``q_i``'s
-    derivatives (those above ``k`` unused)."""
-    if frames:
-        out[3 + 2 * i] = -_frame_coordinate(cp, at, P, dt, 3, k, d0, d1, d2, d3)
-        out[4 + 2 * i] = _frame_coordinate(cp, at, P, dt, 0, k, d0, d1, d2, d3)
-    elif k == 0:
-        _set_link_coordinates(out, i, d0)
-    elif k == 1:
-        _set_link_coordinates(out, i, d1)
-    elif k == 2:
-        _set_link_coordinates(out, i, d2)
-    else:
-        _set_link_coordinates(out, i, d3)
+def _store(D, m, v):
+    D[m, 0], D[m, 1], D[m, 2] = v[0], v[1], v[2]
 
 
 @njit(cache=True)
@@ -158,7 +152,7 @@ def _rate_pb(cp, o_pb, N, xs, xd):
 
 def workspace_size(n: int) -> int:
     """Floats of scratch space :func:`geometric_law` needs for ``n`` links."""
-    return 4 * (2 * n + 3) + 2 * (6 + 3 * n) + 6 * n
+    return 4 * (2 * n + 3) + 2 * (6 + 3 * n) + 6 * n + 33
 
 
 @njit(cache=True)
@@ -167,7 +161,7 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
 
     Writes ``Fth``, ``M``, ``zdot`` and ``diag``; returns ``(status, f)``. 3-vectors are tuples of floats; the
     length-N and length-n quantities live in the scratch array ``buf`` (:func:`workspace_size` floats): the law
-    allocates nothing.
+    allocates nothing. With a reference table (``cp[H_REF] >= 0``) the errors are measured from it.
     """
     N, o_kx, o_kxd, o_pb, o_p = _offsets(n)
     Pm = cp[o_p:]
@@ -175,18 +169,19 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     use_ex, use_ei = cp[H_USE_EX] > 0.5, cp[H_USE_EI] > 0.5
     antiwindup = cp[H_ANTIWINDUP] > 0.5
     zero = (0.0, 0.0, 0.0)
-    o_ref = int(cp[H_REF])
-    if o_ref >= 0:  # the reference's x_d (orders 0..3) and A (0..2) at t, and the links' frames
-        at, dt = ref_node(cp, o_ref, t)
-        P, frames, at_A, _, _, at_links, link_stride = ref_offsets(cp, o_ref)
-        X0, X1 = ref_vec3(cp, at, P, 3, 0, 0, dt), ref_vec3(cp, at, P, 3, 0, 1, dt)
-        X2, X3 = ref_vec3(cp, at, P, 3, 0, 2, dt), ref_vec3(cp, at, P, 3, 0, 3, dt)
-        F0, F1 = ref_vec3(cp, at + at_A, P - 1, 3, 0, 0, dt), ref_vec3(cp, at + at_A, P - 1, 3, 0, 1, dt)
-        F2 = ref_vec3(cp, at + at_A, P - 1, 3, 0, 2, dt)
+    na = 6 + 3 * n
+    X = buf[4 * N + 2 * na + 6 * n:4 * N + 2 * na + 6 * n + 12].reshape(4, 3)
+    F = buf[4 * N + 2 * na + 6 * n + 12:4 * N + 2 * na + 6 * n + 21].reshape(3, 3)
+    D = buf[4 * N + 2 * na + 6 * n + 21:4 * N + 2 * na + 6 * n + 33].reshape(4, 3)
+    if cp[H_REF] >= 0:
+        at, dt, P, frames, at_links, link_stride = _targets(cp, t, X, F)
     else:  # the set point and the hover thrust (eqn:A with the hover term's sign fixed)
         at, dt, P, frames, at_links, link_stride = 0, 0.0, 0, False, 0, 0
-        X0, X1, X2, X3 = (cp[H_XD], cp[H_XD + 1], cp[H_XD + 2]), zero, zero, zero
-        F0, F1, F2 = (0.0, 0.0, -cp[H_M00G]), zero, zero
+        X[:, :] = 0.0
+        F[:, :] = 0.0
+        for j in range(3):
+            X[0, j] = cp[H_XD + j]
+        F[0, 2] = -cp[H_M00G]
     for i in range(n):
         if frames:  # the angle to the link's reference direction q_d,i
             lat = at + at_links + i * link_stride
@@ -196,25 +191,25 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
         if cos_link < cp[H_COS_LINK]:
             return STATUS_LINK_UP, 0.0
 
-    na = 6 + 3 * n
     xs = buf[0:N]
     xd = buf[N:2 * N]
     xdd = buf[2 * N:3 * N]
     xddd = buf[3 * N:4 * N]
     acc = buf[4 * N:4 * N + na]
     jerk = buf[4 * N + na:4 * N + 2 * na]
-    ws = buf[4 * N + 2 * na:]
+    ws = buf[4 * N + 2 * na:4 * N + 2 * na + 6 * n]
 
     # Linear state [x - x_d; C^T(e3 x p_i)] and its rate (p_i = q_i, or q_i in its reference's frame).
     for k in range(3):
-        xs[k] = y[X_AT + k] - X0[k]
-        xd[k] = y[V_AT + k] - X1[k]
+        xs[k] = y[X_AT + k] - X[0, k]
+        xd[k] = y[V_AT + k] - X[1, k]
     for i in range(n):
         q, w = link_vectors(y, n, i)
-        dq = link_velocity(q, w)
+        _store(D, 0, q)
+        _store(D, 1, link_velocity(q, w))
         lat = at + at_links + i * link_stride
-        _set_coordinates(xs, i, cp, lat, P, dt, frames, 0, q, dq, zero, zero)
-        _set_coordinates(xd, i, cp, lat, P, dt, frames, 1, q, dq, zero, zero)
+        _set_coordinates(xs, i, 0, D, cp, lat, P, dt, frames)
+        _set_coordinates(xd, i, 1, D, cp, lat, P, dt, frames)
 
     # Integral e_x (first three components) and its saturated value.
     rate = _rate_pb(cp, o_pb, N, xs, xd)
@@ -233,7 +228,7 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
 
     # Ideal thrust A (eqn:A): the feed-forward (the hover thrust without a reference) and the feedback.
     A0 = _gain_terms(cp, o_kx, o_kxd, N, xs, xd, kz, s)
-    A = (F0[0] + A0[0], F0[1] + A0[1], F0[2] + A0[2])
+    A = (F[0, 0] + A0[0], F[0, 1] + A0[1], F[0, 2] + A0[2])
 
     b3 = thrust_axis(y)
     for k in range(3):
@@ -255,15 +250,17 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
         zero3[k] = 0.0
     accelerations_ws(y, Fth, zero3, Pm, n, acc, ws)
     for k in range(3):
-        xdd[k] = acc[k] - X2[k]
+        xdd[k] = acc[k] - X[2, k]
     for i in range(n):
         q, w = link_vectors(y, n, i)
         dq = link_velocity(q, w)
-        ddq = link_acceleration(q, w, vec3(acc, 6 + 3 * i), dq)
-        _set_coordinates(xdd, i, cp, at + at_links + i * link_stride, P, dt, frames, 2, q, dq, ddq, zero)
+        _store(D, 0, q)
+        _store(D, 1, dq)
+        _store(D, 2, link_acceleration(q, w, vec3(acc, 6 + 3 * i), dq))
+        _set_coordinates(xdd, i, 2, D, cp, at + at_links + i * link_stride, P, dt, frames)
     sd = (inside[0] * zdot[0], inside[1] * zdot[1], inside[2] * zdot[2])
     Ad0 = _gain_terms(cp, o_kx, o_kxd, N, xd, xdd, kz, sd)
-    Ad = (F1[0] + Ad0[0], F1[1] + Ad0[1], F1[2] + Ad0[2])
+    Ad = (F[1, 0] + Ad0[0], F[1, 1] + Ad0[1], F[1, 2] + Ad0[2])
 
     # Jerk of the model: forward-mode derivative of the accelerations along (dq/dt, domega/dt, dFth/dt).
     b3d = thrust_axis_rate(y)
@@ -271,21 +268,24 @@ def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
     dF = (-fd * b3[0] - f * b3d[0], -fd * b3[1] - f * b3d[1], -fd * b3[2] - f * b3d[2])
     accelerations_tangent(y, Fth, dF, acc, Pm, n, jerk, ws)
     for k in range(3):
-        xddd[k] = jerk[k] - X3[k]
+        xddd[k] = jerk[k] - X[3, k]
     for i in range(n):
         q, w = link_vectors(y, n, i)
         dw, ddw = vec3(acc, 6 + 3 * i), vec3(jerk, 6 + 3 * i)
         dq = link_velocity(q, w)
         ddq = link_acceleration(q, w, dw, dq)
-        _set_coordinates(xddd, i, cp, at + at_links + i * link_stride, P, dt, frames, 3, q, dq, ddq,
-                         link_jerk(q, w, dw, ddw, dq, ddq))
+        _store(D, 0, q)
+        _store(D, 1, dq)
+        _store(D, 2, ddq)
+        _store(D, 3, link_jerk(q, w, dw, ddw, dq, ddq))
+        _set_coordinates(xddd, i, 3, D, cp, at + at_links + i * link_stride, P, dt, frames)
     if use_ex:
         rate_d = _rate_pb(cp, o_pb, N, xd, xdd)
         sdd = (inside[0] * rate_d[0], inside[1] * rate_d[1], inside[2] * rate_d[2])
     else:
         sdd = zero
     Add0 = _gain_terms(cp, o_kx, o_kxd, N, xdd, xddd, kz, sdd)
-    Add = (F2[0] + Add0[0], F2[1] + Add0[1], F2[2] + Add0[2])
+    Add = (F[2, 0] + Add0[0], F[2, 1] + Add0[1], F[2, 2] + Add0[2])
 
     J = (cp[H_J], cp[H_J + 1], cp[H_J + 2], cp[H_J + 3], cp[H_J + 4], cp[H_J + 5], cp[H_J + 6], cp[H_J + 7],
          cp[H_J + 8])

@@ -1,9 +1,9 @@
 """Following a payload reference: the bound path, the feed-forward table of the flat map, the feasibility check.
 
 A reference is a payload path ``y(t)`` (:mod:`cablequad.model.paths`) bound to a chain of ``n`` links
-(:class:`~cablequad.model.flatness.Reference`). Its feed-forward depends on time only, so it is computed once before the run, at every
-time the law will be evaluated (the integrator's stage times ``k h / 2``, or the samples ``k / rate`` of a
-zero-order hold), by the flat map (:func:`cablequad.model.flatness.flat_series`) on the disturbance-free model, and
+(:class:`~cablequad.model.flatness.Reference`). Its feed-forward depends on time only, so it is computed once
+before the run, at every time the law will be evaluated (the integrator's stage times ``k h / 2``, or the samples
+``k / rate`` of a zero-order hold), by the flat map (:func:`cablequad.model.flatness.flat_series`) on the disturbance-free model, and
 packed into a table that compiled laws read with :func:`ref_node` and :func:`ref_value` (layout below). Off those
 times (the adaptive ``dop853``), a node's Taylor polynomial is evaluated: the table then carries
 :data:`EXTRA_ORDERS` more orders, so that the highest order used is still accurate to ``O((spacing / 2)^3)``.
@@ -81,8 +81,8 @@ def _columns(q: Taylor) -> tuple[Taylor, Taylor]:
 
 
 def _first_below(r: Taylor, floor, spacing: float, t: np.ndarray):
-    """Index and time of the first node where ``|r|`` may fall to ``floor`` within half a spacing (module
-    docstring), or None. ``floor`` broadcasts against the nodes."""
+    """Index and time (of the bound's lowest point) of the first node where ``|r|`` may fall to ``floor`` within
+    half a spacing (module docstring), or None. ``floor`` broadcasts against the nodes."""
     r0, r1 = r.value(0), r.value(1)
     r2 = r.value(2) if r.order >= 2 else np.zeros_like(r0)
     rate2 = np.sum(r1 * r1, axis=-1)
@@ -105,25 +105,25 @@ def _check(fs: FlatSeries, params: Params, t: np.ndarray, spacing: float, headin
     for i in range(params.n - 1, -1, -1):
         hit = _first_below(fs.pulls[i], TENSION_FLOOR * params.link_masses[i] * g, spacing, t)
         if hit is not None:
-            found.append((hit[1], f"link {i + 1} tension reaches 0 at t = {hit[1]:.4g} s (cable would go slack)"))
+            found.append((hit[0], f"link {i + 1} tension reaches 0 at t = {hit[1]:.4g} s (cable would go slack)"))
     hit = _first_below(fs.thrust_vector, TENSION_FLOOR * params.M00 * g, spacing, t)
     if hit is not None:
-        found.append((hit[1], f"thrust reaches 0 at t = {hit[1]:.4g} s (the rotors would have to pull down)"))
+        found.append((hit[0], f"thrust reaches 0 at t = {hit[1]:.4g} s (the rotors would have to pull down)"))
     if max_link_angle is not None:
         for i in range(params.n):
             angle = np.degrees(np.arccos(np.clip(fs.q[i].value(0)[:, 2], -1.0, 1.0)))
             bad = np.flatnonzero(~(angle < max_link_angle))
             if bad.size:
                 j = int(bad[0])
-                found.append((t[j], f"link {i + 1} reaches {angle[j]:.1f} deg from e3 at t = {t[j]:.4g} s, beyond "
+                found.append((j, f"link {i + 1} reaches {angle[j]:.1f} deg from e3 at t = {t[j]:.4g} s, beyond "
                                     f"controller.max_link_angle = {max_link_angle:g} deg"))
     side = np.linalg.norm(np.cross(fs.b3.value(0), heading), axis=-1)
     bad = np.flatnonzero(~(side > 1e-6))  # sin of the angle between b3 and b1d; R_c needs it nonzero (eqn:b3c)
     if bad.size:
         j = int(bad[0])
-        found.append((t[j], f"the thrust axis b3 turns parallel to reference.heading at t = {t[j]:.4g} s "
+        found.append((j, f"the thrust axis b3 turns parallel to reference.heading at t = {t[j]:.4g} s "
                             f"(the attitude R_c is undefined there)"))
-    if found:
+    if found:  # the earliest node; at the same node the first found (slack links from the payload up, then thrust)
         raise ScenarioError("reference", min(found, key=lambda item: item[0])[1])
 
 
@@ -261,7 +261,7 @@ def ref_node(cp, o, t):
     return o + REF_HEADER + j * int(cp[o + R_STRIDE]), dt
 
 
-@njit(inline="always")
+@njit(cache=True)
 def ref_value(cp, at, P, width, comp, k, dt):
     """Derivative ``k`` at ``node + dt`` of component ``comp`` of a quantity stored from ``cp[at]`` as orders
     ``0..P-1`` of ``width`` components: ``sum_{m>=k} d_m dt^(m-k) / (m-k)!`` (Horner)."""
@@ -273,7 +273,7 @@ def ref_value(cp, at, P, width, comp, k, dt):
     return s
 
 
-@njit(inline="always")
+@njit(cache=True)
 def ref_vec3(cp, at, P, width, first, k, dt):
     """Components ``first .. first + 2`` of derivative ``k`` (a tuple), see :func:`ref_value`."""
     return (ref_value(cp, at, P, width, first, k, dt), ref_value(cp, at, P, width, first + 1, k, dt),

@@ -278,12 +278,10 @@ def _cross3(u: np.ndarray, w: np.ndarray) -> np.ndarray:
 def _cauchy(a: np.ndarray, b: np.ndarray, product) -> np.ndarray:
     """``(a * b)_k = sum_{j<=k} product(a_j, b_{k-j})`` for coefficient arrays with the order first."""
     K = a.shape[0]
-    out = None
-    for j in range(K):
-        term = product(a[j], b[:K - j])
-        if out is None:
-            out = np.zeros((K,) + term.shape[1:])
-        out[j:] += term
+    first = product(a[0], b)
+    out = first.copy()
+    for j in range(1, K):
+        out[j:] += product(a[j], b[:K - j])
     return out
 
 
@@ -341,7 +339,7 @@ class FlatSeries:
     q : tuple of Taylor
         Link directions ``q_1 .. q_n``.
     pulls : tuple of Taylor
-        ``t_i q_i`` of every link (N, inertial): the tension's vector, which passes through zero where a link goes slack.
+        ``t_i q_i`` of every link (N, inertial): the tension's vector, through zero where a link goes slack.
     tensions : tuple of Taylor
         ``t_i = |t_i q_i|`` (N).
     positions : tuple of Taylor

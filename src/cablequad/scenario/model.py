@@ -17,8 +17,8 @@ from ..model.flatness import Reference, flat_state
 from ..model.params import Params
 from ..model.paths import PATH_CONFIGS, PathConfig
 from ..model.state import State
-from ..simulation.kinds import Horizon
 from ..schema import Table, fail, input_error, multiple, setting
+from ..simulation.kinds import Horizon, kind_of_config
 from .tables import (
     CableTable,
     EnvironmentTable,
@@ -210,8 +210,10 @@ def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
         reference = None
         if model.reference is not None:
             reference = Reference.bind(model.reference, params.n, None if source is None else source.parent)
-            # Compiled here for what only the model and the law decide: the reference's feasibility on the law's
-            # time grid (control.tracking; the table is kept for the run).
+        if reference is not None or kind_of_config(controller).needs_reference:
+            # Compiled here for what only the model and the law decide: whether the kind and the reference go
+            # together, and the reference's feasibility on the law's time grid (control.tracking; the table is
+            # kept for the run).
             compile_controller(controller, params, Horizon(duration=sim.duration, step=sim.step,
                                                            integrator=sim.integrator, reference=reference))
     except ScenarioError as exc:

@@ -72,6 +72,8 @@ class KindRecord:
         Index in ``cp`` of the position set point ``x_d`` (3 floats, m, inertial frame), or None.
     tracks : bool
         Whether the law follows a payload reference (:attr:`Horizon.reference`); a kind that does not refuses one.
+    needs_reference : bool
+        Whether the law has nothing to do without a reference (it is refused without one).
 
     Raises
     ------
@@ -87,6 +89,7 @@ class KindRecord:
     status_messages: dict = field(default_factory=dict)
     setpoint: int | None = None
     tracks: bool = False
+    needs_reference: bool = False
 
     def __post_init__(self):
         if (self.config is None) != (self.compile is None):
@@ -367,10 +370,13 @@ def compile_controller(config, params, horizon: Horizon | None = None) -> Compil
     Raises
     ------
     ScenarioError
-        ``reference``: the horizon has a reference and the kind does not follow one.
+        ``reference``: the horizon has a reference and the kind does not follow one, or it has none and the kind
+        needs one.
     """
     record = kind_of_config(config)
     assert record.compile is not None  # kind_of_config refuses a kind without one
+    if record.needs_reference and (horizon is None or horizon.reference is None):
+        raise ScenarioError("reference", f"required by controller kind {record.name!r} (the path it flies)")
     if horizon is not None and horizon.reference is not None and not record.tracks:
         followers = sorted(r.name for r in kinds() if r.tracks)
         raise ScenarioError("reference", f"controller kind {record.name!r} does not follow a reference; "
