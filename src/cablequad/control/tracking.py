@@ -1,11 +1,11 @@
 """Following a payload reference: the bound path, the feed-forward table of the flat map, the feasibility check.
 
 A reference is a payload path ``y(t)`` (:mod:`cablequad.model.paths`) bound to a chain of ``n`` links
-(:class:`~cablequad.model.flatness.Reference`). Its feed-forward depends on time only, so it is computed once
-before the run, at every time the law will be evaluated (the integrator's stage times ``k h / 2``, or the samples
-``k / rate`` of a zero-order hold), by the flat map (:func:`cablequad.model.flatness.flat_series`) on the
-disturbance-free model, and packed into a table that compiled laws read with :func:`ref_node` and :func:`ref_value` (layout below). Off those
-times (the adaptive ``dop853``), a node's Taylor polynomial is evaluated: the table then carries
+(:class:`~cablequad.model.flatness.Reference`). Its feed-forward depends on time only, so it is computed once before
+the run, at every time the law will be evaluated (the integrator's stage times ``k h / 2``, or the samples ``k /
+rate`` of a zero-order hold), by the flat map (:func:`cablequad.model.flatness.flat_series`) on the disturbance-free
+model, and packed into a table that compiled laws read with :func:`ref_node` and :func:`ref_value` (layout below).
+Off those times (the adaptive ``dop853``), a node's Taylor polynomial is evaluated: the table then carries
 :data:`EXTRA_ORDERS` more orders, so that the highest order used is still accurate to ``O((spacing / 2)^3)``.
 
 The same pass checks the path: a link tension or the thrust that reaches zero (the pull ``t_i q_i`` passes through
