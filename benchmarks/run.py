@@ -7,7 +7,9 @@ Rows (targets of the performance issue):
    n = 5 and n = 50 (targets: >= 1x and >= 10x);
 2. cost per step from n = 20 to n = 200 (target: grows <= 13x; the fitted exponent is printed);
 3. the paper's 10 s example under the full geometric controller: simulated / wall time (target >= 500x) and the
-   first-call compilation in a fresh process with an empty cache, and with the cache (target <= 10 s);
+   first-call compilation in a fresh process with an empty cache, and with the cache (target <= 10 s); the tracking
+   closed loop of the same chain on scenarios/track_figure8.toml (target >= 100x, the loop alone; also with the
+   feed-forward table, and as a ratio to the set-point loop);
 4. peak memory of a 10-minute flight at 1 kHz with output every 10 ms (target < 200 MB), in a fresh process;
 5. Monte Carlo throughput: 10 s closed-loop trajectories of the paper's example (scenarios/montecarlo_swing.toml:
    random swing angle, payload mass and disturbance) per minute on all local cores (target >= 2000 on 2 cores),
@@ -97,6 +99,26 @@ def main(argv=None):
     rt = sc.simulation.duration / ((time.perf_counter() - t0) / repeat)
     rows.append(("paper example, geometric controller", "10 s simulated", f"{rt:.0f}x real time", ">= 500x",
                  rt >= 500))
+    # Tracking: the paper's chain on the shipped figure-8 (feed-forward from the flat map, h = 1 ms), 10 s. The loop
+    # alone (the trajectory's wall time) against the target; with the feed-forward table built before it.
+    track = load_scenario(os.path.join(os.path.dirname(__file__), "..", "scenarios", "track_figure8.toml"))
+    track = track.with_overrides(**{"simulation.duration": 10.0})
+    simulate(track)
+    loops, totals = [], []
+    from cablequad.control import tracking
+
+    for _ in range(repeat):
+        tracking._LAST_TABLE.clear()  # build the table each time (a load-then-run reuses the load's)
+        t0 = time.perf_counter()
+        tr = simulate(track)
+        totals.append(time.perf_counter() - t0)
+        loops.append(tr.wall_time)
+    rt_loop = track.simulation.duration / (sum(loops) / repeat)
+    rt_total = track.simulation.duration / (sum(totals) / repeat)
+    rows.append(("tracking figure-8, paper chain, geometric + feed-forward", "10 s, loop only",
+                 f"{rt_loop:.0f}x real time", ">= 100x", rt_loop >= 100))
+    rows.append(("  the same with the feed-forward table built", f"{rt_loop / rt:.2f}x the set-point loop",
+                 f"{rt_total:.0f}x real time", "", None))
     code = textwrap.dedent(f"""
         from cablequad import load_scenario, simulate
         sc = load_scenario({str(paper_scenario_path())!r}).with_overrides(**{{"simulation.duration": 0.01}})

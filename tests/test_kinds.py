@@ -40,8 +40,11 @@ def test_every_builtin_kind_has_one_record_with_a_fixed_code():
 
     codes = {r.name: r.code for r in kinds.kinds()}
     # Fixed codes: the compiled loops are cached on disk by code, so a code must name the same law everywhere.
-    assert codes == {"open_loop": 0, "geometric": 1, "linear_simplified": 2, "geometric_pid": 3, "rotor_input": 4}
-    assert set(kinds.config_classes()) == {"open_loop", "geometric", "linear_simplified", "geometric_pid"}
+    assert codes == {"open_loop": 0, "geometric": 1, "linear_simplified": 2, "geometric_pid": 3, "rotor_input": 4,
+                     "flat_feedforward": 5}
+    assert set(kinds.config_classes()) == {"open_loop", "geometric", "linear_simplified", "geometric_pid",
+                                           "flat_feedforward"}
+    assert {r.name for r in kinds.kinds() if r.tracks} == {"geometric", "linear_simplified", "flat_feedforward"}
     assert kinds.kind_by_name("geometric_pid").setpoint is not None and kinds.kind_by_name("open_loop").setpoint is None
 
 
@@ -85,7 +88,7 @@ NEW_KIND = textwrap.dedent("""
         diag[0] = 7.0
         return 0, f
 
-    def compile_climb(config, params):
+    def compile_climb(config, params, horizon):
         return CompiledController(kind=CLIMB.code, cp=np.array([1.5 * params.hover_thrust, config.stop_after]))
 
     CLIMB = register_kind(KindRecord(name="test_climb", code=900, law=climb_law, config=Climb, compile=compile_climb,
