@@ -119,6 +119,8 @@ def _cmd_paper(args) -> int:
 
 
 def _cmd_experiment(args) -> int:
+    from math import isfinite
+
     from .studies.experiment import load_experiment, run_cases, write_results
 
     _require_viz()
@@ -133,8 +135,17 @@ def _cmd_experiment(args) -> int:
         print(f"{name:>8}: RMS deflection {c['rms_deflection_deg']:.2f} deg (max {c['max_deflection_deg']:.1f}), "
               f"RMS |x - x_d| = {c['rms_position_error_m'] * 1e3:.1f} mm, swing "
               + ("still above the threshold at the end" if st is None else f"settles at {st:.2f} s"))
-    print(f"RMS deflection ratio II/I = {s['rms_deflection_ratio_II_over_I']:.3f}; wrote {len(s['files'])} files "
-          f"to {out} in {time.perf_counter() - t0:.1f} s")
+        tk = c["tracking"]
+        if tk is not None:
+            after = tk["payload_rms_after_settle"]
+            print(f"{'':>8}  payload |x_n - y_d|: RMS {tk['payload_rms'] * 1e3:.3g} mm (max "
+                  f"{tk['payload_max'] * 1e3:.3g}), after t = {tk['settle_time']:g} s RMS "
+                  + ("-" if after is None or not isfinite(after) else f"{after * 1e3:.3g} mm (max "
+                     f"{tk['payload_max_after_settle'] * 1e3:.3g})"))
+    ratio = s.get("payload_rms_ratio_II_over_I")
+    print(f"RMS deflection ratio II/I = {s['rms_deflection_ratio_II_over_I']:.3f}"
+          + ("" if ratio is None else f", payload RMS error ratio II/I = {ratio:.3g}")
+          + f"; wrote {len(s['files'])} files to {out} in {time.perf_counter() - t0:.1f} s")
     stopped = [n for n in ("case_I", "case_II") if s[n]["termination"] != "completed"]
     return EXIT_STOPPED if stopped else EXIT_OK
 

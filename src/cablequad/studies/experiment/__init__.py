@@ -16,10 +16,16 @@ The loop (:func:`run_experiment`) is what the vehicle's computer does, around a 
   states take a forward-Euler step, and the allocation ``T = B^-1 [f; M]`` (saturated) is held for the period.
 
 The estimator is initialised from one motion-capture sample at ``t = 0`` (as if it had been tracking before the
-payload was released); the rotors start at the hover thrust ``M00 g / 4``.
+payload was released); the rotors start at the hover thrust ``M00 g / 4``, or at the flat thrusts on a reference.
 
 Manoeuvre: hover at ``x_d`` with the payload released at rest from ``initial_swing_deg`` off vertical, then
 piecewise-constant steps of ``x_d`` (written into the controller's ``cp`` at the switch time).
+
+Or a payload reference (``[reference]``, the scenario's path kinds) instead of the manoeuvre: the run starts on it
+(the plant's flat state at ``t = 0``, the rotors at its flat thrusts); Case II follows it with the flat feed-forward
+tabulated at the control ticks, Case I has ``y(t) - L e3`` written into its set point at every tick; both
+trajectories record ``payload_desired`` and ``x_desired``, and the metrics the payload's tracking error.
+``[estimator] true_state = true`` hands the controllers the true state instead of the estimates.
 
 :func:`load_experiment` reads ``scenarios/experiment.toml`` (its own tables, validated here; see that file);
 :func:`run_cases` runs both cases; :func:`write_results` writes trajectories, figures (Figs. 5-6 style), the

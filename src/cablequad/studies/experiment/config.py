@@ -15,15 +15,19 @@ from pathlib import Path
 from typing import Annotated, Any, ClassVar, NamedTuple
 
 import numpy as np
-from pydantic import field_validator, model_validator
+from pydantic import PrivateAttr, field_validator, model_validator
 
 from ...control import ControllerConfig, Geometric, GeometricPID, compile_controller
 from ...control.design import PAPER_KOMEGA, PAPER_KQ
+from ...control.tracking import feedforward_table, nominal
 from ...errors import CablequadInputError, ScenarioError
+from ...model.flatness import FlatState, Reference, flat_state
 from ...model.params import Params
 from ...model.state import State
+from ...scenario.model import ReferenceTable
 from ...schema import (
     Config,
+    Flag,
     Fraction,
     Integer,
     NonNegative,
@@ -36,6 +40,7 @@ from ...schema import (
     unknown_key,
     validate,
 )
+from ...simulation.kinds import Horizon
 from ...vehicle.rotors import Rotors
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "data" / "experiment.toml"  # scenarios/ links to it
@@ -136,6 +141,8 @@ class EstimatorConfig(Config):
 
     accel_psd: Positive = setting(0.1, unit="m^2/s^3", doc="quadrotor position filter")
     link_accel_psd: Positive = setting(1.0, unit="m^2/s^3", doc="cable vector (payload - quadrotor) filter")
+    true_state: Flag = setting(False, doc="the controllers see the true state (x, v, R, Omega and the quadrotor-to-"
+                               "payload direction) instead of the estimates; the sensors still run")
 
 
 class Step(NamedTuple):
@@ -216,7 +223,9 @@ class ExperimentConfig(Config):
     mocap: MocapConfig = setting(MocapConfig(), doc="motion capture")
     imu: ImuConfig = setting(ImuConfig(), doc="the IMU")
     estimator: EstimatorConfig = setting(EstimatorConfig(), doc="the Vicon thread's filters")
-    manoeuvre: Manoeuvre = setting(Manoeuvre(), doc="the set point and the release")
+    manoeuvre: Manoeuvre = setting(Manoeuvre(), doc="the set point and the release (without a [reference])")
+    reference: ReferenceTable | None = setting(None, doc="the payload's reference path (the scenario's "
+                                               "[reference] keys); it replaces the manoeuvre: the run starts on it")
     case_I: GeometricPID = setting(GeometricPID(), doc="Case I: the quadrotor-only geometric PID (Sec. 6); kind, "
                                    "position_desired and rate are set by the experiment")
     # Paper-structure gains with the same k_x, k_v as Case I plus the first link's k_q, k_omega of Sec. 5
@@ -235,6 +244,27 @@ class ExperimentConfig(Config):
     @classmethod
     def _case_II(cls, value: Any) -> Any:
         return _case_table(Geometric, value, {"k_q": PAPER_KQ[:1], "k_omega": PAPER_KOMEGA[:1]})
+
+    # The folder relative file names of ``[reference]`` are read from (the experiment file's); None: the working
+    # directory. Set by load_experiment and kept by with_.
+    _base_dir: Path | None = PrivateAttr(default=None)
+
+    def with_(self, **changes: Any) -> ExperimentConfig:
+        """A validated copy with some tables replaced (reading ``[reference]`` files from the same folder).
+
+        Parameters
+        ----------
+        **changes
+            Tables to replace, by field name.
+
+        Returns
+        -------
+        ExperimentConfig
+            The copy.
+        """
+        out = super().with_(**changes)
+        out._base_dir = self._base_dir
+        return out
 
     @model_validator(mode="after")
     def _consistent(self) -> ExperimentConfig:
@@ -255,6 +285,9 @@ class ExperimentConfig(Config):
                 raise fail(exc.reason, at=(case, *exc.field.split(".")[1:])) from None
             except (ValueError, CablequadInputError) as exc:
                 raise fail(str(exc), at=(case,)) from None
+        if self.reference is not None and self.manoeuvre != Manoeuvre():
+            raise fail("not used with a [reference] (the run starts on the reference and follows it); leave "
+                       "[manoeuvre] out", at=("manoeuvre",))
         return self
 
     # ---- what the loop reads ----
@@ -290,16 +323,113 @@ class ExperimentConfig(Config):
         return params.with_(link_lengths=np.full(n, L / n),
                             link_masses=np.concatenate([np.full(n - 1, self.cable.cable_mass / (n - 1)), [payload]]))
 
+    def bound_reference(self) -> Reference | None:
+        """The ``[reference]`` bound to the plant's ``cable.links`` links.
+
+        Its curve is smooth to the order the plant's flat map needs, ``2 links + 4``, which also serves the one-link
+        design model (:meth:`design_reference`).
+
+        Returns
+        -------
+        cablequad.model.flatness.Reference or None
+            The payload path (m, inertial frame, e3 down); None without a ``[reference]``.
+
+        Raises
+        ------
+        ScenarioError
+            ``reference.<key>`` where the path cannot be built (e.g. a ``python`` function that fails).
+        """
+        if self.reference is None:
+            return None
+        return Reference.bind(self.reference, self.cable.links, self._base_dir)
+
+    def flat_start(self, reference: Reference) -> FlatState:
+        """The plant's flat state and inputs at ``t = 0`` on ``reference`` (where a run with a reference starts).
+
+        Parameters
+        ----------
+        reference : cablequad.model.flatness.Reference
+            The payload path, bound to the plant's links (:meth:`bound_reference`).
+
+        Returns
+        -------
+        cablequad.model.flatness.FlatState
+            State, thrust ``f`` (N) and moment ``M`` (N m, body frame) of :func:`~cablequad.model.flatness.flat_state`.
+        """
+        plant = self.plant_params()
+        return flat_state(plant, reference.curve(np.zeros(1), 2 * plant.n + 4)[:, 0], b1d=reference.heading)
+
+    def check_reference(self) -> None:
+        """Refuse a ``[reference]`` the vehicle cannot fly, before any run (:mod:`cablequad.control.tracking`).
+
+        Case II is compiled with the run's horizon (its feed-forward on the one-link design model, checked on the
+        control ticks ``k / control_rate_hz``); a plant of several links is checked on the same grid; Case I, which
+        follows the point ``cable.length`` above the payload's reference, needs nothing more.
+
+        Raises
+        ------
+        ScenarioError
+            ``reference: <quantity, link and time>`` (a slack link, a non-positive thrust, a link beyond
+            ``case_II.max_link_angle``, a thrust axis along the heading), or ``reference.<key>``.
+        """
+        reference = self.bound_reference()
+        if reference is None:
+            return
+        compile_controller(self.case_II, self.params, self.horizon(self.design_reference(reference)))
+        plant = self.plant_params()
+        if plant.n > 1:
+            feedforward_table(nominal(plant), reference, self.duration, 1.0 / self.control_rate_hz)
+
+    @staticmethod
+    def design_reference(reference: Reference) -> Reference:
+        """The same payload curve as the one-link design model's reference.
+
+        Parameters
+        ----------
+        reference : cablequad.model.flatness.Reference
+            The path bound to the plant (:meth:`bound_reference`).
+
+        Returns
+        -------
+        cablequad.model.flatness.Reference
+            ``reference`` with ``n = 1``: the feed-forward then takes orders ``0..6`` of the same curve.
+        """
+        return Reference(path=reference.path, curve=reference.curve, n=1)
+
+    def horizon(self, reference: Reference | None) -> Horizon:
+        """What a law compiled for this experiment knows of its run (:class:`~cablequad.simulation.kinds.Horizon`).
+
+        RKMK4 at ``1 / integrator_rate_hz``; the loop samples the law with zero-order hold at the control ticks.
+
+        Parameters
+        ----------
+        reference : cablequad.model.flatness.Reference or None
+            The reference the law follows (the design model's), or None.
+
+        Returns
+        -------
+        cablequad.simulation.kinds.Horizon
+            ``duration`` (s), ``step`` (s), ``sample_interval = 1 / control_rate_hz`` (s) and the reference.
+        """
+        return Horizon(duration=self.duration, step=1.0 / self.integrator_rate_hz,
+                       sample_interval=1.0 / self.control_rate_hz, reference=reference)
+
     def initial_state(self) -> State:
-        """Hover at rest, the whole cable straight at the initial swing angle.
+        """Where the run starts: on the ``[reference]``, or released from hover.
+
+        With a reference, the plant's flat state at ``t = 0``; otherwise hover at rest with the whole cable straight
+        at the initial swing angle.
 
         Returns
         -------
         cablequad.model.state.State
-            ``x = manoeuvre.hover`` (m, inertial frame, e3 down), ``v = 0``, ``R = I``, ``Omega = 0``, and every
-            ``q_i`` at ``manoeuvre.initial_swing_deg`` from e3 towards the horizontal ``manoeuvre.swing_direction``,
-            ``omega_i = 0``.
+            With a reference, :meth:`flat_start`'s state. Otherwise ``x = manoeuvre.hover`` (m, inertial frame, e3
+            down), ``v = 0``, ``R = I``, ``Omega = 0``, and every ``q_i`` at ``manoeuvre.initial_swing_deg`` from e3
+            towards the horizontal ``manoeuvre.swing_direction``, ``omega_i = 0``.
         """
+        reference = self.bound_reference()
+        if reference is not None:
+            return self.flat_start(reference).state
         d = np.asarray(self.manoeuvre.swing_direction, float)
         d = d - d[2] * np.array([0.0, 0.0, 1.0])
         d /= np.linalg.norm(d)
@@ -342,7 +472,8 @@ def load_experiment(path: str | os.PathLike | None = None, *, duration: float | 
     Raises
     ------
     CablequadInputError
-        When the file cannot be read, or ``duration`` / ``seed`` is out of range; a problem in the file is a
+        When the file cannot be read, or ``duration`` / ``seed`` is out of range; a problem in the file (also a
+        ``[reference]`` the vehicle cannot fly within the duration, :meth:`ExperimentConfig.check_reference`) is a
         :class:`~cablequad.errors.ScenarioError` ``<file>: experiment.<path>: <what is wrong>``.
     """
     path = Path(path) if path is not None else DEFAULT_SCENARIO
@@ -353,6 +484,7 @@ def load_experiment(path: str | os.PathLike | None = None, *, duration: float | 
     except tomllib.TOMLDecodeError as exc:
         raise input_error("experiment", f"invalid TOML: {exc}", path) from None
     config = validate(ExperimentConfig, data, root="experiment", source=path)
+    config._base_dir = path.parent
     timing = {}
     if duration is not None:
         if not duration > 0:
@@ -362,4 +494,9 @@ def load_experiment(path: str | os.PathLike | None = None, *, duration: float | 
         if seed < 0:
             raise CablequadInputError(f"--seed: must be >= 0, got {seed}")
         timing["seed"] = int(seed)
-    return config.with_(timing=config.timing.with_(**timing)) if timing else config
+    config = config.with_(timing=config.timing.with_(**timing)) if timing else config
+    try:
+        config.check_reference()
+    except ScenarioError as exc:
+        raise input_error(f"experiment.{exc.field}", exc.reason, path) from None
+    return config

@@ -7,10 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...control.tracking import desired_outputs
 from ...model.dynamics.fast import pack_params
-from ...model.state import LINKS_START, OMEGA_AT, R_AT, X_AT
+from ...model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, omega_slice, q_slice
 from ...simulation.integrators import make_workspace
-from ...simulation.kinds import DIAG_SIZE, compile_controller, control_law
+from ...simulation.kinds import DIAG_SIZE, compile_controller, control_law, kind_of_config
 from ...simulation.loop import HOLD_SIZE, steps_for
 from ...simulation.samples import Samples
 from ...simulation.trajectory import TerminationReason, Trajectory
@@ -30,7 +31,9 @@ class ExperimentRun:
         The case, e.g. ``"case_I"``.
     trajectory : cablequad.simulation.Trajectory
         The true motion, sampled at the control ticks; ``f, M, u`` are the produced wrench, ``z`` the controller's
-        integral states, ``diag`` its diagnostics, ``extra['x_desired']`` (N, 3) the set point, m.
+        integral states, ``diag`` its diagnostics, ``extra['x_desired']`` (N, 3) the set point, m; with a
+        ``[reference]`` also ``extra['payload_desired']`` (N, 3), m, and ``extra['settle_time']``, s
+        (:func:`run_experiment`).
     estimates : dict
         The estimates the controller saw (``t, x, v, q, omega, R, Omega``) and the rotor commands ``T_cmd`` (N, 4), N.
     mocap_times : numpy.ndarray
@@ -63,9 +66,44 @@ class ExperimentRun:
         return case_metrics(self, threshold_deg)
 
 
+def _true_chord(y, lengths) -> tuple[np.ndarray, np.ndarray]:
+    """The quadrotor-to-payload direction and its angular velocity in the true state (what the one-link design
+    model's ``q_1, omega_1`` are for a cable of several links; the links themselves for one).
+
+    With ``r = sum_i l_i q_i`` and ``dr/dt = sum_i l_i omega_i x q_i`` (eqn:qidot): ``q = r / |r|``,
+    ``dq/dt = (I - q q^T) (dr/dt) / |r|`` and ``omega = q x dq/dt``, as :class:`~cablequad.vehicle.MocapEstimator`
+    forms them from its filtered ``r``.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        The packed state (:meth:`cablequad.model.state.State.pack`).
+    lengths : numpy.ndarray, shape (n,)
+        Link lengths, m.
+
+    Returns
+    -------
+    q, omega : numpy.ndarray, shape (3,)
+        Unit direction and angular velocity (rad/s), inertial frame (e3 down).
+    """
+    n = lengths.size
+    qs, ws = y[q_slice(n)].reshape(n, 3), y[omega_slice(n)].reshape(n, 3)
+    r, rd = lengths @ qs, lengths @ np.cross(ws, qs)
+    L = np.linalg.norm(r)
+    q = r / L
+    return q, np.cross(q, (rd - np.dot(q, rd) * q) / L)
+
+
 def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed: int | None = None
                    ) -> ExperimentRun:
     """Run the closed loop of the module docstring with one controller: sensors, estimator, ZOH control, rotors.
+
+    With a ``[reference]`` the run starts on it (:meth:`ExperimentConfig.initial_state`, the rotors producing the
+    flat ``f, M`` at ``t = 0``) and the manoeuvre is not used. A controller that follows a reference
+    (``KindRecord.tracks``: Case II's geometric law) is compiled with it on the one-link design model, its
+    feed-forward tabulated at the control ticks; any other (Case I's PID) has the point ``cable.length`` above the
+    payload's reference, ``y(t) - L e3``, written into its set point at every tick. The trajectory records the
+    payload's reference and that ``x_desired`` (:func:`cablequad.control.tracking.desired_outputs`).
 
     Parameters
     ----------
@@ -108,18 +146,34 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
         raise ValueError("mocap and IMU sample periods must be multiples of the control period")
     est = MocapEstimator(config.mocap.noise_std, config.estimator.accel_psd, config.estimator.link_accel_psd)
     controller = controller.with_(rate=None, position_desired=config.manoeuvre.hover)
-    ctrl = compile_controller(controller, params)
+    reference = config.bound_reference()
+    design = None  # the reference the law follows (the design model's), if it follows one
+    if reference is not None and kind_of_config(controller).tracks:
+        design = config.design_reference(reference)
+    ctrl = compile_controller(controller, params, config.horizon(design))
+    times = (np.arange(n_ticks + 1) * every) * h
+    if reference is None:
+        desired = {"x_desired": np.array([config.manoeuvre.x_desired(t) for t in times]).reshape(-1, 3)}
+    elif design is not None:
+        assert ctrl.outputs is not None  # a tracking kind compiled with a reference records it
+        desired = ctrl.outputs(times)
+    else:
+        desired = desired_outputs(params, reference, times, feedforward=False)
     ccp = ctrl.cp.copy()
     ixd = ctrl.record.setpoint
     if ixd is None:
         raise ValueError(f"controller kind {ctrl.record.name!r} has no position set point")
     rotors = config.rotors.build()
-    rcp = rotors.make_cp(np.full(4, plant.hover_thrust / 4.0), t_0=0.0)
+    if reference is None:
+        y, thrusts = config.initial_state().pack(), np.full(4, plant.hover_thrust / 4.0)
+    else:
+        start = config.flat_start(reference)
+        y, thrusts = start.state.pack(), rotors.allocate(start.thrust, start.moment)
+    rcp = rotors.make_cp(thrusts, t_0=0.0)
     P = pack_params(plant)
     P_design = pack_params(params)
     n = plant.n
     lengths = plant.link_lengths
-    y = config.initial_state().pack()
     z = np.array(ctrl.z0, float)
     zdot = np.zeros(max(ctrl.nz, 1))
     Fth, M = np.empty(3), np.empty(3)
@@ -130,7 +184,6 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
     E = {k: np.full((N, 3), np.nan) for k in ("x", "v", "q", "omega", "Omega")}
     E["R"] = np.full((N, 3, 3), np.nan)
     E["T_cmd"] = np.full((N, 4), np.nan)
-    xd_hist = np.zeros((N, 3))
     ws = make_workspace(n, 0, 0)
     plant_steps = steps_for(ROTOR_INPUT.code)
     work = np.zeros(1)
@@ -147,19 +200,21 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
     reason, message, count, t_end = TerminationReason.COMPLETED, "", N, config.duration
     for tick in range(N):
         k = tick * every
-        t = k * h
+        t = times[tick]
         mocap.observe(k, y[X_AT:X_AT + 3], payload(y))
         for s in mocap.deliver(k):
             est.update(s)
             mt.append(s.t)
             md.append(s.t_delivered)
         imu.observe(k, y[R_AT:R_AT + 9].reshape(3, 3), y[OMEGA_AT:OMEGA_AT + 3])
-        xd = config.manoeuvre.x_desired(t)
-        ccp[ixd:ixd + 3] = xd
-        xd_hist[tick] = xd
-        xh, vh, qh, wh = est.estimate(t)
-        assert imu.last is not None  # step 0 is on every sensor's grid, so the IMU has sampled
-        Rh, Oh = imu.last.R, imu.last.gyro
+        ccp[ixd:ixd + 3] = desired["x_desired"][tick]  # (a law following its reference reads its own table)
+        if config.estimator.true_state:
+            xh, vh, qh, wh = y[X_AT:X_AT + 3].copy(), y[V_AT:V_AT + 3].copy(), *_true_chord(y, lengths)
+            Rh, Oh = y[R_AT:R_AT + 9].reshape(3, 3).copy(), y[OMEGA_AT:OMEGA_AT + 3].copy()
+        else:
+            xh, vh, qh, wh = est.estimate(t)
+            assert imu.last is not None  # step 0 is on every sensor's grid, so the IMU has sampled
+            Rh, Oh = imu.last.R, imu.last.gyro
         ye = np.concatenate([xh, vh, Rh.ravel(), Oh, qh, wh])
         status, f = control_law(ctrl.kind, ccp, t, ye, z, P_design, 1, zdot, Fth, M, cdiag, cws)
         if status != 0:
@@ -182,7 +237,7 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
             count, t_end = tick + 1, k_stop * h
             break
     traj = outs.trajectory(count, dt, n, termination=reason, message=message, t_end=t_end, params=plant,
-                           extra={"x_desired": xd_hist[:count].copy()})
+                           extra={k: v if k == "settle_time" else v[:count].copy() for k, v in desired.items()})
     estimates = {k: v[:count].copy() for k, v in E.items()}
     estimates["t"] = traj.t.copy()
     return ExperimentRun(name=name, trajectory=traj, estimates=estimates, mocap_times=np.array(mt),

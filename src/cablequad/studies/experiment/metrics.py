@@ -47,7 +47,7 @@ def cable_deflection_deg(tr) -> np.ndarray:
 
 
 def case_metrics(run: ExperimentRun, threshold_deg: float = 3.0) -> dict:
-    """The metrics of one experiment case: deflection, position error, settling, rotor commands, estimator errors.
+    """The metrics of one experiment case: deflection, position and payload errors, settling, rotors, estimator.
 
     Parameters
     ----------
@@ -60,6 +60,8 @@ def case_metrics(run: ExperimentRun, threshold_deg: float = 3.0) -> dict:
     -------
     dict
         Named scalars (deg, m, s, N, m/s); ``swing_settling_time_s`` is None when still swinging at the end.
+        ``tracking`` is :func:`cablequad.analysis.metrics.payload_tracking` (payload RMS and max ``|x_n - y_d|``,
+        m, over the whole run and after the reference's ``settle_time``), None without a reference.
     """
     tr = run.trajectory
     defl = cable_deflection_deg(tr)
@@ -80,6 +82,7 @@ def case_metrics(run: ExperimentRun, threshold_deg: float = 3.0) -> dict:
         "rms_velocity_estimate_error_m_s": float(np.sqrt(np.nanmean(np.sum((e["v"] - tr.v) ** 2, axis=1)))),
         "rms_link_direction_estimate_error_deg": float(np.degrees(np.sqrt(np.nanmean(
             np.arccos(np.clip(np.sum(e["q"] * cable_direction(tr), axis=1), -1, 1)) ** 2)))),
+        "tracking": metrics.payload_tracking(tr),
     }
 
 def summary(config: ExperimentConfig, runs: dict) -> dict:
@@ -95,7 +98,9 @@ def summary(config: ExperimentConfig, runs: dict) -> dict:
     Returns
     -------
     dict
-        Settings, :func:`case_metrics` per case and, with both cases, the ratio of their RMS deflections.
+        Settings (the manoeuvre's, or the ``reference`` table), :func:`case_metrics` per case and, with both cases,
+        the ratio of their RMS deflections and, with a reference, of their payload RMS errors (whole run and after
+        ``settle_time``).
     """
     m = {name: r.metrics(config.settle_threshold_deg) for name, r in runs.items()}
     out = {
@@ -105,12 +110,22 @@ def summary(config: ExperimentConfig, runs: dict) -> dict:
         "integrator_step_s": 1.0 / config.integrator_rate_hz,
         "duration_s": config.duration,
         "seed": config.seed,
-        "initial_swing_deg": config.manoeuvre.initial_swing_deg,
-        "x_desired_steps": [[t, list(p)] for t, p in config.manoeuvre.steps],
+        **({"initial_swing_deg": config.manoeuvre.initial_swing_deg,
+            "x_desired_steps": [[t, list(p)] for t, p in config.manoeuvre.steps]} if config.reference is None else
+           {"reference": config.reference.model_dump(mode="json")}),
         "swing_settling_threshold_deg": config.settle_threshold_deg,
         **m,
     }
     if "case_I" in m and "case_II" in m:
-        out["rms_deflection_ratio_II_over_I"] = m["case_II"]["rms_deflection_deg"] / m["case_I"]["rms_deflection_deg"]
+        I, II = m["case_I"], m["case_II"]
+        out["rms_deflection_ratio_II_over_I"] = II["rms_deflection_deg"] / I["rms_deflection_deg"]
+        if I["tracking"] is not None and II["tracking"] is not None:
+            for key in ("payload_rms", "payload_rms_after_settle"):
+                out[f"{key}_ratio_II_over_I"] = _ratio(II["tracking"][key], I["tracking"][key])
     return out
+
+
+def _ratio(a, b) -> float | None:
+    """``a / b`` of two errors; None where either is missing (no settling time) or ``b`` is zero."""
+    return None if a is None or b is None or b == 0 else float(a / b)
 

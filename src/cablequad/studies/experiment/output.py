@@ -18,8 +18,9 @@ from .metrics import cable_deflection_deg, summary
 def figures(runs: dict, out: Path) -> list[Path]:
     """Draw the experiment's figures in the style of the paper's Figs. 5-6.
 
-    Per axis x_d (black), x (red) and the payload (blue, ``x + l_1 q_1`` for one link), m, inertial frame (e3
-    down); and the deflection of the quadrotor-to-payload direction from the vertical, deg.
+    Per axis x_d (black), x (red) and the payload (blue, ``x + l_1 q_1`` for one link) and, with a reference, the
+    payload's reference y_d (blue, dashed), m, inertial frame (e3 down); and the deflection of the
+    quadrotor-to-payload direction from the vertical, deg.
 
     Parameters
     ----------
@@ -55,6 +56,8 @@ def figures(runs: dict, out: Path) -> list[Path]:
                 ax.plot(tr.t, s * xd[:, a], "k", label="$x_d$")
                 ax.plot(tr.t, s * tr.x[:, a], color="#c8242b", label="$x$")
                 ax.plot(tr.t, s * pl[:, a], color="#1f4e9c", label="payload")
+                if "payload_desired" in tr.extra:
+                    ax.plot(tr.t, s * tr.extra["payload_desired"][:, a], "--", color="#1f4e9c", label="$y_d$")
                 ax.set_ylabel(["$x_1$ (m)", "$x_2$ (m)", "$-x_3$ (m, up)"][a])
             axs[0, c].set_title(titles.get(name, name))
             axs[-1, c].set_xlabel("t (s)")
