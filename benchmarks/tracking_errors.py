@@ -17,12 +17,12 @@ import os
 import numpy as np
 
 from cablequad import load_scenario, simulate
+from cablequad.scenario.load import scenario_from_dict
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 DEMANDING = {"cable.link_lengths": [0.2] * 5, "reference.amplitude": [3.0, 1.5, 0.0],
              "reference.angular_frequency": [1.1, 2.2, 0.0], "controller.gains": "lqr"}
 CALM = {"environment.force_disturbance": [0.0, 0.0, 0.0], "environment.moment_disturbance": [0.0, 0.0, 0.0]}
-FROM_REST = {"initial": {"position": [0.3, -0.3, 0.1]}}
 
 
 def errors(sc):
@@ -46,14 +46,14 @@ def main():
             tilt = np.degrees(np.arccos(np.clip(traj.R[:, 2, 2], -1.0, 1.0))).max()
             ratio = no_ff[0] / ff[0] if ff and no_ff else float("nan")
             rows.append((path, dist, ff, no_ff, ratio, tilt, speed))
-        raw = dict(sc.raw)
-        raw_initial = {k: v for k, v in raw.items() if k != "initial"}
-        from cablequad.scenario.load import scenario_from_dict
-        rest = scenario_from_dict({**raw_initial, **FROM_REST, **{"simulation": {**raw["simulation"], "duration": 12.0}},
-                                   "reference": {**raw["reference"], "settle_time": 9.0}}, source=sc.source)
-        rest = rest.with_overrides(**{k: v for k, v in sc.data["environment"].items() and {}.items()})
-        ff, traj = errors(rest)
-        rows.append((path, "from rest 0.44 m off, after 9 s", ff, None, float("nan"), float("nan"), float("nan")))
+        # The same path, with the paper's disturbances, from rest 0.44 m off its start.
+        rest = dict(base.with_overrides(**keys).raw)
+        rest["initial"] = {"position": [0.3, -0.3, 0.1]}
+        rest["simulation"] = {**rest["simulation"], "duration": 12.0}
+        rest["reference"] = {**rest["reference"], "settle_time": 9.0}
+        ff, _ = errors(scenario_from_dict(rest, source=base.source))
+        rows.append((path, "from rest 0.44 m off, paper's disturbances, after 9 s", ff, None, float("nan"),
+                     float("nan"), float("nan")))
 
     def fmt(e):
         return "diverged" if e is None else f"{e[0]:.2e} / {e[1]:.2e}"
@@ -61,7 +61,7 @@ def main():
     print("| path | case | with feed-forward: RMS / max (m) | without: RMS / max (m) | ratio | tilt | speed |")
     print("|---|---|---|---|---|---|---|")
     for path, case, ff, no_ff, ratio, tilt, speed in rows:
-        print(f"| {path} | {case} | {fmt(ff)} | {'' if no_ff is None and np.isnan(ratio) else fmt(no_ff)} | "
+        print(f"| {path} | {case} | {fmt(ff)} | {'' if np.isnan(tilt) else fmt(no_ff)} | "
               f"{'' if np.isnan(ratio) else f'{ratio:.0f}x'} | {'' if np.isnan(tilt) else f'{tilt:.0f} deg'} | "
               f"{'' if np.isnan(speed) else f'{speed:.1f} m/s'} |")
 

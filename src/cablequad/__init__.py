@@ -14,8 +14,8 @@ Names of the analysis and the studies (:func:`linearize`, :func:`paper_gains`, :
 
 Layers. Subpackages are layers; a module imports only from its own layer and the layers before it::
 
-    errors, schema, userobjects -> model -> simulation -> control -> analysis -> referees -> vehicle -> scenario -> viz
-    -> studies -> cli
+    errors, schema, userobjects -> model (flatness) -> simulation -> control -> analysis -> referees -> vehicle
+    -> scenario -> viz -> studies -> cli
 
 (viz draws any trajectory; the studies compose whole studies, their figures included.)
 
@@ -32,10 +32,12 @@ from importlib.metadata import version as _version
 from typing import Any
 
 from . import _numba_cache  # noqa: F401, I001  (first: keys the compiled-code cache before anything compiles)
-from .control import Geometric, GeometricPID, LinearSimplified, OpenLoop
+from .control import FlatFeedforward, Geometric, GeometricPID, LinearSimplified, OpenLoop
 from .errors import CablequadInputError, ScenarioError
 from .model.dynamics import accelerations, accelerations_dense, energies
+from .model.flatness import Reference, flat_state
 from .model.params import Params
+from .model.paths import Circle, Lissajous, PythonPath, Waypoints
 from .model.state import State
 from .scenario import Scenario, load_scenario, scenario_from_dict, scenario_from_toml_text
 from .simulation.loop import run, simulate, simulate_open_loop
@@ -97,9 +99,10 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
-    "CablequadInputError", "Geometric", "GeometricPID", "LinearSimplified", "OpenLoop", "Params", "Scenario",
-    "ScenarioError", "State", "TerminationReason", "Trajectory", "__version__", "accelerations",
-    "accelerations_dense", "analyze", "energies", "linearize", "load_experiment", "load_scenario", "lqr_gains",
-    "paper_gains", "reproduce", "run", "run_campaign", "run_cases", "run_experiment", "scenario_from_dict",
-    "scenario_from_toml_text", "simulate", "simulate_open_loop",
+    "CablequadInputError", "Circle", "FlatFeedforward", "Geometric", "GeometricPID", "LinearSimplified", "Lissajous",
+    "OpenLoop", "Params", "PythonPath", "Reference", "Scenario", "ScenarioError", "State", "TerminationReason",
+    "Trajectory", "Waypoints", "__version__", "accelerations", "accelerations_dense", "analyze", "energies",
+    "flat_state", "linearize", "load_experiment", "load_scenario", "lqr_gains", "paper_gains", "reproduce", "run",
+    "run_campaign", "run_cases", "run_experiment", "scenario_from_dict", "scenario_from_toml_text", "simulate",
+    "simulate_open_loop",
 ]
