@@ -44,7 +44,8 @@ def main():
             yd = traj.extra["payload_desired"]
             speed = np.linalg.norm(np.gradient(yd, traj.t, axis=0), axis=1).max()
             tilt = np.degrees(np.arccos(np.clip(traj.R[:, 2, 2], -1.0, 1.0))).max()
-            ratio = no_ff[0] / ff[0] if ff and no_ff else float("nan")
+            # Without disturbances the feed-forward is exact (round-off): no ratio to speak of.
+            ratio = no_ff[0] / ff[0] if ff and no_ff and ff[0] > 1e-9 else float("nan")
             rows.append((path, dist, ff, no_ff, ratio, tilt, speed))
         # The same path, with the paper's disturbances, from rest 0.44 m off its start.
         rest = dict(base.with_overrides(**keys).raw)

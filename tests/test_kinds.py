@@ -41,7 +41,7 @@ def test_every_builtin_kind_has_one_record_with_a_fixed_code():
     codes = {r.name: r.code for r in kinds.kinds()}
     # Fixed codes: the compiled loops are cached on disk by code, so a code must name the same law everywhere.
     assert codes == {"open_loop": 0, "geometric": 1, "linear_simplified": 2, "geometric_pid": 3, "rotor_input": 4,
-                     "flat_feedforward": 5}
+                     "flat_feedforward": 5, "geometric (tracking)": 6, "linear_simplified (tracking)": 7}
     assert set(kinds.config_classes()) == {"open_loop", "geometric", "linear_simplified", "geometric_pid",
                                            "flat_feedforward"}
     assert {r.name for r in kinds.kinds() if r.tracks} == {"geometric", "linear_simplified", "flat_feedforward"}

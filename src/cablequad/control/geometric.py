@@ -114,6 +114,14 @@ def _set_coordinates(out, i, k, D, cp, at, P, dt, frames):
 
 
 @njit(inline="always")
+def _plain(out, i, d):
+    """The paper's link coordinates ``C^T(e3 x d) = (-d_y, d_x)`` of link ``i`` (``d``: ``q_i`` or one of its
+    derivatives; eqn:delu)."""
+    out[3 + 2 * i] = -d[1]
+    out[4 + 2 * i] = d[0]
+
+
+@njit(inline="always")
 def _store(D, m, v):
     D[m, 0], D[m, 1], D[m, 2] = v[0], v[1], v[2]
 
@@ -155,144 +163,168 @@ def workspace_size(n: int) -> int:
     return 4 * (2 * n + 3) + 2 * (6 + 3 * n) + 6 * n + 33
 
 
-@njit(cache=True)
-def geometric_law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
-    """Evaluate the controller (layout of ``cp`` in :func:`_pack`); ``z = [e_x (3), e_I (3)]``.
+def _make_law(tracking: bool):
+    """The controller's compiled law; ``tracking`` selects the variant that follows a reference."""
 
-    Writes ``Fth``, ``M``, ``zdot`` and ``diag``; returns ``(status, f)``. 3-vectors are tuples of floats; the
-    length-N and length-n quantities live in the scratch array ``buf`` (:func:`workspace_size` floats): the law
-    allocates nothing. With a reference table (``cp[H_REF] >= 0``) the errors are measured from it.
-    """
-    N, o_kx, o_kxd, o_pb, o_p = _offsets(n)
-    Pm = cp[o_p:]
-    kz, sigma = cp[H_KZ], cp[H_SIGMA]
-    use_ex, use_ei = cp[H_USE_EX] > 0.5, cp[H_USE_EI] > 0.5
-    antiwindup = cp[H_ANTIWINDUP] > 0.5
-    zero = (0.0, 0.0, 0.0)
-    na = 6 + 3 * n
-    X = buf[4 * N + 2 * na + 6 * n:4 * N + 2 * na + 6 * n + 12].reshape(4, 3)
-    F = buf[4 * N + 2 * na + 6 * n + 12:4 * N + 2 * na + 6 * n + 21].reshape(3, 3)
-    D = buf[4 * N + 2 * na + 6 * n + 21:4 * N + 2 * na + 6 * n + 33].reshape(4, 3)
-    if cp[H_REF] >= 0:
-        at, dt, P, frames, at_links, link_stride = _targets(cp, t, X, F)
-    else:  # the set point and the hover thrust (eqn:A with the hover term's sign fixed)
-        at, dt, P, frames, at_links, link_stride = 0, 0.0, 0, False, 0, 0
-        X[:, :] = 0.0
-        F[:, :] = 0.0
-        for j in range(3):
-            X[0, j] = cp[H_XD + j]
-        F[0, 2] = -cp[H_M00G]
-    for i in range(n):
-        if frames:  # the angle to the link's reference direction q_d,i
-            lat = at + at_links + i * link_stride
-            cos_link = dot3(link_vectors(y, n, i)[0], (cp[lat + 6 * P], cp[lat + 6 * P + 1], cp[lat + 6 * P + 2]))
+    @njit(cache=True)
+    def law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
+        """Evaluate the controller (layout of ``cp`` in :func:`_pack`); ``z = [e_x (3), e_I (3)]``.
+
+        Writes ``Fth``, ``M``, ``zdot`` and ``diag``; returns ``(status, f)``. 3-vectors are tuples of floats; the
+        length-N and length-n quantities live in the scratch array ``buf`` (:func:`workspace_size` floats): the law
+        allocates nothing. ``tracking`` (a constant of the closure, so that the other variant's branches are pruned
+        before typing and the set-point law compiles without the reference's code): the errors are measured from
+        the reference table at ``cp[H_REF]`` (control.tracking).
+        """
+        N, o_kx, o_kxd, o_pb, o_p = _offsets(n)
+        Pm = cp[o_p:]
+        kz, sigma = cp[H_KZ], cp[H_SIGMA]
+        use_ex, use_ei = cp[H_USE_EX] > 0.5, cp[H_USE_EI] > 0.5
+        antiwindup = cp[H_ANTIWINDUP] > 0.5
+        zero = (0.0, 0.0, 0.0)
+        na = 6 + 3 * n
+        D = buf[4 * N + 2 * na + 6 * n + 21:4 * N + 2 * na + 6 * n + 33].reshape(4, 3)  # q_i's derivatives
+        if tracking:  # the reference's x_d (orders 0..3), A_d (0..2) and link frames at t
+            X = buf[4 * N + 2 * na + 6 * n:4 * N + 2 * na + 6 * n + 12].reshape(4, 3)
+            F = buf[4 * N + 2 * na + 6 * n + 12:4 * N + 2 * na + 6 * n + 21].reshape(3, 3)
+            at, dt, P, frames, at_links, link_stride = _targets(cp, t, X, F)
+            X0, X1, X2, X3 = (X[0, 0], X[0, 1], X[0, 2]), (X[1, 0], X[1, 1], X[1, 2]), (X[2, 0], X[2, 1], X[2, 2]), \
+                (X[3, 0], X[3, 1], X[3, 2])
+            F0, F1, F2 = (F[0, 0], F[0, 1], F[0, 2]), (F[1, 0], F[1, 1], F[1, 2]), (F[2, 0], F[2, 1], F[2, 2])
+        else:  # the set point and the hover thrust (eqn:A with the hover term's sign fixed)
+            at, dt, P, frames, at_links, link_stride = 0, 0.0, 0, False, 0, 0
+            X0, X1, X2, X3 = (cp[H_XD], cp[H_XD + 1], cp[H_XD + 2]), zero, zero, zero
+            F0, F1, F2 = (0.0, 0.0, -cp[H_M00G]), zero, zero
+        for i in range(n):
+            if tracking and frames:  # the angle to the link's reference direction q_d,i
+                lat = at + at_links + i * link_stride
+                cos_link = dot3(link_vectors(y, n, i)[0], (cp[lat + 6 * P], cp[lat + 6 * P + 1], cp[lat + 6 * P + 2]))
+            else:
+                cos_link = y[LINKS_START + 3 * i + 2]
+            if cos_link < cp[H_COS_LINK]:
+                return STATUS_LINK_UP, 0.0
+
+        xs = buf[0:N]
+        xd = buf[N:2 * N]
+        xdd = buf[2 * N:3 * N]
+        xddd = buf[3 * N:4 * N]
+        acc = buf[4 * N:4 * N + na]
+        jerk = buf[4 * N + na:4 * N + 2 * na]
+        ws = buf[4 * N + 2 * na:4 * N + 2 * na + 6 * n]
+
+        # Linear state [x - x_d; C^T(e3 x p_i)] and its rate (p_i = q_i, or q_i in its reference's frame).
+        for k in range(3):
+            xs[k] = y[X_AT + k] - X0[k]
+            xd[k] = y[V_AT + k] - X1[k]
+        for i in range(n):
+            q, w = link_vectors(y, n, i)
+            dq = link_velocity(q, w)
+            if tracking:
+                _store(D, 0, q)
+                _store(D, 1, dq)
+                lat = at + at_links + i * link_stride
+                _set_coordinates(xs, i, 0, D, cp, lat, P, dt, frames)
+                _set_coordinates(xd, i, 1, D, cp, lat, P, dt, frames)
+            else:
+                _plain(xs, i, q)
+                _plain(xd, i, dq)
+
+        # Integral e_x (first three components) and its saturated value.
+        rate = _rate_pb(cp, o_pb, N, xs, xd)
+        if use_ex:
+            s = (min(sigma, max(-sigma, z[0])), min(sigma, max(-sigma, z[1])), min(sigma, max(-sigma, z[2])))
+            inside = (1.0 if -sigma < z[0] < sigma else 0.0, 1.0 if -sigma < z[1] < sigma else 0.0,
+                      1.0 if -sigma < z[2] < sigma else 0.0)
+            for k in range(3):
+                # Anti-windup: stop integrating outward once sat is active (it has no effect beyond sigma).
+                zdot[k] = stop_outward(z[k], rate[k], sigma) if antiwindup else rate[k]
         else:
-            cos_link = y[LINKS_START + 3 * i + 2]
-        if cos_link < cp[H_COS_LINK]:
-            return STATUS_LINK_UP, 0.0
+            s = (0.0, 0.0, 0.0)
+            inside = (0.0, 0.0, 0.0)
+            for k in range(3):
+                zdot[k] = 0.0
 
-    xs = buf[0:N]
-    xd = buf[N:2 * N]
-    xdd = buf[2 * N:3 * N]
-    xddd = buf[3 * N:4 * N]
-    acc = buf[4 * N:4 * N + na]
-    jerk = buf[4 * N + na:4 * N + 2 * na]
-    ws = buf[4 * N + 2 * na:4 * N + 2 * na + 6 * n]
+        # Ideal thrust A (eqn:A): the feed-forward (the hover thrust without a reference) and the feedback.
+        A0 = _gain_terms(cp, o_kx, o_kxd, N, xs, xd, kz, s)
+        A = (F0[0] + A0[0], F0[1] + A0[1], F0[2] + A0[2])
 
-    # Linear state [x - x_d; C^T(e3 x p_i)] and its rate (p_i = q_i, or q_i in its reference's frame).
-    for k in range(3):
-        xs[k] = y[X_AT + k] - X[0, k]
-        xd[k] = y[V_AT + k] - X[1, k]
-    for i in range(n):
-        q, w = link_vectors(y, n, i)
-        _store(D, 0, q)
-        _store(D, 1, link_velocity(q, w))
-        lat = at + at_links + i * link_stride
-        _set_coordinates(xs, i, 0, D, cp, lat, P, dt, frames)
-        _set_coordinates(xd, i, 1, D, cp, lat, P, dt, frames)
-
-    # Integral e_x (first three components) and its saturated value.
-    rate = _rate_pb(cp, o_pb, N, xs, xd)
-    if use_ex:
-        s = (min(sigma, max(-sigma, z[0])), min(sigma, max(-sigma, z[1])), min(sigma, max(-sigma, z[2])))
-        inside = (1.0 if -sigma < z[0] < sigma else 0.0, 1.0 if -sigma < z[1] < sigma else 0.0,
-                  1.0 if -sigma < z[2] < sigma else 0.0)
+        b3 = thrust_axis(y)
         for k in range(3):
-            # Anti-windup: stop integrating outward once sat is active (it has no effect beyond sigma).
-            zdot[k] = stop_outward(z[k], rate[k], sigma) if antiwindup else rate[k]
-    else:
-        s = (0.0, 0.0, 0.0)
-        inside = (0.0, 0.0, 0.0)
+            diag[DIAG_A + k] = A[k]
+        if simplified:
+            for k in range(3):
+                Fth[k] = A[k]
+                M[k] = 0.0
+            for k in range(3, 6):
+                zdot[k] = 0.0
+            return 0, np.sqrt(A[0] ** 2 + A[1] ** 2 + A[2] ** 2)
+        f = -dot3(A, b3)
         for k in range(3):
-            zdot[k] = 0.0
+            Fth[k] = -f * b3[k]
 
-    # Ideal thrust A (eqn:A): the feed-forward (the hover thrust without a reference) and the feedback.
-    A0 = _gain_terms(cp, o_kx, o_kxd, N, xs, xd, kz, s)
-    A = (F[0, 0] + A0[0], F[0, 1] + A0[1], F[0, 2] + A0[2])
-
-    b3 = thrust_axis(y)
-    for k in range(3):
-        diag[DIAG_A + k] = A[k]
-    if simplified:
+        # The model's accelerations at this thrust (``derivative_model``: the plant's, or the disturbance-free one).
+        zero3 = jerk[0:3]  # zeros for the moment (jerk is written only later)
         for k in range(3):
-            Fth[k] = A[k]
-            M[k] = 0.0
-        for k in range(3, 6):
-            zdot[k] = 0.0
-        return 0, np.sqrt(A[0] ** 2 + A[1] ** 2 + A[2] ** 2)
-    f = -dot3(A, b3)
-    for k in range(3):
-        Fth[k] = -f * b3[k]
+            zero3[k] = 0.0
+        accelerations_ws(y, Fth, zero3, Pm, n, acc, ws)
+        for k in range(3):
+            xdd[k] = acc[k] - X2[k]
+        for i in range(n):
+            q, w = link_vectors(y, n, i)
+            dq = link_velocity(q, w)
+            ddq = link_acceleration(q, w, vec3(acc, 6 + 3 * i), dq)
+            if tracking:
+                _store(D, 0, q)
+                _store(D, 1, dq)
+                _store(D, 2, ddq)
+                _set_coordinates(xdd, i, 2, D, cp, at + at_links + i * link_stride, P, dt, frames)
+            else:
+                _plain(xdd, i, ddq)
+        sd = (inside[0] * zdot[0], inside[1] * zdot[1], inside[2] * zdot[2])
+        Ad0 = _gain_terms(cp, o_kx, o_kxd, N, xd, xdd, kz, sd)
+        Ad = (F1[0] + Ad0[0], F1[1] + Ad0[1], F1[2] + Ad0[2])
 
-    # The model's accelerations at this thrust (``derivative_model``: the plant's, or the disturbance-free one).
-    zero3 = jerk[0:3]  # zeros for the moment (jerk is written only later)
-    for k in range(3):
-        zero3[k] = 0.0
-    accelerations_ws(y, Fth, zero3, Pm, n, acc, ws)
-    for k in range(3):
-        xdd[k] = acc[k] - X[2, k]
-    for i in range(n):
-        q, w = link_vectors(y, n, i)
-        dq = link_velocity(q, w)
-        _store(D, 0, q)
-        _store(D, 1, dq)
-        _store(D, 2, link_acceleration(q, w, vec3(acc, 6 + 3 * i), dq))
-        _set_coordinates(xdd, i, 2, D, cp, at + at_links + i * link_stride, P, dt, frames)
-    sd = (inside[0] * zdot[0], inside[1] * zdot[1], inside[2] * zdot[2])
-    Ad0 = _gain_terms(cp, o_kx, o_kxd, N, xd, xdd, kz, sd)
-    Ad = (F[1, 0] + Ad0[0], F[1, 1] + Ad0[1], F[1, 2] + Ad0[2])
+        # Jerk of the model: forward-mode derivative of the accelerations along (dq/dt, domega/dt, dFth/dt).
+        b3d = thrust_axis_rate(y)
+        fd = -dot3(Ad, b3) - dot3(A, b3d)
+        dF = (-fd * b3[0] - f * b3d[0], -fd * b3[1] - f * b3d[1], -fd * b3[2] - f * b3d[2])
+        accelerations_tangent(y, Fth, dF, acc, Pm, n, jerk, ws)
+        for k in range(3):
+            xddd[k] = jerk[k] - X3[k]
+        for i in range(n):
+            q, w = link_vectors(y, n, i)
+            dw, ddw = vec3(acc, 6 + 3 * i), vec3(jerk, 6 + 3 * i)
+            dq = link_velocity(q, w)
+            ddq = link_acceleration(q, w, dw, dq)
+            dddq = link_jerk(q, w, dw, ddw, dq, ddq)
+            if tracking:
+                _store(D, 0, q)
+                _store(D, 1, dq)
+                _store(D, 2, ddq)
+                _store(D, 3, dddq)
+                _set_coordinates(xddd, i, 3, D, cp, at + at_links + i * link_stride, P, dt, frames)
+            else:
+                _plain(xddd, i, dddq)
+        if use_ex:
+            rate_d = _rate_pb(cp, o_pb, N, xd, xdd)
+            sdd = (inside[0] * rate_d[0], inside[1] * rate_d[1], inside[2] * rate_d[2])
+        else:
+            sdd = zero
+        Add0 = _gain_terms(cp, o_kx, o_kxd, N, xdd, xddd, kz, sdd)
+        Add = (F2[0] + Add0[0], F2[1] + Add0[1], F2[2] + Add0[2])
 
-    # Jerk of the model: forward-mode derivative of the accelerations along (dq/dt, domega/dt, dFth/dt).
-    b3d = thrust_axis_rate(y)
-    fd = -dot3(Ad, b3) - dot3(A, b3d)
-    dF = (-fd * b3[0] - f * b3d[0], -fd * b3[1] - f * b3d[1], -fd * b3[2] - f * b3d[2])
-    accelerations_tangent(y, Fth, dF, acc, Pm, n, jerk, ws)
-    for k in range(3):
-        xddd[k] = jerk[k] - X[3, k]
-    for i in range(n):
-        q, w = link_vectors(y, n, i)
-        dw, ddw = vec3(acc, 6 + 3 * i), vec3(jerk, 6 + 3 * i)
-        dq = link_velocity(q, w)
-        ddq = link_acceleration(q, w, dw, dq)
-        _store(D, 0, q)
-        _store(D, 1, dq)
-        _store(D, 2, ddq)
-        _store(D, 3, link_jerk(q, w, dw, ddw, dq, ddq))
-        _set_coordinates(xddd, i, 3, D, cp, at + at_links + i * link_stride, P, dt, frames)
-    if use_ex:
-        rate_d = _rate_pb(cp, o_pb, N, xd, xdd)
-        sdd = (inside[0] * rate_d[0], inside[1] * rate_d[1], inside[2] * rate_d[2])
-    else:
-        sdd = zero
-    Add0 = _gain_terms(cp, o_kx, o_kxd, N, xdd, xddd, kz, sdd)
-    Add = (F[2, 0] + Add0[0], F[2, 1] + Add0[1], F[2, 2] + Add0[2])
+        J = (cp[H_J], cp[H_J + 1], cp[H_J + 2], cp[H_J + 3], cp[H_J + 4], cp[H_J + 5], cp[H_J + 6], cp[H_J + 7],
+             cp[H_J + 8])
+        b1d = (cp[H_B1D], cp[H_B1D + 1], cp[H_B1D + 2])
+        status = attitude_loop(A, Ad, Add, b1d, cp[H_THRUST], y, J, cp[H_KR], cp[H_KW], cp[H_KI], cp[H_C2], z, zdot, 3,
+                               use_ei, antiwindup, cp[H_EI_MAX], cp[H_PSI_MAX], diag, M)
+        return status, f
 
-    J = (cp[H_J], cp[H_J + 1], cp[H_J + 2], cp[H_J + 3], cp[H_J + 4], cp[H_J + 5], cp[H_J + 6], cp[H_J + 7],
-         cp[H_J + 8])
-    b1d = (cp[H_B1D], cp[H_B1D + 1], cp[H_B1D + 2])
-    status = attitude_loop(A, Ad, Add, b1d, cp[H_THRUST], y, J, cp[H_KR], cp[H_KW], cp[H_KI], cp[H_C2], z, zdot, 3,
-                           use_ei, antiwindup, cp[H_EI_MAX], cp[H_PSI_MAX], diag, M)
-    return status, f
+    return law
+
+
+geometric_law = _make_law(False)  # the set point of Sec. 4 (and of Sec. 3 with simplified)
+geometric_tracking_law = _make_law(True)  # the same, following a reference (docs/tracking.md)
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -510,7 +542,9 @@ def _pack(config: Geometric, params, horizon, simplified: bool):
         def outputs(t):
             return desired_outputs(design_model, reference, t, feedforward)
     cp = np.concatenate(parts)
-    return CompiledController(kind=(LINEAR_SIMPLIFIED if simplified else GEOMETRIC).code, cp=cp, z0=np.zeros(6),
+    variants = (LINEAR_SIMPLIFIED_TRACKING, GEOMETRIC_TRACKING) if reference is not None else (LINEAR_SIMPLIFIED,
+                                                                                                GEOMETRIC)
+    return CompiledController(kind=variants[0 if simplified else 1].code, cp=cp, z0=np.zeros(6),
                               rate_hz=config.rate, simplified=simplified, workspace=workspace_size(n),
                               outputs=outputs)
 
@@ -525,6 +559,16 @@ def _linear_simplified_call(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
     return geometric_law(cp, t, y, z, n, zdot, Fth, M, True, diag, ws)
 
 
+@njit(cache=True, inline="always")
+def _geometric_tracking_call(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    return geometric_tracking_law(cp, t, y, z, n, zdot, Fth, M, False, diag, ws)
+
+
+@njit(cache=True, inline="always")
+def _linear_simplified_tracking_call(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
+    return geometric_tracking_law(cp, t, y, z, n, zdot, Fth, M, True, diag, ws)
+
+
 GEOMETRIC = register_kind(KindRecord(
     name="geometric", code=1, law=_geometric_call, config=Geometric,
     compile=lambda config, params, horizon: _pack(config, params, horizon, simplified=False),
@@ -533,3 +577,10 @@ LINEAR_SIMPLIFIED = register_kind(KindRecord(
     name="linear_simplified", code=2, law=_linear_simplified_call, config=LinearSimplified,
     compile=lambda config, params, horizon: _pack(config, params, horizon, simplified=True),
     status_messages=GEOMETRIC_STATUS, setpoint=H_XD, tracks=True))
+# The two laws following a reference: their own codes, so their own compiled loops (the set-point loops above stay
+# as they were). Internal variants that the compile function above picks, not configured on their own.
+GEOMETRIC_TRACKING = register_kind(KindRecord(
+    name="geometric (tracking)", code=6, law=_geometric_tracking_call, status_messages=GEOMETRIC_STATUS))
+LINEAR_SIMPLIFIED_TRACKING = register_kind(KindRecord(
+    name="linear_simplified (tracking)", code=7, law=_linear_simplified_tracking_call,
+    status_messages=GEOMETRIC_STATUS))

@@ -160,8 +160,8 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
     else:
         desired = desired_outputs(params, reference, times, feedforward=False)
     ccp = ctrl.cp.copy()
-    ixd = ctrl.record.setpoint
-    if ixd is None:
+    ixd = ctrl.record.setpoint  # moved every tick, unless the law follows its reference (its own table)
+    if ixd is None and design is None:
         raise ValueError(f"controller kind {ctrl.record.name!r} has no position set point")
     rotors = config.rotors.build()
     if reference is None:
@@ -207,7 +207,8 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
             mt.append(s.t)
             md.append(s.t_delivered)
         imu.observe(k, y[R_AT:R_AT + 9].reshape(3, 3), y[OMEGA_AT:OMEGA_AT + 3])
-        ccp[ixd:ixd + 3] = desired["x_desired"][tick]  # (a law following its reference reads its own table)
+        if ixd is not None and design is None:
+            ccp[ixd:ixd + 3] = desired["x_desired"][tick]
         if config.estimator.true_state:
             xh, vh, qh, wh = y[X_AT:X_AT + 3].copy(), y[V_AT:V_AT + 3].copy(), *_true_chord(y, lengths)
             Rh, Oh = y[R_AT:R_AT + 9].reshape(3, 3).copy(), y[OMEGA_AT:OMEGA_AT + 3].copy()
