@@ -78,39 +78,52 @@ def _offsets(n):
     return N, o_kx, o_kxd, o_pb, o_p
 
 
-@njit(cache=True)
-def _targets(cp, t, X, F):
-    """What the errors are measured from at ``t``: ``X[k]`` the derivative ``k = 0..3`` of the reference's ``x_d``,
-    ``F[k]`` of its feed-forward ``A_d`` (``k = 0..2``; control.tracking). Returns ``(at, dt, P, frames, at_links,
-    link_stride)`` of the reference's node (``frames``: link frames are stored)."""
+# The tracking law's scratch (one flat slice of its workspace): x_d's derivatives 0..3 (3 each), A_d's 0..2, q_i's
+# 0..3 of the link at hand, and per link the derivatives 0..3 of its frame's columns u1, u2 (6 each).
+T_X, T_F, T_D, T_U = 0, 12, 21, 33
+
+
+@njit(inline="always")
+def _targets(cp, t, T, n):
+    """What the errors are measured from at ``t`` (control.tracking), into the scratch ``T`` (layout ``T_*``):
+    the derivatives ``k = 0..3`` of the reference's ``x_d``, ``0..2`` of its feed-forward ``A_d``, ``0..3`` of the
+    columns ``u1, u2`` of each link's frame (when stored). Returns whether link frames are stored, and where the
+    node's link blocks start and their stride (for ``q_d,i``)."""
     o_ref = int(cp[H_REF])
     at, dt = ref_node(cp, o_ref, t)
     P, frames, at_A, _, _, at_links, link_stride = ref_offsets(cp, o_ref)
     for k in range(4):
         for j in range(3):
-            X[k, j] = ref_value(cp, at, P, 3, j, k, dt)
+            T[T_X + 3 * k + j] = ref_value(cp, at, P, 3, j, k, dt)
             if k < 3:
-                F[k, j] = ref_value(cp, at + at_A, P - 1, 3, j, k, dt)
-    return at, dt, P, frames, at_links, link_stride
+                T[T_F + 3 * k + j] = ref_value(cp, at + at_A, P - 1, 3, j, k, dt)
+    if frames:
+        for i in range(n):
+            lat = at + at_links + i * link_stride
+            for k in range(4):
+                for j in range(6):
+                    T[T_U + 24 * i + 6 * k + j] = ref_value(cp, lat, P, 6, j, k, dt)
+    return frames, at + at_links + 6 * P, link_stride
 
 
-@njit(cache=True)
-def _set_coordinates(out, i, k, D, cp, at, P, dt, frames):
-    """Derivative ``k`` (0..3) of link ``i``'s coordinates from ``D[m]``, the derivatives of ``q_i``: ``C^T(e3 x
-    p)`` with ``p = Q_i^T q_i`` in its reference's frame (``frames``: columns ``u1, u2`` of ``Q_i`` stored at
-    ``cp[at:]``), by Leibniz' rule ``(u . q)^(k) = sum_a C(k, a) u^(a) . q^(k-a)``; else ``C^T(e3 x q_i^(k))``."""
+@njit(inline="always")
+def _set_coordinates(out, i, k, T, frames):
+    """Derivative ``k`` (0..3) of link ``i``'s coordinates from ``q_i``'s derivatives in ``T``: ``C^T(e3 x p)`` with
+    ``p = Q_i^T q_i`` in its reference's frame (``frames``: the derivatives of ``Q_i``'s columns ``u1, u2`` in
+    ``T``), by Leibniz' rule ``(u . q)^(k) = sum_a C(k, a) u^(a) . q^(k-a)``; else ``C^T(e3 x q_i^(k))``."""
     if not frames:
-        out[3 + 2 * i] = -D[k, 1]
-        out[4 + 2 * i] = D[k, 0]
+        out[3 + 2 * i] = -T[T_D + 3 * k + 1]
+        out[4 + 2 * i] = T[T_D + 3 * k]
         return
-    p = np.zeros(2)
+    p0 = p1 = 0.0
     for a in range(k + 1):
         c = 1.0 if a == 0 or a == k else (2.0 if k == 2 else 3.0)  # C(k, a) for k <= 3
-        for col in range(2):
-            for j in range(3):
-                p[col] += c * ref_value(cp, at, P, 6, 3 * col + j, a, dt) * D[k - a, j]
-    out[3 + 2 * i] = -p[1]
-    out[4 + 2 * i] = p[0]
+        for j in range(3):
+            d = T[T_D + 3 * (k - a) + j]
+            p0 += c * T[T_U + 24 * i + 6 * a + j] * d
+            p1 += c * T[T_U + 24 * i + 6 * a + 3 + j] * d
+    out[3 + 2 * i] = -p1
+    out[4 + 2 * i] = p0
 
 
 @njit(inline="always")
@@ -122,8 +135,9 @@ def _plain(out, i, d):
 
 
 @njit(inline="always")
-def _store(D, m, v):
-    D[m, 0], D[m, 1], D[m, 2] = v[0], v[1], v[2]
+def _store(T, m, v):
+    """Derivative ``m`` of the link's ``q`` into the tracking scratch."""
+    T[T_D + 3 * m], T[T_D + 3 * m + 1], T[T_D + 3 * m + 2] = v[0], v[1], v[2]
 
 
 @njit(cache=True)
@@ -160,7 +174,7 @@ def _rate_pb(cp, o_pb, N, xs, xd):
 
 def workspace_size(n: int) -> int:
     """Floats of scratch space :func:`geometric_law` needs for ``n`` links."""
-    return 4 * (2 * n + 3) + 2 * (6 + 3 * n) + 6 * n + 33
+    return 4 * (2 * n + 3) + 2 * (6 + 3 * n) + 30 * n + 33
 
 
 def _make_law(tracking: bool):
@@ -183,22 +197,21 @@ def _make_law(tracking: bool):
         antiwindup = cp[H_ANTIWINDUP] > 0.5
         zero = (0.0, 0.0, 0.0)
         na = 6 + 3 * n
-        D = buf[4 * N + 2 * na + 6 * n + 21:4 * N + 2 * na + 6 * n + 33].reshape(4, 3)  # q_i's derivatives
         if tracking:  # the reference's x_d (orders 0..3), A_d (0..2) and link frames at t
-            X = buf[4 * N + 2 * na + 6 * n:4 * N + 2 * na + 6 * n + 12].reshape(4, 3)
-            F = buf[4 * N + 2 * na + 6 * n + 12:4 * N + 2 * na + 6 * n + 21].reshape(3, 3)
-            at, dt, P, frames, at_links, link_stride = _targets(cp, t, X, F)
-            X0, X1, X2, X3 = (X[0, 0], X[0, 1], X[0, 2]), (X[1, 0], X[1, 1], X[1, 2]), (X[2, 0], X[2, 1], X[2, 2]), \
-                (X[3, 0], X[3, 1], X[3, 2])
-            F0, F1, F2 = (F[0, 0], F[0, 1], F[0, 2]), (F[1, 0], F[1, 1], F[1, 2]), (F[2, 0], F[2, 1], F[2, 2])
+            T = buf[4 * N + 2 * na + 6 * n:4 * N + 2 * na + 30 * n + 33]
+            frames, at_qd, link_stride = _targets(cp, t, T, n)
+            X0, X1 = (T[T_X], T[T_X + 1], T[T_X + 2]), (T[T_X + 3], T[T_X + 4], T[T_X + 5])
+            X2, X3 = (T[T_X + 6], T[T_X + 7], T[T_X + 8]), (T[T_X + 9], T[T_X + 10], T[T_X + 11])
+            F0, F1 = (T[T_F], T[T_F + 1], T[T_F + 2]), (T[T_F + 3], T[T_F + 4], T[T_F + 5])
+            F2 = (T[T_F + 6], T[T_F + 7], T[T_F + 8])
         else:  # the set point and the hover thrust (eqn:A with the hover term's sign fixed)
-            at, dt, P, frames, at_links, link_stride = 0, 0.0, 0, False, 0, 0
+            frames, at_qd, link_stride = False, 0, 0
             X0, X1, X2, X3 = (cp[H_XD], cp[H_XD + 1], cp[H_XD + 2]), zero, zero, zero
             F0, F1, F2 = (0.0, 0.0, -cp[H_M00G]), zero, zero
         for i in range(n):
             if tracking and frames:  # the angle to the link's reference direction q_d,i
-                lat = at + at_links + i * link_stride
-                cos_link = dot3(link_vectors(y, n, i)[0], (cp[lat + 6 * P], cp[lat + 6 * P + 1], cp[lat + 6 * P + 2]))
+                o = at_qd + i * link_stride
+                cos_link = dot3(link_vectors(y, n, i)[0], (cp[o], cp[o + 1], cp[o + 2]))
             else:
                 cos_link = y[LINKS_START + 3 * i + 2]
             if cos_link < cp[H_COS_LINK]:
@@ -220,11 +233,10 @@ def _make_law(tracking: bool):
             q, w = link_vectors(y, n, i)
             dq = link_velocity(q, w)
             if tracking:
-                _store(D, 0, q)
-                _store(D, 1, dq)
-                lat = at + at_links + i * link_stride
-                _set_coordinates(xs, i, 0, D, cp, lat, P, dt, frames)
-                _set_coordinates(xd, i, 1, D, cp, lat, P, dt, frames)
+                _store(T, 0, q)
+                _store(T, 1, dq)
+                _set_coordinates(xs, i, 0, T, frames)
+                _set_coordinates(xd, i, 1, T, frames)
             else:
                 _plain(xs, i, q)
                 _plain(xd, i, dq)
@@ -274,10 +286,10 @@ def _make_law(tracking: bool):
             dq = link_velocity(q, w)
             ddq = link_acceleration(q, w, vec3(acc, 6 + 3 * i), dq)
             if tracking:
-                _store(D, 0, q)
-                _store(D, 1, dq)
-                _store(D, 2, ddq)
-                _set_coordinates(xdd, i, 2, D, cp, at + at_links + i * link_stride, P, dt, frames)
+                _store(T, 0, q)
+                _store(T, 1, dq)
+                _store(T, 2, ddq)
+                _set_coordinates(xdd, i, 2, T, frames)
             else:
                 _plain(xdd, i, ddq)
         sd = (inside[0] * zdot[0], inside[1] * zdot[1], inside[2] * zdot[2])
@@ -298,11 +310,11 @@ def _make_law(tracking: bool):
             ddq = link_acceleration(q, w, dw, dq)
             dddq = link_jerk(q, w, dw, ddw, dq, ddq)
             if tracking:
-                _store(D, 0, q)
-                _store(D, 1, dq)
-                _store(D, 2, ddq)
-                _store(D, 3, dddq)
-                _set_coordinates(xddd, i, 3, D, cp, at + at_links + i * link_stride, P, dt, frames)
+                _store(T, 0, q)
+                _store(T, 1, dq)
+                _store(T, 2, ddq)
+                _store(T, 3, dddq)
+                _set_coordinates(xddd, i, 3, T, frames)
             else:
                 _plain(xddd, i, dddq)
         if use_ex:

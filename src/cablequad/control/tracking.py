@@ -261,7 +261,7 @@ def ref_node(cp, o, t):
     return o + REF_HEADER + j * int(cp[o + R_STRIDE]), dt
 
 
-@njit(cache=True)
+@njit(inline="always")
 def ref_value(cp, at, P, width, comp, k, dt):
     """Derivative ``k`` at ``node + dt`` of component ``comp`` of a quantity stored from ``cp[at]`` as orders
     ``0..P-1`` of ``width`` components: ``sum_{m>=k} d_m dt^(m-k) / (m-k)!`` (Horner)."""
