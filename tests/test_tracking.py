@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from cablequad.control import FlatFeedforward, Geometric, GeometricPID, OpenLoop
+from cablequad.control import FlatFeedforward, Geometric, GeometricPID, LinearSimplified, OpenLoop
 from cablequad.control.tracking import feedforward_table, nominal
 from cablequad.errors import ScenarioError
 from cablequad.model import Params
@@ -88,6 +88,13 @@ def test_geometric_with_feedforward_stays_exactly_on_the_reference():
         traj = track(nominal(PAPER), Geometric(gains=gains), ref)
         assert payload_error(traj).max() <= EXACT
         np.testing.assert_allclose(traj.x, traj.extra["x_desired"], atol=EXACT)
+
+
+def test_linear_simplified_law_follows_the_reference_with_the_flat_force():
+    # Sec. 3's model takes the force u = A directly: on the reference A is the flat -f R e3, so the payload follows.
+    ref = figure8()
+    traj = track(nominal(PAPER), LinearSimplified(), ref, duration=3.0)
+    assert payload_error(traj).max() <= EXACT
 
 
 def test_feedforward_is_exact_through_dop853_between_nodes():
