@@ -20,6 +20,12 @@ Integral terms: ``anti_windup`` (default) stops integrating ``e_x`` outward beyo
 ``integral_R_max``; defaults of ``k_z``, ``sigma`` and ``lyapunov_Q`` were chosen from evidence on the paper's
 example (item 12 of the notes).
 
+Tracking (a ``[reference]``, ``docs/tracking.md``): ``A = A_d(t) - K_x x - K_xd xdot - k_z sat_sigma(e_x)`` with
+``A_d = -f_d R_d e3`` the flat feed-forward, ``x - x_d(t)`` and each link's coordinate ``C^T(e3 x Q_i(t)^T q_i)`` in
+the frame of its reference (``Q_i`` the minimal rotation taking e3 to the flat ``q_d,i``), all read from the table
+of :mod:`cablequad.control.tracking`; on the reference the law returns the flat inputs exactly. It is a compiled
+variant of its own (kind codes 6 and 7, picked by the compile function), so the set-point loop is unchanged.
+
 ``LinearSimplified`` (Sec. 3): the same ``A`` applied directly as the fictitious force ``u`` on the simplified
 model ``eqn:xddot_sim`` (attitude assumed instantaneous).
 
