@@ -1,0 +1,316 @@
+"""A stepping simulator: advance the compiled plant by one call per control sample, from a Python loop.
+
+:class:`Simulator` holds one run of a scenario's model. ``step(f, M, dt)`` holds the thrust magnitude ``f`` (N,
+along the body axis ``-R e3``, so that it turns with the body as a rotor's thrust does, ``eqn:xddot``) and the
+body moment ``M`` (N m, ``eqn:Wdot``) over ``dt`` and integrates the plant with the compiled RKMK4
+(:func:`~cablequad.simulation.integrators.rkmk4_step`) at the scenario's ``simulation.step``. Those are the
+inputs of the open-loop kind, whose law is evaluated at every RKMK4 stage: ``step`` with constant inputs is the
+batch :func:`~cablequad.simulation.loop.run` with ``OpenLoop(thrust=f, moment=M)``, to round-off.
+
+:func:`run_sampled` is the batch run of a controller written in Python (``[controller] kind = "python"``,
+:mod:`cablequad.control.python`): a Python loop that calls the controller every sample and advances the plant
+in between with the same compiled function.
+
+One call allocates nothing in compiled code: the state, the held inputs and the integrator's workspace are
+preallocated; ``step`` returns a :class:`~cablequad.model.state.State` whose read-only arrays view one copy of
+the flat state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numba import njit
+
+from ..model.dynamics.fast import pack_params
+from ..model.params import Params
+from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, State
+from .integrators import make_workspace, rkmk4_step
+from .kinds import DIAG_SIZE, kind_by_name
+from .samples import Samples
+from .trajectory import TerminationReason, Trajectory
+
+#: The kind whose law applies the held inputs ``cp = [f, M (3)]``: thrust ``f`` along ``-R e3`` at every stage.
+HELD_KIND = "open_loop"
+#: Status of :func:`advance_for` when NaN/inf appears in the state.
+NONFINITE = 1
+# Columns of a recorded row: the flat state, then the work (J), f (N), the control force (N) and M (N m).
+_EXTRA = 1 + 1 + 3 + 3
+
+
+def _advance_entry(kind: int):
+    @njit(cache=True)
+    def advance(k, t0, h, y, work, P, n, cp, z, backup, ws):
+        for i in range(k):
+            for j in range(y.shape[0]):
+                backup[j] = y[j]
+            backup[y.shape[0]] = work[0]
+            rkmk4_step(t0 + i * h, h, y, z, work, P, n, 0, kind, cp, False, cp, cp, ws)
+            for j in range(y.shape[0]):
+                if not np.isfinite(y[j]):
+                    for m in range(y.shape[0]):
+                        y[m] = backup[m]
+                    work[0] = backup[y.shape[0]]
+                    return NONFINITE, i
+        return 0, k
+
+    return advance
+
+
+_ADVANCE: list = []  # the compiled advance, built on first use (the held kind is registered after this module)
+
+
+def advance_for():
+    """The compiled advance of the plant under held inputs, built on first use.
+
+    Its signature is ``advance(k, t0, h, y, work, P, n, cp, z, backup, ws) -> (status, i)``: ``k`` RKMK4 steps
+    of ``h`` (s) from time ``t0`` of the flat state ``y`` and the work ``work[0]`` (J), in place, under thrust
+    ``cp[0]`` (N, along ``-R e3``) and body moment ``cp[1:4]`` (N m); ``P`` the packed model, ``z`` an empty
+    array, ``backup`` ``y.size + 1`` floats of scratch, ``ws`` a
+    :class:`~cablequad.simulation.integrators.Workspace` for no controller states. ``status`` is 0, or
+    :data:`NONFINITE` when step ``i`` gave NaN/inf: ``y`` and ``work`` are then left as they were before it.
+
+    Returns
+    -------
+    callable
+        The compiled function.
+    """
+    if not _ADVANCE:
+        _ADVANCE.append(_advance_entry(kind_by_name(HELD_KIND).code))
+    return _ADVANCE[0]
+
+
+def _view(y: np.ndarray, n: int) -> State:
+    """A :class:`State` of read-only views into one copy of ``y`` (no per-field copies: cheap enough per step)."""
+    c = y.copy()
+    c.setflags(write=False)
+    wb = LINKS_START + 3 * n
+    state = object.__new__(State)
+    for name, part in (("x", c[X_AT:V_AT]), ("v", c[V_AT:R_AT]), ("R", c[R_AT:OMEGA_AT].reshape(3, 3)),
+                       ("Omega", c[OMEGA_AT:LINKS_START]), ("q", c[LINKS_START:wb].reshape(n, 3)),
+                       ("omega", c[wb:].reshape(n, 3))):
+        object.__setattr__(state, name, part)
+    return state
+
+
+class Simulator:
+    """Step a scenario's plant from Python: inputs held over each call, the compiled RKMK4 in between.
+
+    Parameters
+    ----------
+    scenario : cablequad.scenario.Scenario
+        Its model (``params``), initial state (``initial``) and integrator step (``simulation.step``, s) are
+        used; its controller is not.
+
+    Notes
+    -----
+    A step that makes the state NaN/inf raises :class:`FloatingPointError` with the time at which it happened;
+    the simulator then keeps the last finite state and its time, and refuses to step until :meth:`reset`.
+
+    Examples
+    --------
+    >>> import cablequad
+    >>> sim = cablequad.Simulator(cablequad.load_scenario("scenarios/single_pendulum.toml"))
+    >>> state = sim.reset()
+    >>> state = sim.step(sim.params.hover_thrust, (0.0, 0.0, 0.0), 0.01)
+    >>> round(sim.t, 9)
+    0.01
+    """
+
+    def __init__(self, scenario):
+        self._setup(scenario.params, scenario.initial, scenario.simulation.step)
+
+    @classmethod
+    def of(cls, params: Params, initial: State, step: float = 1e-3) -> Simulator:
+        """A simulator of a model without a scenario.
+
+        Parameters
+        ----------
+        params : Params
+            The model (masses, lengths, disturbances; e3 points down).
+        initial : State
+            The state :meth:`reset` returns to by default.
+        step : float, optional
+            The RKMK4 step (s).
+
+        Returns
+        -------
+        Simulator
+            Reset to ``initial`` at ``t = 0``.
+        """
+        sim = cls.__new__(cls)
+        sim._setup(params, initial, step)
+        return sim
+
+    def _setup(self, params: Params, initial: State, step: float) -> None:
+        if initial.n != params.n:
+            raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
+        if not step > 0:
+            raise ValueError(f"the step must be > 0 s, got {step!r}")
+        self.params, self.initial, self.h = params, initial, float(step)
+        self._n = params.n
+        self._P = pack_params(params)
+        self._ws = make_workspace(params.n, 0, 0)
+        self._z = np.zeros(0)
+        self._cp = np.zeros(4)  # the held inputs [f, M (3)]
+        self._y = initial.pack()
+        self._backup = np.empty(self._y.size + 1)
+        self._work = np.zeros(1)
+        self._advance = advance_for()
+        self.reset()
+
+    def reset(self, state: State | None = None) -> State:
+        """Start again at ``t = 0`` from ``state`` (default: the initial state); the recorded steps are cleared.
+
+        Parameters
+        ----------
+        state : State, optional
+            The state to start from; its number of links must be the model's.
+
+        Returns
+        -------
+        State
+            The state at ``t = 0``.
+
+        Raises
+        ------
+        ValueError
+            If ``state`` has another number of links.
+        """
+        state = self.initial if state is None else state
+        if state.n != self._n:
+            raise ValueError(f"state has {state.n} links, the model {self._n}")
+        self._y[:] = state.pack()
+        self._work[0] = 0.0
+        self._k = 0  # integrator steps done since t = 0
+        self._stopped = ""
+        self._rows = np.full((64, self._y.size + _EXTRA), np.nan)
+        self._steps_at = np.zeros(64, dtype=np.int64)
+        self._count = 0
+        self._record()
+        self._state = _view(self._y, self._n)
+        return self._state
+
+    @property
+    def t(self) -> float:
+        """The simulated time (s).
+
+        Returns
+        -------
+        float
+            Steps done since the last :meth:`reset`, times the step.
+        """
+        return self._k * self.h
+
+    @property
+    def state(self) -> State:
+        """The current state.
+
+        Returns
+        -------
+        State
+            Read-only arrays (SI units, frames of :class:`~cablequad.model.state.State`).
+        """
+        return self._state
+
+    def steps_in(self, dt: float) -> int:
+        """The number of RKMK4 steps in ``dt``.
+
+        Parameters
+        ----------
+        dt : float
+            A duration (s), a whole number of steps.
+
+        Returns
+        -------
+        int
+            ``dt / step``.
+
+        Raises
+        ------
+        ValueError
+            If ``dt`` is not a positive whole number of steps (to a relative ``1e-9``, which forgives the
+            round-off of decimal times).
+        """
+        k = int(round(dt / self.h))
+        if k < 1 or abs(k * self.h - dt) > 1e-9 * dt:
+            raise ValueError(f"dt = {dt!r} s is not a positive whole number of steps of {self.h!r} s")
+        return k
+
+    def step(self, f: float, M, dt: float) -> State:
+        """Hold thrust ``f`` and moment ``M`` over ``dt`` and return the state at ``t + dt``.
+
+        Parameters
+        ----------
+        f : float
+            Thrust magnitude (N), along ``-R e3`` as the body turns (``eqn:xddot``).
+        M : array_like, shape (3,)
+            Body moment (N m, body frame, ``eqn:Wdot``).
+        dt : float
+            How long to hold them (s): a whole number of the scenario's steps.
+
+        Returns
+        -------
+        State
+            The state at the new :attr:`t`.
+
+        Raises
+        ------
+        ValueError
+            If ``dt`` is not a whole number of steps.
+        FloatingPointError
+            If the state became NaN/inf (the message gives the time); the simulator keeps the last finite
+            state, and every later call raises until :meth:`reset`.
+        """
+        if self._stopped:
+            raise FloatingPointError(f"{self._stopped}; reset() first")
+        k = self.steps_in(dt)
+        cp = self._cp
+        cp[0] = f
+        cp[1:4] = M
+        self._rows[self._count - 1, -7:] = self._inputs(f)  # the inputs applied from the previous sample on
+        status, done = self._advance(k, self._k * self.h, self.h, self._y, self._work, self._P, self._n, cp,
+                                     self._z, self._backup, self._ws)
+        self._k += done
+        self._state = _view(self._y, self._n)
+        if status != 0:
+            self._stopped = f"non-finite state at t = {self.t + self.h:.6g} s"
+            raise FloatingPointError(self._stopped)
+        self._record()
+        return self._state
+
+    def _inputs(self, f: float) -> np.ndarray:
+        """``[f, -f R e3 (3), M (3)]`` of the held inputs at the current attitude."""
+        return np.concatenate([[f], -f * self._y[R_AT + 2:OMEGA_AT:3], self._cp[1:4]])
+
+    def _record(self) -> None:
+        if self._count == self._rows.shape[0]:
+            self._rows = np.concatenate([self._rows, np.full_like(self._rows, np.nan)])
+            self._steps_at = np.concatenate([self._steps_at, np.zeros_like(self._steps_at)])
+        row = self._rows[self._count]
+        row[:self._y.size] = self._y
+        row[self._y.size] = self._work[0]
+        self._steps_at[self._count] = self._k
+        self._count += 1
+
+    def trajectory(self) -> Trajectory:
+        """The states after every :meth:`step` since the last :meth:`reset`, as a :class:`Trajectory`.
+
+        Sample ``i`` holds the inputs applied from it to sample ``i + 1`` (the last one's are NaN: not yet
+        applied); the force ``u`` is ``-f R e3`` at the sample.
+
+        Returns
+        -------
+        Trajectory
+            A copy; its termination is ``nonfinite_state`` when a step failed, else ``completed``.
+        """
+        N, ny = self._count, self._y.size
+        rows = self._rows[:N]
+        out = Samples(y=rows[:, :ny].copy(), z=np.zeros((N, 0)), work=rows[:, ny].copy(), f=rows[:, ny + 1].copy(),
+                      u=rows[:, ny + 2:ny + 5].copy(), M=rows[:, ny + 5:].copy(), diag=np.full((N, DIAG_SIZE), np.nan))
+        t = self._steps_at[:N] * self.h
+        reason = TerminationReason.NONFINITE_STATE if self._stopped else TerminationReason.COMPLETED
+        traj = out.trajectory(N, self.h, self._n, termination=reason, message=self._stopped, t_end=self.t,
+                              params=self.params)
+        return dataclasses.replace(traj, t=t)  # the calls' dt may differ: their own times
