@@ -41,9 +41,10 @@ def test_every_builtin_kind_has_one_record_with_a_fixed_code():
     codes = {r.name: r.code for r in kinds.kinds()}
     # Fixed codes: the compiled loops are cached on disk by code, so a code must name the same law everywhere.
     assert codes == {"open_loop": 0, "geometric": 1, "linear_simplified": 2, "geometric_pid": 3, "rotor_input": 4,
-                     "flat_feedforward": 5, "geometric (tracking)": 6, "linear_simplified (tracking)": 7}
+                     "flat_feedforward": 5, "geometric (tracking)": 6, "linear_simplified (tracking)": 7,
+                     "python": 8}
     assert set(kinds.config_classes()) == {"open_loop", "geometric", "linear_simplified", "geometric_pid",
-                                           "flat_feedforward"}
+                                           "flat_feedforward", "python"}
     assert {r.name for r in kinds.kinds() if r.tracks} == {"geometric", "linear_simplified", "flat_feedforward"}
     assert kinds.kind_by_name("geometric_pid").setpoint is not None and kinds.kind_by_name("open_loop").setpoint is None
 

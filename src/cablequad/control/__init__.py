@@ -6,10 +6,11 @@ from .flat_feedforward import FlatFeedforward
 from .geometric import Geometric, LinearSimplified
 from .geometric_pid import GeometricPID
 from .open_loop import OpenLoop
+from .python import PythonController
 
 #: The configuration of each registered controller kind, in code order (derived from the kind records of
 #: :mod:`cablequad.simulation.kinds`): together, the scenario's ``[controller]`` table.
 CONTROLLER_CONFIGS = tuple(config_classes().values())
 
 __all__ = ["CONTROLLER_CONFIGS", "CompiledController", "ControllerConfig", "FlatFeedforward", "Geometric",
-           "GeometricPID", "LinearSimplified", "OpenLoop", "compile_controller"]
+           "GeometricPID", "LinearSimplified", "OpenLoop", "PythonController", "compile_controller"]

@@ -8,18 +8,22 @@ Python only slices it into chunks for the progress bar and for a clean stop on C
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from ..errors import ScenarioError
 from ..model.dynamics.fast import accelerations_into, pack_params
 from ..model.flatness import as_reference
 from ..model.geometry import hat
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, State
+from ..schema import input_error
 from .integrators import input_power, make_workspace, rkmk4_step
 from .kinds import DIAG_SIZE, Horizon, compile_controller, config_classes, control_law, kind_by_code
 from .samples import Samples, record
+from .stepper import run_sampled
 from .trajectory import TerminationReason, Trajectory
 
 NONFINITE = 1  # status code of the compiled loop: NaN/inf in the state
@@ -126,7 +130,7 @@ def _timing(duration, step, output_interval):
 
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
         output_interval: float | None = None, integrator: str = "rkmk4", rtol: float = 1e-12,
-        atol: float = 1e-12, reference=None, progress: bool = False) -> Trajectory:
+        atol: float = 1e-12, reference=None, progress: bool = False, base_dir: Path | None = None) -> Trajectory:
     """Simulate ``params`` from ``initial`` under ``controller``.
 
     The run stops early on NaN/inf or when the control law leaves its domain; what was computed is kept and the
@@ -157,6 +161,9 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         ``x_desired`` at its samples.
     progress : bool, optional
         Show a progress bar.
+    base_dir : pathlib.Path, optional
+        The folder a controller written in Python (``kind = "python"``) is found in when its ``object`` names a
+        relative file; None: the working directory.
 
     Returns
     -------
@@ -168,6 +175,9 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     ValueError
         If the link counts differ, the times are not multiples of one another, the control period is not a
         multiple of ``step``, or the integrator is unknown or cannot run a sampled controller.
+    ScenarioError
+        ``controller.object: ...`` when a controller written in Python cannot be loaded, constructed or called
+        at ``t = 0`` (:mod:`cablequad.control.python`); ``reference: ...`` when it is given a reference.
     """
     if initial.n != params.n:
         raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
@@ -175,6 +185,14 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     n_steps, spo = _timing(duration, step, output_interval)
     if controller is None:
         controller = config_classes()[DEFAULT_KIND]()
+    python_law = getattr(controller, "python_law", None)
+    if python_law is not None:  # a law written in Python (cablequad.control.python): a Python loop over samples
+        if integrator != "rkmk4":
+            raise ValueError("the dop853 reference integrates continuous-time controllers only")
+        if reference is not None:
+            raise ScenarioError("reference", f"controller kind {controller.kind!r} does not follow a reference")
+        return run_sampled(params, initial, python_law(params, base_dir), rate=controller.rate, n_steps=n_steps,
+                           step=step, steps_per_output=spo)
     ctrl = compile_controller(controller, params, Horizon(duration=duration, step=step, integrator=integrator,
                                                           reference=as_reference(reference, params.n)))
     if ctrl.rate_hz is not None:
@@ -364,8 +382,22 @@ def simulate(scenario, progress: bool = False) -> Trajectory:
     -------
     Trajectory
         What :func:`run` returns for the scenario's settings.
+
+    Raises
+    ------
+    ScenarioError
+        ``<file>: scenario.controller.object: ...`` when a controller written in Python fails its checks as the
+        run starts (:mod:`cablequad.control.python`).
     """
     sim = scenario.simulation
-    return run(scenario.params, scenario.initial, scenario.controller, duration=sim.duration, step=sim.step,
-               output_interval=sim.output_interval, integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol,
-               reference=scenario.reference, progress=progress)
+    source = None if scenario.source is None else Path(scenario.source)
+    try:
+        return run(scenario.params, scenario.initial, scenario.controller, duration=sim.duration, step=sim.step,
+                   output_interval=sim.output_interval, integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol,
+                   reference=scenario.reference, progress=progress,
+                   base_dir=None if source is None else source.parent)
+    except ScenarioError as exc:
+        if not hasattr(scenario.controller, "python_law"):
+            raise
+        # a controller written in Python is checked as the run starts: its problem is named as a scenario key
+        raise input_error(f"scenario.{exc.field}", exc.reason, source) from None

@@ -19,6 +19,7 @@ the flat state.
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 from numba import njit
@@ -263,14 +264,21 @@ class Simulator:
             If the state became NaN/inf (the message gives the time); the simulator keeps the last finite
             state, and every later call raises until :meth:`reset`.
         """
+        k = self.steps_in(dt)
+        self._hold(f, M)
+        return self._advance_by(k)
+
+    def _hold(self, f: float, M) -> None:
+        """Hold ``(f, M)`` from now on: the inputs of the last recorded sample."""
         if self._stopped:
             raise FloatingPointError(f"{self._stopped}; reset() first")
-        k = self.steps_in(dt)
-        cp = self._cp
-        cp[0] = f
-        cp[1:4] = M
-        self._rows[self._count - 1, -7:] = self._inputs(f)  # the inputs applied from the previous sample on
-        status, done = self._advance(k, self._k * self.h, self.h, self._y, self._work, self._P, self._n, cp,
+        self._cp[0] = f
+        self._cp[1:4] = M
+        self._rows[self._count - 1, -7:] = self._inputs(f)
+
+    def _advance_by(self, k: int) -> State:
+        """``k`` steps under the held inputs, then record the new state."""
+        status, done = self._advance(k, self._k * self.h, self.h, self._y, self._work, self._P, self._n, self._cp,
                                      self._z, self._backup, self._ws)
         self._k += done
         self._state = _view(self._y, self._n)
@@ -314,3 +322,80 @@ class Simulator:
         traj = out.trajectory(N, self.h, self._n, termination=reason, message=self._stopped, t_end=self.t,
                               params=self.params)
         return dataclasses.replace(traj, t=t)  # the calls' dt may differ: their own times
+
+
+def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: int, step: float,
+                steps_per_output: int) -> Trajectory:
+    """The batch run of a law written in Python, sampled at ``rate`` with zero-order hold (a Python loop).
+
+    At every sample ``t`` the law gives ``(f, M)``, held over ``1 / rate`` by :meth:`Simulator.step` (thrust
+    magnitude ``f`` in N along ``-R e3``, body moment ``M`` in N m); states are recorded every
+    ``steps_per_output`` steps.
+
+    Parameters
+    ----------
+    params : Params
+        The model.
+    initial : State
+        The initial state.
+    law : object
+        ``law.start(state) -> (f, M)`` for the first sample (its failures are the caller's to report) and
+        ``law(t, state) -> (f, M)`` for the next ones (e.g. :class:`cablequad.control.python.PythonLaw`).
+    rate : float
+        Sample rate (Hz); ``1 / rate`` is a whole number of steps.
+    n_steps : int
+        Integrator steps in the run, a multiple of ``steps_per_output``.
+    step : float
+        Integrator step (s).
+    steps_per_output : int
+        Steps between recorded samples.
+
+    Returns
+    -------
+    Trajectory
+        The samples; a law that raises stops the run (``controller_error``, with its message and time), a
+        non-finite state too (``nonfinite_state``): what was computed up to there is kept, the state at the stop
+        included when it falls on an output time.
+
+    Raises
+    ------
+    ValueError
+        If the sample period is not a whole number of steps.
+    """
+    sim = Simulator.of(params, initial, step)
+    try:
+        every = sim.steps_in(1.0 / rate)
+    except ValueError:
+        raise ValueError("the control period must be a multiple of the integrator step") from None
+    t0 = time.perf_counter()
+    f, M = law.start(sim.state)
+    reason, msg = TerminationReason.COMPLETED, ""
+    k, failed = 0, False
+    try:
+        while True:
+            if k % every == 0 and k:
+                try:
+                    f, M = law(sim.t, sim.state)
+                except Exception as exc:  # noqa: BLE001  (the user's code may raise anything: the run reports it)
+                    text = " ".join(f"{type(exc).__name__}: {exc}".split())
+                    reason, msg = TerminationReason.CONTROLLER_ERROR, f"{text} at t = {sim.t:.6g} s"
+                    failed = True  # the sample at sim.t has no inputs: it is not kept (as in the compiled loop)
+                    break
+            sim._hold(f, M)
+            if k == n_steps:
+                break
+            k_next = min((k // every + 1) * every, (k // steps_per_output + 1) * steps_per_output, n_steps)
+            sim._advance_by(k_next - k)
+            k = k_next
+    except FloatingPointError as exc:
+        reason, msg = TerminationReason.NONFINITE_STATE, str(exc)
+    except KeyboardInterrupt:
+        reason, msg = TerminationReason.INTERRUPTED, f"interrupted at t = {sim.t:.6g} s"
+    wall = time.perf_counter() - t0
+    traj = sim.trajectory()
+    rows = len(traj) - 1 if failed else len(traj)
+    keep = np.flatnonzero(sim._steps_at[:rows] % steps_per_output == 0)
+    pick = {name: getattr(traj, name)[keep] for name in ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u",
+                                                         "z", "work", "diag")}
+    t_end = sim.t + (step if reason is TerminationReason.NONFINITE_STATE else 0.0)
+    return dataclasses.replace(traj, **pick, termination=reason, message=msg, t_end=t_end, wall_time=wall)

@@ -32,12 +32,15 @@ class TerminationReason(str, enum.Enum):
         The control law left its domain (singular thrust, link pointing up, ...).
     INTERRUPTED : str
         Stopped by the user (Ctrl-C).
+    CONTROLLER_ERROR : str
+        A controller written in Python raised (or returned a bad input); the message has its exception.
     """
 
     COMPLETED = "completed"
     NONFINITE_STATE = "nonfinite_state"  # NaN or inf appeared in the state
     CONTROLLER_DOMAIN = "controller_domain"  # the control law left its domain (singular thrust, link up, ...)
     INTERRUPTED = "interrupted"  # stopped by the user (Ctrl-C)
+    CONTROLLER_ERROR = "controller_error"  # a controller written in Python raised
 
 
 @dataclass(frozen=True)
