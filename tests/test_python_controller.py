@@ -169,3 +169,10 @@ def test_the_readme_example_flies_back_to_its_set_point(tmp_path):
     traj = simulate(load_scenario(example))
     # From 0.5 m off, the PD loop (about 2 rad/s) brings the vehicle within 5 cm of its set point in 10 s.
     assert np.linalg.norm(traj.x[-1]) < 0.05 and np.linalg.norm(traj.x[0]) == pytest.approx(0.5)
+
+
+def test_the_readme_shows_the_example_controller_file_as_it_is():
+    readme = (ROOT / "README.md").read_text()
+    code = (ROOT / "scenarios" / "examples" / "my_controller.py").read_text()
+    assert f"```python\n{code}```" in readme
+    assert len(code.splitlines()) <= 30  # short enough to read at a glance
