@@ -335,9 +335,9 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
     Parameters
     ----------
     params : Params
-        The model.
+        The model to fly (e3 down).
     initial : State
-        The initial state.
+        The state at ``t = 0``.
     law : object
         ``law.start(state) -> (f, M)`` for the first sample (its failures are the caller's to report) and
         ``law(t, state) -> (f, M)`` for the next ones (e.g. :class:`cablequad.control.python.PythonLaw`).
