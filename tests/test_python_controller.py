@@ -160,6 +160,8 @@ def test_the_python_kind_refuses_a_compiled_use_and_a_reference():
     with pytest.raises(ScenarioError, match="^reference: controller kind 'python' does not follow a reference"):
         run(paper_params(), random_state(5, np.random.default_rng(0)), config, duration=0.01,
             reference=object())
+    with pytest.raises(ScenarioError, match="^simulation.integrator: .*kind .python. runs on .rkmk4. .*dop853"):
+        run(paper_params(), random_state(5, np.random.default_rng(0)), config, duration=0.01, integrator="dop853")
 
 
 def test_the_readme_example_flies_back_to_its_set_point(tmp_path):

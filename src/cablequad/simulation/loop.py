@@ -177,7 +177,8 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         multiple of ``step``, or the integrator is unknown or cannot run a sampled controller.
     ScenarioError
         ``controller.object: ...`` when a controller written in Python cannot be loaded, constructed or called
-        at ``t = 0`` (:mod:`cablequad.control.python`); ``reference: ...`` when it is given a reference.
+        at ``t = 0`` (:mod:`cablequad.control.python`); ``reference: ...`` or ``simulation.integrator: ...`` when
+        it is given a reference or an integrator other than ``rkmk4``.
     """
     if initial.n != params.n:
         raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
@@ -188,7 +189,8 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     python_law = getattr(controller, "python_law", None)
     if python_law is not None:  # a law written in Python (cablequad.control.python): a Python loop over samples
         if integrator != "rkmk4":
-            raise ValueError("the dop853 reference integrates continuous-time controllers only")
+            raise ScenarioError("simulation.integrator", f"controller kind {controller.kind!r} runs on 'rkmk4' only "
+                                f"(it is sampled), got {integrator!r}")
         if reference is not None:
             raise ScenarioError("reference", f"controller kind {controller.kind!r} does not follow a reference")
         return run_sampled(params, initial, python_law(params, base_dir), rate=controller.rate, n_steps=n_steps,
