@@ -38,7 +38,7 @@ REQUIRED = ("GL08", "SS01", "SS06", "PR01", "PR02", "RT01")
 # The layers, first to last (a module may import its own layer and earlier ones); the root package (the facade
 # that re-exports the API) and ``__version__`` are outside the order.
 LAYERS = ("errors", "schema", "userobjects", "_numba_cache", "model", "flatness", "simulation", "control", "analysis",
-          "referees", "vehicle", "scenario", "viz", "studies", "cli")
+          "referees", "vehicle", "scenario", "viz", "studies", "envs", "cli")
 
 
 # ------------------------------------------------------------------------------------------------------------

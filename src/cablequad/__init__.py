@@ -15,9 +15,10 @@ Names of the analysis and the studies (:func:`linearize`, :func:`paper_gains`, :
 Layers. Subpackages are layers; a module imports only from its own layer and the layers before it::
 
     errors, schema, userobjects -> model (flatness) -> simulation -> control -> analysis -> referees -> vehicle
-    -> scenario -> viz -> studies -> cli
+    -> scenario -> viz -> studies -> envs -> cli
 
-(viz draws any trajectory; the studies compose whole studies, their figures included.)
+(viz draws any trajectory; the studies compose whole studies, their figures included; envs, the Gymnasium
+environments of the optional ``gym`` extra, are imported only by ``import cablequad.envs``.)
 
 Internal modules. A module is internal when its name starts with an underscore (``cablequad._numba_cache``) or
 the first line of its docstring starts with ``Internal:`` (``cablequad.model.arrays``). Internal modules serve

@@ -1,0 +1,359 @@
+"""The two environments of :mod:`cablequad.envs` and their common base, :class:`CableEnv`.
+
+Frames and units are the project's (inertial frame with e3 pointing down, SI units, ``eqn:xddot``, ``eqn:Wdot``):
+the payload is the last point mass, at ``y = x + sum_i l_i q_i``, with velocity ``y' = v + sum_i l_i omega_i x q_i``
+(``eqn:qidot``).
+"""
+
+from __future__ import annotations
+
+import os
+from importlib import resources
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..control.geometric import Geometric
+from ..control.objects import CompiledPolicy
+from ..control.tracking import feedforward_table, nominal
+from ..errors import ScenarioError
+from ..model.flatness import Reference
+from ..model.paths import Lissajous
+from ..model.state import State
+from ..scenario.load import load_scenario
+from ..simulation.kinds import Horizon
+from ..simulation.stepper import Simulator
+
+E3 = np.array([0.0, 0.0, 1.0])
+#: Reward weights (1/m^2, s^2/m^2, s^2/rad^2, 1): payload error, its rate, link rates, action change from hover.
+W_ERROR, W_RATE, W_LINK_RATE, W_ACTION = 1.0, 0.1, 0.1, 0.01
+#: Draws a tracking episode may refuse as infeasible before :meth:`PayloadTracking.reset` gives up.
+MAX_DRAWS = 20
+
+
+def default_scenario() -> Path:
+    """The shipped scenario of the paper's numerical example (5 links).
+
+    Returns
+    -------
+    pathlib.Path
+        ``cablequad/data/paper_5link.toml``.
+    """
+    return Path(str(resources.files("cablequad") / "data" / "paper_5link.toml"))
+
+
+class CableEnv(gym.Env):
+    """The common base: a scenario's plant on :class:`~cablequad.simulation.stepper.Simulator`, one action a ``dt``.
+
+    Observation: a flat ``float32`` vector of ``18 + 6 n`` entries (``+ 6`` for tracking, see
+    :class:`PayloadTracking`) in the layout of :mod:`cablequad.model.state`: ``x - x_d`` (m, inertial), ``v``
+    (m/s), ``R`` flattened row-major (9, body to inertial), ``Omega`` (rad/s, body), ``q_i`` (n x 3, unit),
+    ``omega_i`` (n x 3, rad/s, inertial). Bounds: ``[-1, 1]`` for the entries of ``R`` and ``q_i``, unbounded
+    otherwise.
+
+    Action: ``a`` in ``[-1, 1]^4`` (clipped), mapped to the thrust ``f = (a_0 + 1) / 2 f_max`` (N, along ``-R e3``)
+    with ``f_max = thrust_ratio`` times the hover thrust ``(m + sum m_i) g``, and the body moment
+    ``M_j = a_j M_max`` (N m, body frame), held over ``dt`` (:meth:`action_of` is the inverse map).
+
+    Reward per step: ``-dt (W_ERROR |e|^2 + W_RATE |e'|^2 + W_LINK_RATE sum_i |omega_i|^2
+    + W_ACTION |a - a_hover|^2)`` with the payload error ``e`` and its rate ``e'`` of the task, the weights
+    ``1, 0.1, 0.1, 0.01`` (module constants) and ``a_hover`` the action of the hover thrust and no moment; minus
+    ``crash_penalty`` on termination.
+
+    Termination: the state became non-finite, a link is 90 deg or more from e3 (``q_i . e3 <= 0``), the body's
+    thrust axis ``R e3`` is ``max_tilt`` or more from e3, or the quadrotor is more than ``box`` from ``x_d`` along
+    an axis. Truncation: ``time_limit`` reached.
+
+    Parameters
+    ----------
+    scenario : str, os.PathLike or cablequad.scenario.Scenario, optional
+        The model (any ``n``) and the integrator step; default the paper's 5-link chain
+        (:func:`default_scenario`). Its initial state and simulation length are not used.
+    dt : float, optional
+        Action period (s), a whole number of integrator steps.
+    time_limit : float, optional
+        Episode length (s).
+    step : float, optional
+        Integrator step (s); default the scenario's ``simulation.step``.
+    thrust_ratio : float, optional
+        ``f_max`` over the hover thrust.
+    moment_max : float, optional
+        ``M_max`` (N m), per body axis.
+    max_tilt : float, optional
+        Largest angle of the thrust axis from e3 (deg).
+    box : float, optional
+        Half side of the box about ``x_d`` the quadrotor must stay in (m).
+    crash_penalty : float, optional
+        Subtracted from the reward of a terminating step.
+    """
+
+    metadata = {"render_modes": [], "render_fps": 100}
+
+    def __init__(self, scenario=None, *, dt: float = 0.01, time_limit: float = 10.0, step: float | None = None,
+                 thrust_ratio: float = 2.0, moment_max: float = 0.5, max_tilt: float = 80.0, box: float = 3.0,
+                 crash_penalty: float = 10.0):
+        if scenario is None or isinstance(scenario, (str, os.PathLike)):
+            scenario = load_scenario(default_scenario() if scenario is None else scenario)
+        self.scenario = scenario
+        self.params = scenario.params
+        self.n = self.params.n
+        self.sim = Simulator.of(self.params, scenario.initial, scenario.simulation.step if step is None else step)
+        self.dt = float(dt)
+        self.sim.steps_in(self.dt)  # refuse a dt that is not a whole number of steps
+        self.max_steps = int(round(time_limit / self.dt))
+        self.f_max = thrust_ratio * self.params.hover_thrust
+        self.moment_max = float(moment_max)
+        self.cos_tilt = float(np.cos(np.radians(max_tilt)))
+        self.box, self.crash_penalty = float(box), float(crash_penalty)
+        self.lengths = np.asarray(self.params.link_lengths, dtype=float)
+        self.a_hover = self.action_of(self.params.hover_thrust, np.zeros(3))
+        size = 18 + 6 * self.n + self.extra_size
+        high = np.full(size, np.inf, dtype=np.float32)
+        high[6:15] = 1.0
+        high[18:18 + 3 * self.n] = 1.0
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        self.x_d = np.zeros(3)
+        self._k = 0
+
+    extra_size = 0  # observation entries after the state's
+
+    def action_of(self, f: float, M) -> np.ndarray:
+        """The action that applies thrust ``f`` and moment ``M`` (the inverse of the action map, clipped).
+
+        Parameters
+        ----------
+        f : float
+            Thrust (N).
+        M : array_like, shape (3,)
+            Body moment (N m).
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            ``float32`` action in ``[-1, 1]^4``.
+        """
+        a = np.concatenate([[2.0 * f / self.f_max - 1.0], np.asarray(M, dtype=float) / self.moment_max])
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+    def payload(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """The payload's position and velocity.
+
+        Parameters
+        ----------
+        state : State
+            The plant's state.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``y = x + sum_i l_i q_i`` (m) and ``y' = v + sum_i l_i omega_i x q_i`` (m/s), inertial frame.
+        """
+        y = state.x + self.lengths @ state.q
+        ydot = state.v + self.lengths @ np.cross(state.omega, state.q)
+        return y, ydot
+
+    def _targets(self, k: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - every task overrides it
+        """The task's payload target position and velocity at action ``k``."""
+        raise NotImplementedError
+
+    def _start(self) -> State:  # pragma: no cover - every task overrides it
+        """Draw the episode (with ``self.np_random``) and return its initial state."""
+        raise NotImplementedError
+
+    def _observe(self, state: State, e: np.ndarray, yd_dot: np.ndarray) -> np.ndarray:
+        parts = [state.x - self.x_d, state.v, state.R.ravel(), state.Omega, state.q.ravel(), state.omega.ravel()]
+        if self.extra_size:
+            parts += [e, yd_dot]
+        obs = np.concatenate(parts).astype(np.float32)
+        np.clip(obs, self.observation_space.low, self.observation_space.high, out=obs)
+        return obs
+
+    def _errors(self, state: State):
+        y_d, yd_dot = self._targets(self._k)
+        y, ydot = self.payload(state)
+        return y - y_d, ydot - yd_dot, yd_dot
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode drawn with ``self.np_random`` (seeded by ``seed``).
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seed of the episode's draws (the same seed gives the same episode).
+        options : dict, optional
+            Not used.
+
+        Returns
+        -------
+        tuple of (ndarray, dict)
+            The observation and ``info`` (``t``, s; ``payload_error``, m).
+        """
+        super().reset(seed=seed)
+        self._k = 0
+        state = self.sim.reset(self._start())
+        e, _, yd_dot = self._errors(state)
+        return self._observe(state, e, yd_dot), {"t": 0.0, "payload_error": float(np.linalg.norm(e))}
+
+    def step(self, action):
+        """Apply ``action`` over ``dt``.
+
+        Parameters
+        ----------
+        action : array_like, shape (4,)
+            Normalised thrust and body moments (see the class docstring), clipped to ``[-1, 1]``.
+
+        Returns
+        -------
+        tuple
+            ``(observation, reward, terminated, truncated, info)`` (see the class docstring); ``info`` has ``t``
+            (s) and ``payload_error`` (m).
+        """
+        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        f = 0.5 * (a[0] + 1.0) * self.f_max
+        try:
+            state = self.sim.step(f, a[1:] * self.moment_max, self.dt)
+            finite = True
+        except FloatingPointError:
+            state, finite = self.sim.state, False
+        self._k += 1
+        e, e_dot, yd_dot = self._errors(state)
+        cost = (W_ERROR * e @ e + W_RATE * e_dot @ e_dot + W_LINK_RATE * np.sum(state.omega ** 2)
+                + W_ACTION * np.sum((a - self.a_hover) ** 2))
+        terminated = not (finite and np.all(state.q[:, 2] > 0.0) and state.R[2, 2] > self.cos_tilt
+                          and np.all(np.abs(state.x - self.x_d) <= self.box))
+        reward = -self.dt * cost - (self.crash_penalty if terminated else 0.0)
+        truncated = self._k >= self.max_steps and not terminated
+        info = {"t": self.sim.t, "payload_error": float(np.linalg.norm(e))}
+        return self._observe(state, e, yd_dot), float(reward), bool(terminated), bool(truncated), info
+
+    def baseline(self) -> CompiledPolicy:
+        """The scenario's geometric controller (or the paper's default gains) for this episode, as a Python object.
+
+        Call it after :meth:`reset`; its ``(f, M)`` at ``(env.sim.t, env.sim.state)`` become an action through
+        :meth:`action_of`.
+
+        Returns
+        -------
+        CompiledPolicy
+            Sampled at ``1 / dt``, reset.
+        """
+        policy = CompiledPolicy(self.params, self._baseline_config(), self._horizon())
+        policy.reset(self.sim.state)
+        return policy
+
+    def _baseline_config(self):
+        config = self.scenario.controller if isinstance(self.scenario.controller, Geometric) else Geometric()
+        return config.model_copy(update={"rate": 1.0 / self.dt, "position_desired": tuple(self.x_d)})
+
+    def _horizon(self) -> Horizon | None:
+        return None
+
+
+class SwingDamping(CableEnv):
+    """``cablequad/SwingDamping-v0``: bring a payload released at a random swing to rest below the set point.
+
+    Each episode (drawn with ``self.np_random``) starts at rest (``v = 0``, ``R = I``, ``Omega = 0``,
+    ``omega_i = 0``) with the quadrotor at ``x_d + U[-0.5, 0.5]^3`` m and the cable straight at a swing angle
+    ``U[0, max_swing]`` from e3 in a uniformly random vertical plane. The set point ``x_d`` is the scenario's
+    controller ``position_desired`` (else 0); the target of the payload is ``x_d + L e3`` (``L = sum l_i``), at
+    rest. Observation, action, reward, termination and truncation: :class:`CableEnv`, with the payload error
+    ``e = y - (x_d + L e3)`` and ``e' = y'``.
+
+    Parameters
+    ----------
+    scenario : str, os.PathLike or cablequad.scenario.Scenario, optional
+        The model (default the paper's 5-link chain).
+    max_swing : float, optional
+        Largest initial swing angle (deg), below 90.
+    **options
+        The keyword arguments of :class:`CableEnv`.
+
+    Notes
+    -----
+    Domain randomisation from a scenario's ``[montecarlo]`` distributions is not implemented (the table is a
+    placeholder in the scenario schema).
+    """
+
+    def __init__(self, scenario=None, *, max_swing: float = 60.0, **options):
+        super().__init__(scenario, **options)
+        self.max_swing = float(max_swing)
+        xd = getattr(self.scenario.controller, "position_desired", None)
+        self.x_d = np.zeros(3) if xd is None else np.asarray(xd, dtype=float)
+        self._y_d = self.x_d + self.lengths.sum() * E3
+
+    def _targets(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        return self._y_d, np.zeros(3)
+
+    def _start(self) -> State:
+        rng = self.np_random
+        x = self.x_d + rng.uniform(-0.5, 0.5, 3)
+        theta = np.radians(rng.uniform(0.0, self.max_swing))
+        phi = rng.uniform(0.0, 2.0 * np.pi)
+        q = np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+        zeros = np.zeros(3)
+        return State(x=x, v=zeros, R=np.eye(3), Omega=zeros, q=np.tile(q, (self.n, 1)),
+                     omega=np.zeros((self.n, 3)))
+
+
+class PayloadTracking(CableEnv):
+    """``cablequad/PayloadTracking-v0``: the payload follows a random feasible Lissajous figure.
+
+    Each episode draws (with ``self.np_random``) a :class:`~cablequad.model.paths.Lissajous` about the origin:
+    amplitudes ``U[0.2, 1]`` m on e1, e2 and ``U[0, 0.2]`` m on e3, angular frequencies ``U[0.3, 1]`` rad/s,
+    phases ``U[0, 2 pi]``. A draw the flat map refuses (a slack link, a non-positive thrust, a link beyond 90 deg:
+    :func:`cablequad.control.tracking.feedforward_table` on the disturbance-free model) is drawn again. The
+    episode starts at rest with the cable hanging along e3 and the payload at the path's start.
+
+    Observation: :class:`CableEnv`'s, with ``x_d = y_d(t) - L e3`` (the point the cable's length above the
+    reference), then the payload error ``e = y - y_d(t)`` (3, m) and the reference's velocity ``y_d'(t)`` (3,
+    m/s). Reward: :class:`CableEnv`'s with ``e`` and ``e' = y' - y_d'(t)``.
+
+    Parameters
+    ----------
+    scenario : str, os.PathLike or cablequad.scenario.Scenario, optional
+        The model (default the paper's 5-link chain).
+    **options
+        The keyword arguments of :class:`CableEnv`.
+
+    Notes
+    -----
+    Domain randomisation from a scenario's ``[montecarlo]`` distributions is not implemented.
+    """
+
+    extra_size = 6
+
+    def __init__(self, scenario=None, **options):
+        super().__init__(scenario, **options)
+        self._nominal = nominal(self.params)
+        self.reference: Reference | None = None
+
+    def _targets(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        self.x_d = self._path[0, k] - self.lengths.sum() * E3
+        return self._path[0, k], self._path[1, k]
+
+    def _draw(self) -> Reference:
+        rng = self.np_random
+        for _ in range(MAX_DRAWS):
+            path = Lissajous(amplitude=(*rng.uniform(0.2, 1.0, 2), rng.uniform(0.0, 0.2)),
+                             angular_frequency=tuple(rng.uniform(0.3, 1.0, 3)),
+                             phase=tuple(rng.uniform(0.0, 2.0 * np.pi, 3)))
+            reference = Reference.bind(path, self.n)
+            try:
+                feedforward_table(self._nominal, reference, self.max_steps * self.dt, self.dt, feedforward=False,
+                                  max_link_angle=90.0)
+            except ScenarioError:
+                continue
+            return reference
+        raise RuntimeError(f"no feasible Lissajous figure in {MAX_DRAWS} draws")
+
+    def _start(self) -> State:
+        self.reference = self._draw()
+        times = np.arange(self.max_steps + 1) * self.dt
+        self._path = self.reference.curve(times, 1)  # (2, T, 3): y_d and y_d'
+        return State.hanging(self.n, x=self._path[0, 0] - self.lengths.sum() * E3)
+
+    def _horizon(self) -> Horizon:
+        return Horizon(duration=self.max_steps * self.dt, step=self.sim.h, reference=self.reference)

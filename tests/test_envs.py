@@ -1,0 +1,129 @@
+"""The Gymnasium environments of cablequad.envs: the checker, vectorisation, seeding, the maps, the episode ends."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import cablequad.envs  # noqa: F401  (registers the ids)
+from cablequad.envs import PayloadTracking, SwingDamping
+
+IDS = ["cablequad/SwingDamping-v0", "cablequad/PayloadTracking-v0"]
+SHORT = {"time_limit": 0.5}  # episodes long enough for the checks, short enough for the suite
+
+
+def _fly_baseline(env, seed):
+    obs, _ = env.reset(seed=seed)
+    policy = env.baseline()
+    total, info = 0.0, {}
+    while True:
+        obs, reward, terminated, truncated, info = env.step(env.action_of(*policy(env.sim.t, env.sim.state)))
+        total += reward
+        if terminated or truncated:
+            return total, terminated, info
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space m:UserWarning")  # velocities are unbounded: inf is right
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_checker_passes(env_id):
+    env = gym.make(env_id, **SHORT)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sync_vector_env_steps_four_copies(env_id):
+    envs = gym.make_vec(env_id, num_envs=4, vectorization_mode="sync", **SHORT)
+    obs, _ = envs.reset(seed=7)
+    assert obs.shape == (4, envs.single_observation_space.shape[0]) and obs.dtype == np.float32
+    assert len({o.tobytes() for o in obs}) == 4  # each copy draws its own episode
+    for _ in range(3):
+        obs, reward, terminated, truncated, _ = envs.step(envs.action_space.sample())
+    assert reward.shape == (4,) and np.all(np.isfinite(reward))
+    envs.close()
+
+
+@pytest.mark.parametrize("cls", [SwingDamping, PayloadTracking])
+def test_the_same_seed_gives_the_same_episode(cls):
+    """reset(seed) draws with self.np_random: the same seed and actions give the same observations, bit for bit;
+    another seed another start."""
+    env = cls(**SHORT)
+    actions = np.random.default_rng(0).uniform(-0.2, 0.2, (20, 4)).astype(np.float32)
+
+    def episode(seed):
+        out = [env.reset(seed=seed)[0]]
+        out += [env.step(a)[0] for a in actions]
+        return np.array(out)
+
+    first, again, other = episode(3), episode(3), episode(4)
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first[0], other[0])
+
+
+def test_action_map_and_its_inverse():
+    """a = (-1, 0, 0, 0) is zero thrust, (1, ...) f_max = 2 hover thrusts, a_j = +-1 the moment bound; action_of
+    inverts the map (to float32 round-off)."""
+    env = SwingDamping()
+    hover = env.params.hover_thrust
+    np.testing.assert_allclose(env.action_of(0.0, np.zeros(3)), [-1, 0, 0, 0])
+    np.testing.assert_allclose(env.action_of(2 * hover, [0.5, -0.5, 0.25]), [1, 1, -1, 0.5])
+    np.testing.assert_allclose(env.action_of(hover, np.zeros(3)), [0, 0, 0, 0], atol=1e-7)  # float32
+    np.testing.assert_array_equal(env.action_of(10 * hover, [9, -9, 0]), [1, 1, -1, 0])  # clipped
+
+
+def test_observation_is_the_state_with_the_position_error():
+    env = SwingDamping()
+    obs, _ = env.reset(seed=1)
+    s = env.sim.state
+    expected = np.concatenate([s.x - env.x_d, s.v, s.R.ravel(), s.Omega, s.q.ravel(), s.omega.ravel()])
+    np.testing.assert_allclose(obs, expected, rtol=1e-6, atol=1e-7)  # float32 of the float64 state
+    assert obs.shape == (18 + 6 * 5,)
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space m:UserWarning")  # as above
+def test_any_number_of_links_from_a_scenario_file():
+    env = SwingDamping("scenarios/single_pendulum.toml", **SHORT)
+    obs, _ = env.reset(seed=0)
+    assert env.n == 1 and obs.shape == (24,)
+    check_env(env, skip_render_check=True)
+
+
+def test_truncation_at_the_time_limit():
+    env = SwingDamping(time_limit=0.05, max_swing=0.0)
+    env.reset(seed=0)
+    ends = [env.step(env.a_hover)[2:4] for _ in range(5)]
+    assert ends == [(False, False)] * 4 + [(False, True)]
+
+
+def test_a_full_roll_moment_tips_the_body_and_terminates_with_the_penalty():
+    env = SwingDamping(max_swing=0.0)
+    env.reset(seed=0)
+    for _ in range(200):
+        _, reward, terminated, truncated, _ = env.step(np.array([0.0, 1.0, 0.0, 0.0], np.float32))
+        if terminated:
+            break
+    assert terminated and not truncated and reward < -env.crash_penalty
+    assert env.sim.state.R[2, 2] <= env.cos_tilt or np.any(env.sim.state.q[:, 2] <= 0)
+
+
+def test_the_geometric_baseline_brings_the_swinging_payload_to_rest_and_beats_random_actions():
+    """The paper's controller (through CompiledPolicy at 100 Hz) damps a 60 deg swing: the payload ends within 2 cm
+    of its target after 10 s (the integral terms remove the disturbances' offset) and its return is far above a
+    random policy's, which crashes."""
+    env = SwingDamping(max_swing=60.0)
+    total, terminated, info = _fly_baseline(env, seed=5)
+    assert not terminated and info["payload_error"] < 0.02
+    env.reset(seed=5)
+    random_total = 0.0
+    while True:
+        _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        random_total += reward
+        if terminated or truncated:
+            break
+    assert total > random_total + 5.0
+
+
+def test_tracking_draws_a_feasible_reference_and_the_baseline_follows_it():
+    env = PayloadTracking(time_limit=3.0)
+    total, terminated, info = _fly_baseline(env, seed=2)
+    assert env.reference is not None and not terminated
+    assert info["payload_error"] < 0.05  # m: the flat feed-forward's tracking after 3 s
