@@ -5,6 +5,7 @@ import pytest
 
 import cablequad
 from cablequad import GeometricPID, LinearSimplified, Simulator, run
+from cablequad.control import PythonController
 from cablequad.control.objects import CompiledPolicy
 
 RATE = 100.0  # Hz: the environments' action rate
@@ -112,3 +113,20 @@ def test_refusals():
     policy(1.0, scenario.initial)
     with pytest.raises(ValueError, match="before the last call"):
         policy(0.5, scenario.initial)
+
+
+def test_the_python_kind_flies_it_by_name_as_the_simulator_loop_does():
+    """``object = "cablequad.control.objects:CompiledPolicy"`` with the controller's keys as options is the same
+    Python loop as stepping the Simulator by hand with the object: identical states."""
+    scenario, paper = _paper()
+    options = {"kind": "geometric", "gains": "paper", "integral": False}
+    traj = run(scenario.params, scenario.initial, PythonController(
+        object="cablequad.control.objects:CompiledPolicy", rate=RATE, options=options),
+        duration=1.0, step=1e-3, output_interval=1 / RATE)
+    policy = CompiledPolicy(scenario.params, **options)
+    sim = Simulator(scenario)
+    state = sim.reset()
+    policy.reset(state)
+    for _ in range(100):
+        state = sim.step(*policy(sim.t, state), 1 / RATE)
+    np.testing.assert_array_equal(sim.trajectory().x, traj.x)
