@@ -113,6 +113,7 @@ class CableEnv(gym.Env):
         high = np.full(size, np.inf, dtype=np.float32)
         high[6:15] = 1.0
         high[18:18 + 3 * self.n] = 1.0
+        self._high = high
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self.x_d = np.zeros(3)
@@ -168,7 +169,7 @@ class CableEnv(gym.Env):
         if self.extra_size:
             parts += [e, yd_dot]
         obs = np.concatenate(parts).astype(np.float32)
-        np.clip(obs, self.observation_space.low, self.observation_space.high, out=obs)
+        np.clip(obs, -self._high, self._high, out=obs)
         return obs
 
     def _errors(self, state: State):
