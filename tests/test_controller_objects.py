@@ -36,17 +36,14 @@ def test_policy_on_the_compiled_runs_states_gives_its_held_inputs():
     _compare_on_the_batch_samples(scenario, paper.model_copy(update={"integral": False}))
 
 
-def test_policy_integrates_the_integral_states_as_the_zero_order_hold_until_the_first_chunk():
+def test_policy_integrates_the_integral_states_as_the_zero_order_hold():
     """With both integral terms on, the object's forward-Euler z gives the compiled run's inputs at the second
-    sample, after one Euler step of z (a 0.01 s run is one chunk of the compiled loop: see the next test)."""
+    sample, after one Euler step of z (a 0.01 s run: one chunk of the compiled loop; whole runs in the next test)."""
     scenario, paper = _paper()
     policy = _compare_on_the_batch_samples(scenario, paper, duration=0.01)
     assert np.any(policy.z != 0.0)
 
 
-@pytest.mark.xfail(strict=True, reason="simulation/loop.py evaluates a sampled law twice at a chunk boundary "
-                   "(the last step of one steps() call and the first of the next), so z takes an extra Euler step "
-                   "there; remove this mark once the loop skips the sample at k == k0 > 0")
 @pytest.mark.parametrize("config", ["geometric", "geometric_pid"])
 def test_policy_gives_the_held_inputs_of_a_run_with_integral_states(config):
     """Over a whole run with integral states (several chunks) the object and the compiled kind agree."""
@@ -70,11 +67,11 @@ def _gap_to_the_compiled_kind(rate, duration=3.0):
 
 
 def test_flown_by_the_simulator_it_converges_to_the_compiled_kind_as_the_rate_grows():
-    """Through the Simulator the object flies the paper's example as the compiled kind with the same ``rate``, up
-    to the one difference between them: the Simulator holds f along the turning -R e3, the compiled loop the
-    inertial vector -f R e3 (without the integral terms, which the compiled loop steps twice at its chunk
-    boundaries, see above). That difference is first order in the sample period: 1.5 cm at 100 Hz on this swinging
-    start (bound 3 cm), and at 500 Hz at least 3 times smaller (5 expected)."""
+    """Through the Simulator the object flies the paper's example as the compiled kind with the same ``rate``, up to
+    the one difference between them: the Simulator holds f along the turning -R e3, the compiled loop the
+    inertial vector -f R e3 (compared without the integral terms, to see that difference alone). That difference
+    is first order in the sample period: 1.5 cm at 100 Hz on this swinging start (bound 3 cm), and at 500 Hz at
+    least 3 times smaller (5 expected)."""
     gap100 = _gap_to_the_compiled_kind(100.0)
     gap500 = _gap_to_the_compiled_kind(500.0)
     assert 0 < gap100 < 3e-2

@@ -5,6 +5,7 @@ from .base import CompiledController, ControllerConfig, compile_controller
 from .flat_feedforward import FlatFeedforward
 from .geometric import Geometric, LinearSimplified
 from .geometric_pid import GeometricPID
+from .objects import CompiledPolicy
 from .open_loop import OpenLoop
 from .python import PythonController
 
@@ -12,5 +13,5 @@ from .python import PythonController
 #: :mod:`cablequad.simulation.kinds`): together, the scenario's ``[controller]`` table.
 CONTROLLER_CONFIGS = tuple(config_classes().values())
 
-__all__ = ["CONTROLLER_CONFIGS", "CompiledController", "ControllerConfig", "FlatFeedforward", "Geometric",
-           "GeometricPID", "LinearSimplified", "OpenLoop", "PythonController", "compile_controller"]
+__all__ = ["CONTROLLER_CONFIGS", "CompiledController", "CompiledPolicy", "ControllerConfig", "FlatFeedforward",
+           "Geometric", "GeometricPID", "LinearSimplified", "OpenLoop", "PythonController", "compile_controller"]

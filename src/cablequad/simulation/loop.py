@@ -54,7 +54,9 @@ def _steps_entry(kind: int):
         for k in range(k0, last + 1):
             t = k * h
             if ctrl_every > 0:
-                if k % ctrl_every == 0:
+                # A sample at k0 > 0 was taken at the end of the previous call (it stops at k == k1 after
+                # sampling): taking it again would step the integral states z twice.
+                if k % ctrl_every == 0 and (k > k0 or k0 == 0):
                     status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, law_ws)
                     if status != 0:
                         return status, k
