@@ -31,10 +31,10 @@ an existing scheduler, or a ``LocalCluster`` started in-process when no address 
 
 from .campaign import CampaignResult, run_campaign
 from .output import write_campaign
-from .sampling import Samples, draw_samples, swing_overrides, validate_samples
+from .sampling import Samples, draw_sample, draw_samples, swing_overrides, validate_samples
 from .spec import OUTCOME_COLUMNS, SWING_KEY, CampaignError, MonteCarloSpec, ParameterSpec, parse_montecarlo
 from .worker import evaluate, run_sample
 
 __all__ = ["OUTCOME_COLUMNS", "SWING_KEY", "CampaignError", "CampaignResult", "MonteCarloSpec", "ParameterSpec",
-           "Samples", "draw_samples", "evaluate", "parse_montecarlo", "run_campaign", "run_sample",
+           "Samples", "draw_sample", "draw_samples", "evaluate", "parse_montecarlo", "run_campaign", "run_sample",
            "swing_overrides", "validate_samples", "write_campaign"]

@@ -56,6 +56,36 @@ def _draw(p: ParameterSpec, rng: np.random.Generator):
     return a.tolist() if p.size is not None else float(a)
 
 
+def draw_sample(spec: MonteCarloSpec, rng: np.random.Generator, n_links: int) -> tuple[dict, dict]:
+    """Draw one sample of every sampled key, in table order, from ``rng``.
+
+    Parameters
+    ----------
+    spec : MonteCarloSpec
+        The sampled keys and their distributions.
+    rng : numpy.random.Generator
+        The generator every draw comes from (the same state gives the same sample, bit for bit).
+    n_links : int
+        The number of links n (sizes the overrides of ``initial.swing_angle_deg``).
+
+    Returns
+    -------
+    tuple of dict
+        The drawn value of each key (a number, or a list for a list-valued key, in the key's unit), and what
+        :meth:`~cablequad.scenario.Scenario.with_overrides` receives for it (``initial.swing_angle_deg`` becomes
+        :func:`swing_overrides`).
+    """
+    drawn: dict[str, Any] = {}
+    overrides: dict[str, Any] = {}
+    for p in spec.parameters:
+        v = drawn[p.key] = _draw(p, rng)
+        if p.key == SWING_KEY:
+            overrides.update(swing_overrides(n_links, v))
+        else:
+            overrides[p.key] = v
+    return drawn, overrides
+
+
 @dataclass(frozen=True)
 class Samples:
     """The drawn samples of a campaign.
@@ -98,18 +128,12 @@ def draw_samples(spec: MonteCarloSpec, base, n: int, seed: int) -> Samples:
         The values by column and the overrides of each sample.
     """
     values, overrides = [], []
-    n_links = base.params.n
     for child in np.random.SeedSequence(seed).spawn(n):
-        rng = np.random.default_rng(child)
+        drawn, ov = draw_sample(spec, np.random.default_rng(child), base.params.n)
         row: dict[str, Any] = {}
-        ov: dict[str, Any] = {}
         for p in spec.parameters:
-            v = _draw(p, rng)
+            v = drawn[p.key]
             row.update(zip(p.columns, [v] if p.size is None else v))
-            if p.key == SWING_KEY:
-                ov.update(swing_overrides(n_links, v))
-            else:
-                ov[p.key] = v
         values.append(row)
         overrides.append(ov)
     return Samples(spec.columns, values, overrides)
