@@ -1,5 +1,7 @@
 """The Gymnasium environments of cablequad.envs: the checker, vectorisation, seeding, the maps, the episode ends."""
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -7,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 import cablequad.envs  # noqa: F401  (registers the ids)
 from cablequad.envs import PayloadTracking, SwingDamping
+from cablequad.studies.campaigns import CampaignError
 
 IDS = ["cablequad/SwingDamping-v0", "cablequad/PayloadTracking-v0"]
 SHORT = {"time_limit": 0.5}  # episodes long enough for the checks, short enough for the suite
@@ -127,3 +130,57 @@ def test_tracking_draws_a_feasible_reference_and_the_baseline_follows_it():
     total, terminated, info = _fly_baseline(env, seed=2)
     assert env.reference is not None and not terminated
     assert info["payload_error"] < 0.05  # m: the flat feed-forward's tracking after 3 s
+
+
+def _randomized_swing(tmp_path):
+    """scenarios/montecarlo_swing.toml without its swing-angle key (the environment draws the initial state)."""
+    text = Path("scenarios/montecarlo_swing.toml").read_text()
+    kept = "\n".join(line for line in text.splitlines() if not line.startswith('"initial.swing_angle_deg"'))
+    (tmp_path / "dr.toml").write_text(kept)
+    return tmp_path / "dr.toml"
+
+
+@pytest.mark.parametrize("cls", [SwingDamping, PayloadTracking])
+def test_domain_randomisation_draws_the_plant_of_each_episode_from_the_seed(cls, tmp_path):
+    """With a [montecarlo] table every reset draws the payload mass and the disturbance with self.np_random: the same
+    seed gives the same draws and plant bit for bit, another seed others; the plant flown is the drawn one."""
+    env = cls(_randomized_swing(tmp_path), **SHORT)
+    draws = {}
+    for seed in (3, 4, 3):
+        _, info = env.reset(seed=seed)
+        sample = info["sample"]
+        assert set(sample) == {"cable.link_masses", "environment.force_disturbance"}
+        np.testing.assert_array_equal(env.sim.params.link_masses, sample["cable.link_masses"])
+        np.testing.assert_array_equal(env.sim.params.force_disturbance, sample["environment.force_disturbance"])
+        assert env.params is env.sim.params
+        np.testing.assert_array_equal(env.a_hover, env.action_of(env.params.hover_thrust, np.zeros(3)))
+        if seed in draws:
+            assert draws[seed] == sample
+        draws[seed] = sample
+    assert draws[3]["cable.link_masses"][-1] != draws[4]["cable.link_masses"][-1]  # the payload's mass
+    assert draws[3]["environment.force_disturbance"] != draws[4]["environment.force_disturbance"]
+    assert np.all(0.02 <= np.array(draws[4]["cable.link_masses"]))  # the table's clip = [0.02, 0.3] kg
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space m:UserWarning")  # as above
+def test_gymnasium_checker_passes_with_domain_randomisation(tmp_path):
+    check_env(SwingDamping(_randomized_swing(tmp_path), **SHORT), skip_render_check=True)
+
+
+def test_randomize_false_flies_the_base_scenario(tmp_path):
+    env = SwingDamping(_randomized_swing(tmp_path), randomize=False, **SHORT)
+    _, info = env.reset(seed=3)
+    assert env.randomization is None and "sample" not in info
+    np.testing.assert_array_equal(env.sim.params.link_masses, [0.1] * 5)
+
+
+def test_a_key_the_environment_sets_itself_is_refused_at_construction():
+    """montecarlo_swing.toml samples initial.swing_angle_deg: the environment draws the initial state itself."""
+    with pytest.raises(CampaignError, match=r'montecarlo\.parameters\["initial\.swing_angle_deg"\]: is not sampled '
+                                            r"by an environment"):
+        SwingDamping("scenarios/montecarlo_swing.toml")
+
+
+def test_randomize_true_needs_a_montecarlo_table():
+    with pytest.raises(CampaignError, match=r"scenario\.montecarlo: missing; randomize=True"):
+        SwingDamping(randomize=True)

@@ -23,14 +23,19 @@ from ..model.flatness import Reference
 from ..model.paths import Lissajous
 from ..model.state import State
 from ..scenario.load import load_scenario
+from ..schema import input_error, path
 from ..simulation.kinds import Horizon
 from ..simulation.stepper import Simulator
+from ..studies.campaigns import CampaignError, MonteCarloSpec, draw_sample, parse_montecarlo
 
 E3 = np.array([0.0, 0.0, 1.0])
 #: Reward weights (1/m^2, s^2/m^2, s^2/rad^2, 1): payload error, its rate, link rates, action change from hover.
 W_ERROR, W_RATE, W_LINK_RATE, W_ACTION = 1.0, 0.1, 0.1, 0.01
 #: Draws a tracking episode may refuse as infeasible before :meth:`PayloadTracking.reset` gives up.
 MAX_DRAWS = 20
+#: The scenario tables whose keys a ``[montecarlo]`` table may sample for an environment: the plant and the gains of
+#: :meth:`CableEnv.baseline` (the initial state, the time limit and the step are the environment's).
+RANDOMIZED_TABLES = ("vehicle", "cable", "environment", "controller")
 
 
 def default_scenario() -> Path:
@@ -62,6 +67,16 @@ class CableEnv(gym.Env):
     ``1, 0.1, 0.1, 0.01`` (module constants) and ``a_hover`` the action of the hover thrust and no moment; minus
     ``crash_penalty`` on termination.
 
+    Domain randomisation: when the scenario has a ``[montecarlo]`` table (the distributions of
+    :mod:`cablequad.studies.campaigns`, parsed by :func:`~cablequad.studies.campaigns.parse_montecarlo`), every
+    :meth:`reset` draws one sample of them with ``self.np_random`` (so ``reset(seed=s)`` gives the same plant, bit
+    for bit) and flies the plant of ``base_scenario.with_overrides(**sample)`` for the episode. Keys of
+    ``[vehicle]``, ``[cable]``, ``[environment]`` (masses, inertia, lengths, gravity, disturbances) and
+    ``[controller]`` (the gains of :meth:`baseline`; for :class:`SwingDamping` also ``position_desired``) apply;
+    any other key (``initial.*``, ``initial.swing_angle_deg`` included, ``simulation.*``, ``reference.*``) is
+    refused at construction, as the episode's initial state, length and step are the environment's. The action
+    map keeps the base scenario's ``f_max``; ``a_hover`` of the reward is the drawn plant's hover action.
+
     Termination: the state became non-finite, a link is 90 deg or more from e3 (``q_i . e3 <= 0``), the body's
     thrust axis ``R e3`` is ``max_tilt`` or more from e3, or the quadrotor is more than ``box`` from ``x_d`` along
     an axis. Truncation: ``time_limit`` reached.
@@ -87,28 +102,48 @@ class CableEnv(gym.Env):
         Half side of the box about ``x_d`` the quadrotor must stay in (m).
     crash_penalty : float, optional
         Subtracted from the reward of a terminating step.
+    randomize : bool, optional
+        Draw the plant of each episode from the scenario's ``[montecarlo]`` table; default: when the table exists.
+        ``False`` flies the base scenario always; ``True`` without the table is an error.
+
+    Attributes
+    ----------
+    base_scenario : cablequad.scenario.Scenario
+        The scenario given (the one every sample overrides).
+    scenario : cablequad.scenario.Scenario
+        The episode's scenario: ``base_scenario``, or its drawn sample when randomising.
+    params : cablequad.model.params.Params
+        ``scenario.params``, the plant flown by :attr:`sim`.
+    randomization : MonteCarloSpec or None
+        The checked ``[montecarlo]`` distributions, or None when not randomising.
+
+    Raises
+    ------
+    cablequad.studies.campaigns.CampaignError
+        A ``[montecarlo]`` table that does not fit the scenario, or one sampling a key outside
+        :data:`RANDOMIZED_TABLES` (one line naming ``scenario.montecarlo.parameters["<key>"]``).
     """
 
     metadata = {"render_modes": [], "render_fps": 100}
 
     def __init__(self, scenario=None, *, dt: float = 0.01, time_limit: float = 10.0, step: float | None = None,
                  thrust_ratio: float = 2.0, moment_max: float = 0.5, max_tilt: float = 80.0, box: float = 3.0,
-                 crash_penalty: float = 10.0):
+                 crash_penalty: float = 10.0, randomize: bool | None = None):
         if scenario is None or isinstance(scenario, (str, os.PathLike)):
             scenario = load_scenario(default_scenario() if scenario is None else scenario)
-        self.scenario = scenario
-        self.params = scenario.params
-        self.n = self.params.n
-        self.sim = Simulator.of(self.params, scenario.initial, scenario.simulation.step if step is None else step)
+        self.base_scenario = scenario
+        self.randomization = _randomization(scenario, randomize)
+        self.n = scenario.params.n
+        self._step = scenario.simulation.step if step is None else step
         self.dt = float(dt)
-        self.sim.steps_in(self.dt)  # refuse a dt that is not a whole number of steps
         self.max_steps = int(round(time_limit / self.dt))
-        self.f_max = thrust_ratio * self.params.hover_thrust
+        self.f_max = thrust_ratio * scenario.params.hover_thrust
         self.moment_max = float(moment_max)
         self.cos_tilt = float(np.cos(np.radians(max_tilt)))
         self.box, self.crash_penalty = float(box), float(crash_penalty)
-        self.lengths = np.asarray(self.params.link_lengths, dtype=float)
-        self.a_hover = self.action_of(self.params.hover_thrust, np.zeros(3))
+        self.x_d = np.zeros(3)
+        self._use(scenario)
+        self.sim.steps_in(self.dt)  # refuse a dt that is not a whole number of steps
         size = 18 + 6 * self.n + self.extra_size
         high = np.full(size, np.inf, dtype=np.float32)
         high[6:15] = 1.0
@@ -116,8 +151,14 @@ class CableEnv(gym.Env):
         self._high = high
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
-        self.x_d = np.zeros(3)
         self._k = 0
+
+    def _use(self, scenario) -> None:
+        """Fly ``scenario``'s plant from now on (the base scenario's, or an episode's draw)."""
+        self.scenario, self.params = scenario, scenario.params
+        self.sim = Simulator.of(self.params, scenario.initial, self._step)
+        self.lengths = np.asarray(self.params.link_lengths, dtype=float)
+        self.a_hover = self.action_of(self.params.hover_thrust, np.zeros(3))
 
     extra_size = 0  # observation entries after the state's
 
@@ -180,6 +221,8 @@ class CableEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode drawn with ``self.np_random`` (seeded by ``seed``).
 
+        The plant is drawn first (when randomising), then the task's start.
+
         Parameters
         ----------
         seed : int, optional
@@ -190,13 +233,21 @@ class CableEnv(gym.Env):
         Returns
         -------
         tuple of (ndarray, dict)
-            The observation and ``info`` (``t``, s; ``payload_error``, m).
+            The observation and ``info`` (``t``, s; ``payload_error``, m; when randomising ``sample``: the drawn
+            value of each sampled key, in its unit).
         """
         super().reset(seed=seed)
+        sample = None
+        if self.randomization is not None:
+            sample, overrides = draw_sample(self.randomization, self.np_random, self.n)
+            self._use(self.base_scenario.with_overrides(**overrides))
         self._k = 0
         state = self.sim.reset(self._start())
         e, _, yd_dot = self._errors(state)
-        return self._observe(state, e, yd_dot), {"t": 0.0, "payload_error": float(np.linalg.norm(e))}
+        info: dict = {"t": 0.0, "payload_error": float(np.linalg.norm(e))}
+        if sample is not None:
+            info["sample"] = sample
+        return self._observe(state, e, yd_dot), info
 
     def step(self, action):
         """Apply ``action`` over ``dt``.
@@ -274,14 +325,17 @@ class SwingDamping(CableEnv):
 
     Notes
     -----
-    Domain randomisation from a scenario's ``[montecarlo]`` distributions is not implemented (the table is a
-    placeholder in the scenario schema).
+    With a ``[montecarlo]`` table each episode's plant is drawn first (:class:`CableEnv`), and ``x_d`` and the
+    target follow the drawn ``controller.position_desired`` and link lengths.
     """
 
     def __init__(self, scenario=None, *, max_swing: float = 60.0, **options):
         super().__init__(scenario, **options)
         self.max_swing = float(max_swing)
-        xd = getattr(self.scenario.controller, "position_desired", None)
+
+    def _use(self, scenario) -> None:
+        super()._use(scenario)
+        xd = getattr(scenario.controller, "position_desired", None)
         self.x_d = np.zeros(3) if xd is None else np.asarray(xd, dtype=float)
         self._y_d = self.x_d + self.lengths.sum() * E3
 
@@ -321,15 +375,19 @@ class PayloadTracking(CableEnv):
 
     Notes
     -----
-    Domain randomisation from a scenario's ``[montecarlo]`` distributions is not implemented.
+    With a ``[montecarlo]`` table each episode's plant is drawn first (:class:`CableEnv`); the reference is then
+    drawn feasible for the drawn plant.
     """
 
     extra_size = 6
 
     def __init__(self, scenario=None, **options):
         super().__init__(scenario, **options)
-        self._nominal = nominal(self.params)
         self.reference: Reference | None = None
+
+    def _use(self, scenario) -> None:
+        super()._use(scenario)
+        self._nominal = nominal(self.params)
 
     def _targets(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         self.x_d = self._path[0, k] - self.lengths.sum() * E3
@@ -358,3 +416,20 @@ class PayloadTracking(CableEnv):
 
     def _horizon(self) -> Horizon:
         return Horizon(duration=self.max_steps * self.dt, step=self.sim.h, reference=self.reference)
+
+
+def _randomization(scenario, randomize: bool | None) -> MonteCarloSpec | None:
+    """The scenario's ``[montecarlo]`` distributions an environment draws each episode from, or None."""
+    if randomize is False or (randomize is None and not scenario.raw.get("montecarlo")):
+        return None
+    if not scenario.raw.get("montecarlo"):
+        raise input_error("scenario.montecarlo", "missing; randomize=True needs the distributions to draw from",
+                          scenario.source, CampaignError)
+    spec = parse_montecarlo(scenario)
+    for p in spec.parameters:
+        if p.key.split(".")[0] not in RANDOMIZED_TABLES:
+            raise input_error(path("scenario.montecarlo.parameters", (p.key,)),
+                              "is not sampled by an environment, which draws the initial state and sets the "
+                              "episode's length and step itself; sample keys of "
+                              + ", ".join(f"[{t}]" for t in RANDOMIZED_TABLES), scenario.source, CampaignError)
+    return spec
