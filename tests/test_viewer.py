@@ -1,5 +1,6 @@
 """The offline HTML viewer: self-contained and small, faithful data, and it renders in headless Chromium."""
 
+import dataclasses
 import json
 import os
 import re
@@ -195,3 +196,46 @@ def test_screenshot_of_the_scene_and_plots(page, tmp_path):
     print(f"payload/red pixels {payload.sum()}, blue {rotor_blue.sum()}")
     assert payload[:500].sum() > 100 and rotor_blue[:500].sum() > 100
     assert (np.abs(img[560:] - 255).sum(axis=-1) > 60).sum() > 5_000  # the plot panel has curves and labels
+
+
+# ------------------------------------------------------------------------------------- tensions and wind
+def _loaded(traj):
+    """``traj`` with a synthetic wind record and, in its second half, a downward push on the quadrotor that puts
+    link 1 in compression (``u`` larger than the whole weight along +e3)."""
+    N = len(traj)
+    wind = np.zeros((N, 3))
+    wind[:, 0] = np.linspace(0.0, 6.0, N)
+    u = np.array(traj.u, dtype=float)
+    u[N // 2:, 2] += 3.0 * traj.params.hover_thrust
+    return dataclasses.replace(traj, u=u, extra={**traj.extra, "wind": wind})
+
+
+def test_the_page_carries_each_links_tension_against_its_weight_at_rest_and_the_wind(cases):
+    traj = _loaded(cases["with integral"])
+    c = json.loads(viewer_data({"loaded": traj}, max_frames=len(traj)))["cases"][0]
+    p = traj.params
+    rest = p.gravity * np.cumsum(np.asarray(p.link_masses)[::-1])[::-1]
+    np.testing.assert_allclose(c["tension_rest"], rest, rtol=1e-5)  # 5 significant digits are embedded
+    T = np.array(c["tension"], dtype=float).reshape(len(traj), traj.n)
+    # TENSION_DIGITS = 3 significant digits are embedded: half a unit in the third digit, plus the weight's scale
+    np.testing.assert_allclose(T, traj.tension, rtol=5e-3, atol=1e-3 * rest[0])
+    assert T[-1, 0] < 0 < T[0, 0]  # the push compresses link 1 in the second half
+    np.testing.assert_allclose(np.array(c["wind"]).reshape(-1, 3), traj.extra["wind"], atol=1e-4 * 6.0)
+    still = json.loads(viewer_data({"calm": cases["with integral"]}, max_frames=40))["cases"][0]
+    assert "wind" not in still and len(still["tension"]) == 40 * traj.n
+
+
+@needs_chromium
+def test_compressed_links_and_the_wind_arrow_are_drawn(cases, tmp_path):
+    page = write_viewer({"loaded": _loaded(cases["with integral"])}, tmp_path / "loaded.html")
+    body, console = _load(page.as_uri() + "#t=0.9&paused=1", tmp_path)
+    assert "data-errors" not in body and console == [], body.get("data-errors")
+    png = tmp_path / "loaded.png"
+    _headless(page.as_uri() + "#t=0.9&paused=1", tmp_path, f"--screenshot={png}")
+    Image = pytest.importorskip("PIL.Image")
+    img = np.asarray(Image.open(png).convert("RGB")).astype(int)[:500]
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    magenta = (r > 180) & (g < 90) & (b > 160)  # rgb(214, 40, 200): link 1 in compression
+    teal = (r < 60) & (g > 110) & (g < 170) & (b > 120) & (b < 180)  # rgba(20, 140, 150): the wind arrow
+    print(f"magenta {magenta.sum()}, teal {teal.sum()}")
+    assert magenta.sum() > 30 and teal.sum() > 30

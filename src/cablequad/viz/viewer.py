@@ -10,6 +10,12 @@ follows the playback; clicking the panel seeks. A run that follows a payload ref
 (``extra["payload_desired"]``) also shows the reference path ``y_d`` as a fixed polyline with a marker at
 ``y_d(t)``, the payload's whole path so far, and ``|x_n - y_d|`` in the panel.
 
+Each link is coloured by its tension ``t_i`` relative to the weight it carries at rest, ``g sum_{j>=i} m_j``:
+red at 0 (about to go slack), dark grey at 1 (hanging at rest), blue at 2 and above, magenta where the rod is in
+compression (``t_i < 0``: the rigid-rod model past the end of a cable's); the overlay gives the smallest tension
+now and which link carries it. A run with wind (``wind``: the air velocity at the vehicle, m/s, inertial) shows
+it as a teal arrow at the vehicle, scaled by the run's largest wind speed, with its speed in the overlay.
+
 Controls: play/pause (space), previous/next frame (arrow keys), time slider, speed 0.1x-4x, case selector,
 camera follow, trail on/off; drag to orbit, shift- or right-drag to pan, wheel or pinch to zoom, double-click to
 reset the view. The address fragment sets the start: ``viewer.html#case=<name or index>&t=2.5&paused=1&speed=2``
@@ -43,6 +49,9 @@ from ..simulation.io import atomic_path
 __all__ = ["write_viewer", "viewer_html", "viewer_data"]
 
 TEMPLATE = "viewer_template.html"
+#: Significant digits of the embedded tensions: they colour the links and give the overlay's minimum (3 digits
+#: resolve the colour ramp 50 times finer than a screen shows; more would only grow the page).
+TENSION_DIGITS = 3
 DATA_PLACEHOLDER = "__CABLEQUAD_DATA__"
 TITLE_PLACEHOLDER = "__CABLEQUAD_TITLE__"
 
@@ -88,7 +97,8 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
     (``mass_positions``), ``f (N)``, ``xd (3 or N*3)``, ``series: {pos_err, e_q, psi, pay_err}`` (null where not
     finite; ``psi`` left out when the controller has none). A case whose trajectory has
     ``extra["payload_desired"]`` also gets ``yd (N*3)``, the payload reference (m), and ``series.pay_err``,
-    ``|x_n - y_d|`` (m).
+    ``|x_n - y_d|`` (m). ``tension (N*n)``: the rod tensions (N) and ``tension_rest (n)``, the weight each link
+    carries at rest (N), when the trajectory can give them; ``wind (N*3)`` (m/s, inertial) for a run with wind.
     """
     from ..simulation.trajectory import Trajectory
 
@@ -164,6 +174,7 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
         }
         if yd_full is not None:
             case["yd"] = _fixed(yd_full[idx], pos_decimals)
+        case.update(_loads(traj, p, idx, digits))
         out_cases.append(case)
     if arm_length is None:
         cable = max(c["_cable"] for c in out_cases)
@@ -173,6 +184,28 @@ def viewer_data(cases, title: str = "cablequad", *, x_desired=None, params=None,
     doc = {"title": str(title), "arm_length": float(arm_length), "trail_seconds": float(trail_seconds),
            "cases": out_cases}
     return _dumps(doc)
+
+
+def _loads(traj, p, idx, digits: int) -> dict:
+    """The tensions (with the weight each link carries at rest) and the wind of the samples ``idx``, as far as the
+    trajectory has them."""
+    out: dict[str, Any] = {}
+    try:
+        tension = np.asarray(traj.tension, dtype=float)
+    except ValueError:  # no model parameters on the trajectory (the caller passed params=): nothing to colour by
+        tension = None
+    if tension is not None and tension.shape == (len(traj), traj.n):
+        below = np.cumsum(np.asarray(p.link_masses, dtype=float)[::-1])[::-1]
+        out["tension"] = _sig(tension[idx], TENSION_DIGITS)
+        out["tension_rest"] = _sig(p.gravity * below, digits)
+    wind = getattr(traj, "wind", None)
+    if wind is None and isinstance(traj.extra, dict):
+        wind = traj.extra.get("wind")
+    if wind is not None:
+        w = np.broadcast_to(np.asarray(wind, dtype=float), traj.x.shape)
+        if np.any(w[idx] != 0.0):
+            out["wind"] = _sig(w[idx], digits)
+    return out
 
 
 def _pick(value, name):
