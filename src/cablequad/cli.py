@@ -191,7 +191,7 @@ def _cmd_montecarlo(args) -> int:
     engine = "dask" if (args.scheduler or args.local_dask) else "local"
     result = run_campaign(scenario, args.samples, args.seed, workers=args.workers, engine=engine,
                           scheduler=args.scheduler, chunk_size=args.chunk_size, out_dir=out,
-                          progress=_progress(args))
+                          progress=_progress(args), resume=args.resume)
     s = result.summary
     rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
     print(f"{s['samples_finished']}/{s['samples_requested']} samples, {s['converged']} converged ({rate}), "
@@ -257,6 +257,8 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run on this Dask scheduler")
     mc.add_argument("--local-dask", action="store_true", help="start a Dask LocalCluster of --workers processes")
     mc.add_argument("--out", required=True, help="output folder (created if needed)")
+    mc.add_argument("--resume", default=None, metavar="DIR",
+                    help="continue the interrupted campaign in DIR (same scenario and seed): keep its finished samples")
     _add_progress(mc)
     mc.set_defaults(func=_cmd_montecarlo)
     ex = sub.add_parser("experiment", help="the paper's Sec. 6 experiment in software: Case I vs Case II")

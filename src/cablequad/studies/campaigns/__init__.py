@@ -25,16 +25,20 @@ Reproducibility: every sample is drawn up front in the parent, sample ``i`` from
 is the same whatever the number of workers or the engine (only ``wall_time_s`` differs), and sample ``i`` does not
 depend on ``--samples``.
 
+A dead worker process costs only its samples: they are retried once and then recorded as failed
+(``termination = "worker_lost"``), and ``--resume DIR`` continues an interrupted campaign from the finished samples
+in ``DIR``, giving the rows of an uninterrupted run (see docs/reliability.md).
+
 Engines: ``"local"`` (a process pool, chunks of several samples per task) and ``"dask"`` (``dask.distributed``:
 an existing scheduler, or a ``LocalCluster`` started in-process when no address is given).
 """
 
 from .campaign import CampaignResult, run_campaign
-from .output import write_campaign
+from .output import read_samples, write_campaign
 from .sampling import Samples, draw_sample, draw_samples, swing_overrides, validate_samples
 from .spec import OUTCOME_COLUMNS, SWING_KEY, CampaignError, MonteCarloSpec, ParameterSpec, parse_montecarlo
 from .worker import evaluate, run_sample
 
 __all__ = ["OUTCOME_COLUMNS", "SWING_KEY", "CampaignError", "CampaignResult", "MonteCarloSpec", "ParameterSpec",
-           "Samples", "draw_sample", "draw_samples", "evaluate", "parse_montecarlo", "run_campaign", "run_sample",
-           "swing_overrides", "validate_samples", "write_campaign"]
+           "Samples", "draw_sample", "draw_samples", "evaluate", "parse_montecarlo", "read_samples", "run_campaign",
+           "run_sample", "swing_overrides", "validate_samples", "write_campaign"]

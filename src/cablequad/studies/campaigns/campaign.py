@@ -16,10 +16,12 @@ import numpy as np
 
 from ... import __version__
 from ...errors import CablequadInputError
+from ...simulation.io import dumps_json
 from .engines import _chunks, _dask_threads, _run_dask, _run_local
-from .output import write_campaign
+from .output import read_samples, write_campaign
 from .sampling import draw_samples, validate_samples
 from .spec import OUTCOME_COLUMNS, SETTLING_QUANTILES, parse_montecarlo
+from .worker import _lost_chunk, _single_samples
 
 log = logging.getLogger("cablequad.studies.campaigns")
 
@@ -75,10 +77,13 @@ class CampaignResult:
 
 def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = None, engine: str = "local",
                  scheduler: str | None = None, chunk_size: int | None = None, out_dir=None, progress: bool = False,
-                 on_chunk: Callable[[int, int], None] | None = None) -> CampaignResult:
+                 on_chunk: Callable[[int, int], None] | None = None, resume=None) -> CampaignResult:
     """Run ``samples`` draws of ``scenario``'s ``[montecarlo]`` table with seed ``seed``.
 
     Ctrl-C (KeyboardInterrupt) stops the pool and keeps the finished samples, with ``summary["interrupted"] = True``.
+    A worker process that dies does not end the campaign: its samples are retried once, then recorded with
+    ``termination = "worker_lost"`` and the reason (:mod:`~cablequad.studies.campaigns.engines`); every sample has
+    a row, and ``summary["samples_failed"]`` counts those and the samples that raised (``"error"``).
 
     Parameters
     ----------
@@ -102,6 +107,10 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
         Show a tqdm progress bar (else progress is logged).
     on_chunk : callable, optional
         ``on_chunk(done, total)``, called after each finished task (progress reports, tests).
+    resume : str or os.PathLike, optional
+        The folder of an earlier (interrupted) run of the same campaign (same scenario, same seed): its finished
+        samples are kept as they are and only the others run, so the rows are those of an uninterrupted campaign
+        (the ``wall_time_s`` of the new ones aside).
 
     Returns
     -------
@@ -111,8 +120,8 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     Raises
     ------
     CablequadInputError
-        When ``samples``, ``engine``, ``workers`` or ``chunk_size`` is out of range; the table's and the samples'
-        problems are a :class:`CampaignError`.
+        When ``samples``, ``engine``, ``workers`` or ``chunk_size`` is out of range, or ``resume`` is not a run of
+        this campaign; the table's and the samples' problems are a :class:`CampaignError`.
     """
     if not isinstance(samples, int) or samples < 1:
         raise CablequadInputError(f"--samples: must be an integer >= 1, got {samples!r}")
@@ -129,9 +138,11 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
         workers = workers or _dask_threads(scheduler)
     workers = workers or os.cpu_count() or 1
     chunk_size = chunk_size or max(1, min(16, math.ceil(samples / (4 * workers))))
-    tasks = _chunks(list(enumerate(drawn.overrides)), chunk_size)
+    columns = ["sample", *drawn.columns, *OUTCOME_COLUMNS]
+    outcomes: dict = {} if resume is None else _resumed(resume, spec, scenario, seed, drawn, columns)
+    todo = [(i, ov) for i, ov in enumerate(drawn.overrides) if i not in outcomes]
+    tasks = _chunks(todo, chunk_size)
     submit_args = (copy.deepcopy(scenario.raw), (spec.position_tolerance, spec.deflection_tolerance_deg))
-    outcomes: dict = {}
     bar = None
     if progress:
         from tqdm import tqdm
@@ -153,24 +164,62 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     interrupted = False
     try:
         if engine == "local":
-            _run_local(tasks, workers, submit_args, collect)
+            _run_local(tasks, workers, submit_args, collect, _lost_chunk, _single_samples)
         else:
-            _run_dask(tasks, workers, submit_args, collect, scheduler)
+            _run_dask(tasks, workers, submit_args, collect, scheduler, _lost_chunk)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
-    columns = ["sample", *drawn.columns, *OUTCOME_COLUMNS]
     rows = [{"sample": i, **drawn.values[i], **outcomes[i]} for i in sorted(outcomes)]
     engine_name = "local" if engine == "local" else ("dask-local" if scheduler is None else "dask")
     summary = _summary(scenario, spec, rows, samples, seed, wall, interrupted,
-                       {"engine": engine_name, "scheduler": scheduler, "workers": workers, "chunk_size": chunk_size})
+                       {"engine": engine_name, "scheduler": scheduler, "workers": workers, "chunk_size": chunk_size,
+                        "resumed_from": None if resume is None else str(resume),
+                        "samples_resumed": samples - len(todo)})
     result = CampaignResult(columns, rows, summary)
     if out_dir is not None:
         result.files = write_campaign(result, spec, out_dir)
     return result
+
+
+def _scenario_record(scenario) -> dict:
+    """The scenario as the summary records it: the validated data and the ``[montecarlo]`` table as given."""
+    return {**scenario.data, "montecarlo": copy.deepcopy(scenario.raw.get("montecarlo"))}
+
+
+def _resumed(folder, spec, scenario, seed: int, drawn, columns: list) -> dict:
+    """The outcomes (sample -> outcome columns) of the finished samples of an earlier run of this campaign in
+    ``folder``, checked to be that campaign: same seed, same scenario, same drawn values."""
+    import json
+    from pathlib import Path
+
+    folder = Path(folder)
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError) as e:
+        raise CablequadInputError(f"--resume: '{folder}' holds no readable campaign summary.json ({e})") from None
+    if summary.get("seed") != seed:
+        raise CablequadInputError(f"--resume: the campaign in '{folder}' has seed {summary.get('seed')!r}, "
+                                  f"not {seed}")
+    if summary.get("scenario") != json.loads(dumps_json(_scenario_record(scenario))):
+        raise CablequadInputError(f"--resume: the campaign in '{folder}' was run with another scenario (its "
+                                  "summary.json records it)")
+    old_columns, rows = read_samples(folder / "samples.csv", spec)
+    if old_columns != columns:
+        raise CablequadInputError(f"--resume: the samples.csv in '{folder}' has other columns than this campaign")
+    outcomes = {}
+    for r in rows:
+        i = r["sample"]
+        if i >= len(drawn.values):
+            continue
+        if any(r[c] != drawn.values[i][c] for c in drawn.columns):
+            raise CablequadInputError(f"--resume: sample {i} in '{folder}' has other drawn values than this "
+                                      "campaign's")
+        outcomes[i] = {c: r[c] for c in OUTCOME_COLUMNS}
+    return outcomes
 
 
 def _quantiles(values) -> dict | None:
@@ -185,6 +234,7 @@ def _quantiles(values) -> dict | None:
 def _summary(scenario, spec, rows, samples, seed, wall, interrupted, engine) -> dict:
     done = len(rows)
     converged = sum(r["converged"] for r in rows)
+    failed = sum(r["termination"] in ("error", "worker_lost") for r in rows)
     return {
         "cablequad_version": __version__,
         "scenario_file": str(scenario.source) if scenario.source else None,
@@ -192,6 +242,7 @@ def _summary(scenario, spec, rows, samples, seed, wall, interrupted, engine) -> 
         "samples_requested": samples,
         "samples_finished": done,
         "interrupted": interrupted,
+        "samples_failed": failed,
         "converged": converged,
         "success_rate": converged / done if done else None,
         "terminations": dict(Counter(r["termination"] for r in rows)),
@@ -202,7 +253,7 @@ def _summary(scenario, spec, rows, samples, seed, wall, interrupted, engine) -> 
         **engine,
         "wall_time_s": wall,
         "trajectories_per_minute": 60.0 * done / wall if wall > 0 else None,
-        "scenario": {**scenario.data, "montecarlo": copy.deepcopy(scenario.raw.get("montecarlo"))},
+        "scenario": _scenario_record(scenario),
     }
 
 

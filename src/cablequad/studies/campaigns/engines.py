@@ -1,4 +1,11 @@
 """The engines that run a campaign's chunks: a local process pool or a Dask cluster.
+
+A worker that dies (killed, out of memory, a crash in compiled code) does not end the campaign. Local pool: the
+pool is rebuilt; the chunks that had not started are run again as before, and each chunk that was running when the
+pool broke is retried once, alone in a pool of one worker, split into single samples, so a sample that kills its
+worker again is the only one blamed; it is then handed to ``on_lost`` with the reason. Dask: the scheduler
+reschedules a lost worker's tasks itself (a LocalCluster started here allows one retry); a task it gives up on
+(``KilledWorker``) is handed to ``on_lost``.
 """
 
 from __future__ import annotations
@@ -6,6 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+from typing import Any, Callable
 
 from ...errors import CablequadInputError
 from .worker import _ignore_sigint, run_chunk
@@ -18,69 +26,148 @@ def _chunks(items: list, size: int) -> list:
     return [items[k:k + size] for k in range(0, len(items), size)]
 
 
-def _start_worker(pids) -> None:
-    """Pool initializer: the worker leaves Ctrl-C to the parent and reports its pid (see :func:`_run_local`)."""
+_STARTED: Any = None  # in a pool worker: the queue on which it reports (its pid, the task it starts)
+
+
+def _start_worker(started) -> None:
+    """Pool initializer: the worker leaves Ctrl-C to the parent and keeps the queue of :func:`_run_task`."""
+    global _STARTED
     _ignore_sigint()
-    pids.put(os.getpid())
+    _STARTED = started
 
 
-def _run_local(tasks, workers, submit_args: tuple[dict, tuple], on_chunk):
+def _run_task(key, *args):
+    """In a pool worker: report ``(pid, key)`` (see :func:`_run_local`), then run the chunk."""
+    _STARTED.put((os.getpid(), key))
+    return run_chunk(*args)
+
+
+def _single(task) -> list:
+    return [task]
+
+
+def _run_local(tasks, workers, submit_args: tuple, on_chunk, on_lost: Callable | None = None,
+               split: Callable = _single):
     """Run ``tasks`` on a local process pool, handing each chunk's result to ``on_chunk`` as it finishes.
 
+    A broken pool (a worker died) is rebuilt and the unfinished chunks run again; the chunks in flight when it
+    broke are retried once each, ``split(task)`` into smaller tasks, one at a time in a one-worker pool, and a task
+    that breaks that pool too is handed to ``on_lost(task, reason)`` (whose result goes to ``on_chunk``; without
+    ``on_lost``, ``BrokenProcessPool`` is raised). A pool that breaks three times in a row before any chunk
+    started (workers dying as they start) makes every unfinished chunk a suspect, so the campaign always ends.
+
     On Ctrl-C the queued chunks are cancelled and the workers still running a chunk are stopped at once (the
-    executor has no public way to do that, so each worker reports its pid when it starts).
+    executor has no public way to do that, so each worker reports its pid when it starts a chunk).
     """
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = multiprocessing.get_context()
-    pids = ctx.SimpleQueue()
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker, initargs=(pids,))
-    futures = [ex.submit(run_chunk, *submit_args, t) for t in tasks]
+    pending = dict(enumerate(tasks))
+    suspects: list = []
+    idle_breaks = 0
+    while pending:  # one pass per pool; a pass that breaks leaves the chunks it did not finish
+        broke, running = _pool_pass(ctx, pending, workers, submit_args, on_chunk)
+        idle_breaks = idle_breaks + 1 if broke and not running else 0
+        if idle_breaks >= 3:
+            running = list(pending)
+        suspects += [pending.pop(k) for k in running]
+    retries = dict(enumerate(t for s in suspects for t in split(s)))
+    if retries:
+        log.warning("a worker process died; retrying the %d chunk(s) it may have been running, one sample at "
+                    "a time", len(suspects))
+    while retries:
+        broke, running = _pool_pass(ctx, retries, 1, submit_args, on_chunk)
+        for k in running or (list(retries)[:1] if broke else []):
+            task = retries.pop(k)
+            reason = "the worker process died running this sample, twice (killed, out of memory or a crash)"
+            if on_lost is None:
+                from concurrent.futures.process import BrokenProcessPool
+                raise BrokenProcessPool(reason)
+            on_chunk(on_lost(task, reason))
+
+
+def _pool_pass(ctx, pending: dict, workers: int, submit_args: tuple, on_chunk) -> tuple[bool, list]:
+    """Run ``pending`` (key -> task) on one pool, removing each finished task.
+
+    Returns whether the pool broke and the keys of the unfinished tasks that had started then.
+    """
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    started = ctx.SimpleQueue()  # a new one per pool: a worker killed while writing to it may hold its lock
+    begun: dict = {}
+
+    def drain():
+        while not started.empty():
+            pid, key = started.get()
+            begun[key] = pid
+
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker, initargs=(started,))
+    futures = {ex.submit(_run_task, k, *submit_args, t): k for k, t in pending.items()}
+    broke = False
     try:
         for fut in as_completed(futures):
-            on_chunk(fut.result())
+            try:
+                result = fut.result()
+            except BrokenProcessPool:
+                broke = True
+                break
+            del pending[futures[fut]]
+            on_chunk(result)
+        ex.shutdown(wait=True)
+        drain()  # after the shutdown: every report of a started chunk is in the queue
     except KeyboardInterrupt:
         for f in futures:
             f.cancel()
-        started = []
-        while not pids.empty():
-            started.append(pids.get())
+        drain()
         ex.shutdown(wait=False, cancel_futures=True)
-        for pid in started:  # stop the chunks in flight now rather than waiting for them
+        for pid in set(begun.values()):  # stop the chunks in flight now rather than waiting for them
             try:
                 os.kill(pid, signal.SIGTERM)
             except ProcessLookupError:  # already gone
                 pass
         raise
-    else:
-        ex.shutdown(wait=True)
     finally:
-        pids.close()  # after the workers' shutdown on a normal exit: a worker writes its pid when it starts
+        started.close()
+    for fut, k in futures.items():  # finished while the pool was breaking
+        if k in pending and fut.exception() is None:
+            del pending[k]
+            on_chunk(fut.result())
+    return broke, [k for k in pending if k in begun]
 
 
-def _run_dask(tasks, workers, submit_args: tuple[dict, tuple], on_chunk, scheduler):
+def _run_dask(tasks, workers, submit_args: tuple, on_chunk, scheduler, on_lost: Callable | None = None):
     try:
+        import dask
         from dask.distributed import Client, LocalCluster, as_completed
+        from distributed import KilledWorker
     except ImportError:
         raise CablequadInputError("the Dask engine needs dask.distributed: pip install 'cablequad[dask]'") from None
     logging.getLogger("distributed").setLevel(logging.WARNING)  # its INFO chatter is not ours
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        # a task whose worker dies is retried once, then given up on (KilledWorker)
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
     else:
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
             raise CablequadInputError(f"--scheduler: cannot connect to {scheduler!r}: {e}") from None
-    futures = []
+    futures: dict = {}
     try:
-        futures = [client.submit(run_chunk, *submit_args, t, pure=False) for t in tasks]
+        futures = {client.submit(run_chunk, *submit_args, t, pure=False): t for t in tasks}
         for fut in as_completed(futures):
-            on_chunk(fut.result())
+            try:
+                result = fut.result()
+            except KilledWorker as e:
+                if on_lost is None:
+                    raise
+                result = on_lost(futures[fut], f"the Dask worker running this chunk died, more than once ({e})")
+            on_chunk(result)
     except KeyboardInterrupt:
-        client.cancel(futures)
+        client.cancel(list(futures))
         raise
     finally:
         client.close()
@@ -93,5 +180,3 @@ def _dask_threads(scheduler) -> int:
 
     with Client(scheduler, timeout="10s") as c:
         return max(1, sum(c.nthreads().values()))
-
-

@@ -7,10 +7,11 @@ import csv
 import logging
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
+from ...errors import CablequadInputError
 from ...simulation.io import atomic_path, write_json
 from .spec import MonteCarloSpec, column_types
 
@@ -74,6 +75,42 @@ def write_campaign(result: CampaignResult, spec: MonteCarloSpec, out_dir) -> lis
     result.summary["files"] = [f.name for f in files] + ["summary.json"]
     files.append(write_json(result.summary, out / "summary.json"))
     return files
+
+
+def read_samples(path, spec: MonteCarloSpec) -> tuple[list, list]:
+    """Read a campaign's ``samples.csv`` back, each cell as the type of its column (floats exactly).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``samples.csv`` written by :func:`write_campaign`.
+    spec : MonteCarloSpec
+        The campaign's ``[montecarlo]`` table (the column types).
+
+    Returns
+    -------
+    columns : list of str
+        The header.
+    rows : list of dict
+        One dict per row, column -> value (``int``, ``float``, ``bool`` or ``str``).
+
+    Raises
+    ------
+    CablequadInputError
+        When the file cannot be read or a cell does not parse as its column's type (``--resume``).
+    """
+    types = column_types(spec)
+    parse: dict[str, Callable] = {"int64": int, "float64": float, "string": str,
+                                  "bool": {"True": True, "False": False}.__getitem__}
+    try:
+        with open(path, newline="") as fh:
+            reader = csv.reader(fh)
+            columns = next(reader)
+            rows = [{c: parse[types[c]](v) for c, v in zip(columns, line, strict=True)} for line in reader]
+    except (OSError, StopIteration, KeyError, ValueError) as e:
+        raise CablequadInputError(f"--resume: cannot read '{path}' as a campaign's samples table "
+                                  f"({type(e).__name__}: {e})") from None
+    return columns, rows
 
 
 def _bins(x: np.ndarray):

@@ -97,10 +97,40 @@ def run_sample(base, overrides: dict, position_tolerance: float, deflection_tole
         xd = traj.extra.get("x_desired", np.zeros(3))
         out = evaluate(traj, xd, position_tolerance, deflection_tolerance_deg)
     except Exception as e:  # one bad sample must not end a campaign: recorded, and counted in the summary
-        out = {c: float("nan") for c, t in OUTCOME_COLUMNS.items() if t == "float64"}
-        out.update(converged=False, termination="error", message=f"{type(e).__name__}: {e}")
+        out = _failed_outcome("error", f"{type(e).__name__}: {e}")
     out["wall_time_s"] = time.perf_counter() - t0
     return out
+
+
+def _failed_outcome(termination: str, message: str) -> dict:
+    """The outcome columns of a sample that gave no trajectory: NaN metrics, not converged.
+
+    Parameters
+    ----------
+    termination : str
+        ``"error"`` (the sample raised) or ``"worker_lost"`` (its worker process died, see
+        :mod:`~cablequad.studies.campaigns.engines`).
+    message : str
+        The reason, one line.
+
+    Returns
+    -------
+    dict
+        Every column of :data:`OUTCOME_COLUMNS`.
+    """
+    out: dict = {c: float("nan") for c, t in OUTCOME_COLUMNS.items() if t == "float64"}
+    out.update(converged=False, termination=termination, message=message)
+    return out
+
+
+def _lost_chunk(items: list, reason: str) -> list:
+    """The results of a chunk ``[(index, overrides), ...]`` whose worker died: ``[(index, outcome), ...]``."""
+    return [(i, _failed_outcome("worker_lost", reason)) for i, _ in items]
+
+
+def _single_samples(items: list) -> list:
+    """A chunk ``[(index, overrides), ...]`` split into chunks of one sample (for retrying a lost chunk)."""
+    return [[item] for item in items]
 
 
 def run_chunk(base_raw: dict, tolerances: tuple, items: list) -> list:
