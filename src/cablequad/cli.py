@@ -27,6 +27,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _out_dir(path: str) -> Path:
     out = Path(path)
+    if path == "":
+        raise CablequadInputError("--out: empty path; give a folder (e.g. '.' for the current one)")
     if out.exists() and not out.is_dir():
         raise CablequadInputError(f"--out: '{path}' exists and is not a folder")
     return out
@@ -35,40 +37,45 @@ def _out_dir(path: str) -> Path:
 def _cmd_simulate(args) -> int:
     from .analysis.metrics import min_tension, payload_tracking
     from .scenario import load_scenario
-    from .simulation.io import energy_report, write_json, write_trajectory
+    from .simulation.io import RunFolder, energy_report, write_json, write_trajectory
     from .simulation.loop import simulate
 
     scenario = load_scenario(args.scenario)
-    out = _out_dir(args.out)
-    progress = _progress(args)
-    t0 = time.perf_counter()
-    traj = simulate(scenario, progress=progress)
-    wall = time.perf_counter() - t0
-    out.mkdir(parents=True, exist_ok=True)
-    traj_path = write_trajectory(traj, out / f"trajectory.{args.format}", args.format)
-    summary = {
-        "cablequad_version": __version__,
-        "scenario_file": str(scenario.source) if scenario.source else None,
-        "scenario": scenario.data,
-        "n_links": scenario.params.n,
-        "samples": len(traj),
-        "simulated_time_s": traj.t_end,
-        "wall_time_s": wall,
-        "termination": traj.termination.value,
-        "message": traj.message,
-        "energy": energy_report(traj, scenario.params),
-        "tension_min": min_tension(traj),
-        "files": [traj_path.name, "summary.json"],
-    }
-    tracking = payload_tracking(traj)
-    if tracking is not None:
-        summary["tracking"] = tracking
-    write_json(summary, out / "summary.json")
+    folder = RunFolder(args.out)  # checked (and made) before the run
+    try:
+        progress = _progress(args)
+        t0 = time.perf_counter()
+        traj = simulate(scenario, progress=progress)
+        wall = time.perf_counter() - t0
+    except BaseException:
+        folder.discard()
+        raise
+    with folder.writing() as stage:  # Ctrl-C from here on waits until the files are written
+        traj_path = write_trajectory(traj, stage / f"trajectory.{args.format}", args.format)
+        summary = {
+            "cablequad_version": __version__,
+            "scenario_file": str(scenario.source) if scenario.source else None,
+            "scenario": scenario.data,
+            "n_links": scenario.params.n,
+            "samples": len(traj),
+            "simulated_time_s": traj.t_end,
+            "wall_time_s": wall,
+            "termination": traj.termination.value,
+            "message": traj.message,
+            "energy": energy_report(traj, scenario.params),
+            "tension_min": min_tension(traj),
+            "files": [traj_path.name, "summary.json"],
+        }
+        tracking = payload_tracking(traj)
+        if tracking is not None:
+            summary["tracking"] = tracking
+        write_json(summary, stage / "summary.json")
+    traj_path, summary_path = folder.files
     if traj.termination.value != "completed":
         print(f"cablequad: run stopped early: {traj.message}; {len(traj)} samples kept in {traj_path}",
               file=sys.stderr)
         return EXIT_STOPPED
-    print(f"wrote {traj_path} ({len(traj)} samples, n = {scenario.params.n}) and {out / 'summary.json'}: "
+    print(f"wrote {traj_path} ({len(traj)} samples, n = {scenario.params.n}) and {summary_path}: "
           f"{traj.t_end:g} s simulated in {wall:.2f} s")
     return EXIT_OK
 
@@ -99,15 +106,21 @@ def _progress(args) -> bool:
 
 
 def _cmd_paper(args) -> int:
+    from .simulation.io import RunFolder
     from .studies.paper import reproduce
 
     _require_viz()
     if args.duration is not None and not args.duration > 0:
         raise CablequadInputError(f"--duration: must be > 0, got {args.duration}")
-    out = _out_dir(args.out)
+    folder = RunFolder(args.out)  # checked (and made) before the runs
+    out = folder.out
     t0 = time.perf_counter()
-    result = reproduce(out, scenario_path=args.scenario, duration=args.duration, progress=_progress(args),
-                       animation=not args.no_animation)
+    try:
+        result = reproduce(folder, scenario_path=args.scenario, duration=args.duration, progress=_progress(args),
+                           animation=not args.no_animation)
+    except BaseException:  # refused (the folder made for it goes again) or failed
+        folder.discard()
+        raise
     cases = result.summary["cases"]
     for name, c in cases.items():
         print(f"{name:>18}: |x - x_d| = {c['position_error_m'] * 1e3:.2f} mm, e_q = {c['e_q']:.2e}, "
@@ -121,14 +134,20 @@ def _cmd_paper(args) -> int:
 def _cmd_experiment(args) -> int:
     from math import isfinite
 
+    from .simulation.io import RunFolder
     from .studies.experiment import load_experiment, run_cases, write_results
 
     _require_viz()
     config = load_experiment(args.scenario, duration=args.duration, seed=args.seed)
-    out = _out_dir(args.out)
+    folder = RunFolder(args.out)  # checked (and made) before the runs
+    out = folder.out
     t0 = time.perf_counter()
-    runs = run_cases(config)
-    s = write_results(config, runs, out)
+    try:
+        runs = run_cases(config)
+    except BaseException:  # the folder made for the runs goes again
+        folder.discard()
+        raise
+    s = write_results(config, runs, folder)
     for name in ("case_I", "case_II"):
         c = s[name]
         st = c["swing_settling_time_s"]
@@ -175,23 +194,33 @@ def _cmd_view(args) -> int:
     out = Path(args.out or Path(args.trajectories[0]).parent / "viewer.html")
     if out.exists() and out.is_dir():
         raise CablequadInputError(f"--out: '{out}' is a folder; give the .html file to write")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    print(f"wrote {write_viewer(cases, out)} (open it in a browser)")
+    try:  # written atomically: a failed write leaves the earlier page
+        out.parent.mkdir(parents=True, exist_ok=True)
+        path = write_viewer(cases, out)
+    except OSError as e:
+        raise CablequadInputError(f"--out: cannot write '{out}': {e.strerror or e}") from None
+    print(f"wrote {path} (open it in a browser)")
     return EXIT_OK
 
 
 def _cmd_montecarlo(args) -> int:
     from .scenario import load_scenario
+    from .simulation.io import RunFolder
     from .studies.campaigns import run_campaign
 
     if args.scheduler and args.local_dask:
         raise CablequadInputError("command line: --scheduler and --local-dask exclude each other")
     scenario = load_scenario(args.scenario)
-    out = _out_dir(args.out)
+    out = Path(args.out)
     engine = "dask" if (args.scheduler or args.local_dask) else "local"
-    result = run_campaign(scenario, args.samples, args.seed, workers=args.workers, engine=engine,
-                          scheduler=args.scheduler, chunk_size=args.chunk_size, out_dir=out,
-                          progress=_progress(args), resume=args.resume)
+    folder = RunFolder(args.out)  # checked (and made) before the campaign runs
+    try:
+        result = run_campaign(scenario, args.samples, args.seed, workers=args.workers, engine=engine,
+                              scheduler=args.scheduler, chunk_size=args.chunk_size, out_dir=folder,
+                              progress=_progress(args), resume=args.resume)
+    except BaseException:  # refused (nothing was written: the folder made for it goes again) or failed
+        folder.discard()
+        raise
     s = result.summary
     rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
     print(f"{s['samples_finished']}/{s['samples_requested']} samples, {s['converged']} converged ({rate}), "
@@ -294,8 +323,8 @@ def main(argv=None) -> int:
     except CablequadInputError as e:
         print(f"cablequad: {e}", file=sys.stderr)
         return EXIT_INPUT
-    except KeyboardInterrupt:
-        print("cablequad: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:  # its text, if any, says what was kept (RunFolder.writing)
+        print("cablequad: interrupted" + (f"; {e}" if str(e) else ""), file=sys.stderr)
         return EXIT_STOPPED
 
 

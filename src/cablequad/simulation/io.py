@@ -4,6 +4,11 @@ written atomically. The trajectory is any object with the fields of :class:`~cab
 
 A file is first written next to its destination under a temporary name and then renamed into place, so a
 reader never sees a half-written file and an interrupted write leaves the previous file (or none).
+
+The files of one run are committed together or not at all (:class:`RunFolder`): they are written into a hidden
+staging folder inside the output folder and moved in only when every one of them is written; the earlier run's
+``summary.json`` goes first and the new one comes last, and the earlier run's other files that the new run does
+not write again are removed, so the folder never mixes two runs under one summary.
 """
 
 from __future__ import annotations
@@ -11,13 +16,17 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
+import signal
 import tempfile
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..errors import CablequadInputError
 from ..model.dynamics import energies
 from ..model.params import Params
 from .kinds import DIAG_LAYOUT, DIAG_SIZE
@@ -49,6 +58,191 @@ def atomic_path(path: Path):
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+STAGE_PREFIX = ".cablequad-stage-"
+
+
+class RunFolder:
+    """The output folder of one run, whose files are committed together or not at all.
+
+    Made before the run, so that a folder that cannot be written is refused before any work: the folder (and
+    any missing parents) is created with a hidden staging folder in it (``.cablequad-stage-*``). The run writes
+    its files under :attr:`stage`; :meth:`writing` moves them in, or removes them on a failure.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The output folder; ``""`` is refused (it would mean the current folder).
+    field : str, default "--out"
+        What the error messages name.
+
+    Attributes
+    ----------
+    out : pathlib.Path
+        The output folder.
+    stage : pathlib.Path
+        Where the run writes its files (same layout as :attr:`out`; same file system, so moves are renames).
+    files : list of pathlib.Path
+        After :meth:`writing`: the files committed, ``summary.json`` last.
+
+    Raises
+    ------
+    CablequadInputError
+        ``<field>: ...`` when ``out`` is empty, is not a folder, or cannot be created or written.
+    """
+
+    def __init__(self, out, field: str = "--out"):
+        self.field = field
+        if str(out) == "":
+            raise CablequadInputError(f"{field}: empty path; give a folder (e.g. '.' for the current one)")
+        self.out = Path(out)
+        self.files: list[Path] = []
+        self._ended = False
+        if self.out.exists() and not self.out.is_dir():
+            raise CablequadInputError(f"{field}: '{out}' exists and is not a folder")
+        self._created = [p for p in (self.out, *self.out.parents) if not p.exists()]
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+            self.stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=self.out))
+        except OSError as e:
+            self._remove_created()
+            raise CablequadInputError(f"{field}: cannot write to '{out}': {e.strerror or e}") from None
+
+    def _remove_created(self) -> None:
+        for p in self._created:  # innermost first; only what this run created, and only while empty
+            try:
+                p.rmdir()
+            except OSError:
+                break
+
+    def discard(self) -> None:
+        """Remove the staging folder and the folders this run created (when empty); nothing else changes.
+
+        Does nothing once :meth:`writing` has ended (committed, kept after Ctrl-C, or discarded).
+        """
+        if self._ended:
+            return
+        self._ended = True
+        shutil.rmtree(self.stage, ignore_errors=True)
+        self._remove_created()
+
+    @contextmanager
+    def writing(self, hold_sigint: bool = True):
+        """Write the run's files under :attr:`stage` in the block, then commit them together.
+
+        A failure to write (a full disk, ``ulimit -f``, a read-only folder) removes what was staged and becomes
+        one line; the folder keeps the earlier run's files, unchanged. Ctrl-C (SIGINT) never discards a finished
+        run: during the commit it is held back until the commit is done; during the block it is held back too
+        (``hold_sigint``, for writes that take a moment) and then raised as ``KeyboardInterrupt`` saying the run
+        was written, or else (long writes: figures, animations) it stops the block at once and the files staged so
+        far are kept in :attr:`stage`, which the ``KeyboardInterrupt`` names.
+
+        Parameters
+        ----------
+        hold_sigint : bool, default True
+            Hold Ctrl-C back during the block as well as during the commit.
+
+        Yields
+        ------
+        pathlib.Path
+            :attr:`stage`.
+
+        Raises
+        ------
+        CablequadInputError
+            ``<field>: cannot write the results to '<out>': <reason>; nothing was written ...``.
+        KeyboardInterrupt
+            After Ctrl-C, saying where the run's files are.
+        """
+        held: list = []
+        try:
+            with _sigint_held(held) if hold_sigint else _nothing():
+                yield self.stage
+            with _sigint_held(held):
+                self.files = _commit(self.stage, self.out)
+                shutil.rmtree(self.stage, ignore_errors=True)
+                self._ended = True
+        except OSError as e:
+            self.discard()
+            raise CablequadInputError(f"{self.field}: cannot write the results to '{self.out}': "
+                                      f"{e.strerror or e}; nothing was written (earlier results there are "
+                                      "unchanged)") from None
+        except KeyboardInterrupt:
+            self._ended = True
+            raise KeyboardInterrupt(f"the files written so far are kept in '{self.stage}'") from None
+        except BaseException:
+            self.discard()
+            raise
+        if held:
+            raise KeyboardInterrupt(f"the finished run was written completely to '{self.out}' first")
+
+
+@contextmanager
+def _nothing():
+    yield
+
+
+@contextmanager
+def _sigint_held(held: list):
+    """Hold SIGINT back in the block (main thread only), appending to ``held`` when one comes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _listed_files(out: Path) -> list[Path]:
+    """The files an earlier run's ``summary.json`` in ``out`` lists (inside ``out`` only); [] if none."""
+    try:
+        summary = json.loads((out / "summary.json").read_text())
+        names = summary["files"] if "cablequad_version" in summary else []
+    except (OSError, ValueError, TypeError, KeyError):
+        return []
+    root = out.resolve()
+    listed = []
+    for name in names if isinstance(names, list) else []:
+        p = (out / str(name)).resolve()
+        if p != root and root in p.parents and p.is_file():
+            listed.append(p)
+    return listed
+
+
+def _commit(stage: Path, out: Path) -> list[Path]:
+    """Move every file under ``stage`` into ``out``: the old summary out first, the new one in last."""
+    new = sorted((p for p in stage.rglob("*") if p.is_file()), key=lambda p: (p.name == "summary.json", str(p)))
+    with _locked(out):  # two runs committing into one folder take turns
+        stale = [p for p in _listed_files(out) if p.relative_to(out.resolve()) not in
+                 {q.relative_to(stage) for q in new}]
+        (out / "summary.json").unlink(missing_ok=True)
+        for p in stale:
+            p.unlink(missing_ok=True)
+        files = []
+        for p in new:
+            dest = out / p.relative_to(stage)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(p, dest)
+            files.append(dest)
+    return files
+
+
+@contextmanager
+def _locked(folder: Path):
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
 
 
 def csv_columns(n: int) -> list[str]:
@@ -211,6 +405,6 @@ def _finite(obj):
     return obj
 
 
-__all__ = ["ARRAY_FIELDS", "DERIVED_FIELDS", "EXTRA_FIELDS", "FORMATS", "atomic_path", "csv_columns",
+__all__ = ["ARRAY_FIELDS", "DERIVED_FIELDS", "EXTRA_FIELDS", "FORMATS", "RunFolder", "atomic_path", "csv_columns",
            "energy_report", "params_arrays", "params_from_arrays", "read_npz", "trajectory_arrays", "write_json",
            "write_trajectory"]

@@ -17,7 +17,7 @@ from .. import __version__
 from ..analysis import metrics
 from ..control import Geometric, GeometricPID
 from ..scenario import Scenario, load_scenario
-from ..simulation.io import atomic_path, write_json, write_trajectory
+from ..simulation.io import RunFolder, atomic_path, write_json, write_trajectory
 from ..simulation.loop import simulate
 from ..viz.snapshots import SNAPSHOT_TIMES
 
@@ -97,8 +97,9 @@ def reproduce(out_dir="paper-results", scenario_path=None, duration: float | Non
 
     Parameters
     ----------
-    out_dir : str or Path, optional
-        Output folder, created if needed.
+    out_dir : str or Path or RunFolder, optional
+        Output folder, created if needed (checked before the runs); the files are committed together
+        (:class:`~cablequad.simulation.io.RunFolder`; Ctrl-C while they are drawn keeps them in its stage folder).
     scenario_path : str or Path, optional
         Scenario file; the shipped ``paper_5link.toml`` by default.
     duration : float, optional
@@ -114,25 +115,37 @@ def reproduce(out_dir="paper-results", scenario_path=None, duration: float | Non
     PaperResult
         The folder, the summary and the files.
     """
-    from ..viz import animation as anim
-    from ..viz import plots, snapshots, viewer
     scenario_path = Path(scenario_path) if scenario_path else paper_scenario_path()
     base = load_scenario(scenario_path)
     if duration is not None:
         base = base.with_overrides(**{"simulation.duration": float(duration)})
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    folder = out_dir if isinstance(out_dir, RunFolder) else RunFolder(out_dir, "out_dir")
     stages = ["simulate"] * len(CASES) + ["figures", "snapshots", "animation", "viewer"]
     bar = _bar(len(stages), progress)
     t0 = time.perf_counter()
-    trajs, files = {}, []
-    for name, integral in CASES.items():
-        sc = base.with_overrides(**{"controller.integral": integral})
-        traj = simulate(sc)
-        trajs[name] = traj
+    trajs = {}
+    try:
+        for name, integral in CASES.items():
+            trajs[name] = simulate(base.with_overrides(**{"controller.integral": integral}))
+            _step(bar, f"simulated {name}")
+    except BaseException:
+        folder.discard()
+        raise
+    with folder.writing(hold_sigint=False) as out:
+        summary = _write_paper(out, base, trajs, bar, animation, scenario_path, t0)
+    if bar is not None:
+        bar.close()
+    return PaperResult(out_dir=folder.out, summary=summary, files=folder.files)
+
+
+def _write_paper(out: Path, base, trajs: dict, bar, animation: bool, scenario_path, t0: float) -> dict:
+    from ..viz import animation as anim
+    from ..viz import plots, snapshots, viewer
+
+    files = []
+    for name, traj in trajs.items():
         (out / name).mkdir(exist_ok=True)
         files.append(write_trajectory(traj, out / name / "trajectory.npz"))
-        _step(bar, f"simulated {name}")
     xd = _position_desired(base)
     files += plots.paper_figure(trajs["without_integral"], out / "fig2_without_integral",
                                 title="Fig. 2: without integral terms", x_desired=xd)
@@ -156,14 +169,13 @@ def reproduce(out_dir="paper-results", scenario_path=None, duration: float | Non
         "scenario": base.data,
         "wall_time_s": time.perf_counter() - t0,
     }
-    files.append(write_json(summary, out / "summary.json"))
     md = out / "summary.md"
     with atomic_path(md) as tmp:
         tmp.write_text(_markdown(summary))
     files.append(md)
-    if bar is not None:
-        bar.close()
-    return PaperResult(out_dir=out, summary=summary, files=[Path(f) for f in files])
+    summary["files"] = [str(Path(f).relative_to(out)) for f in files] + ["summary.json"]
+    write_json(summary, out / "summary.json")
+    return summary
 
 
 def _bar(total, enabled):

@@ -16,7 +16,7 @@ import numpy as np
 
 from ... import __version__
 from ...errors import CablequadInputError
-from ...simulation.io import dumps_json
+from ...simulation.io import RunFolder, dumps_json
 from .engines import _chunks, _dask_threads, _run_dask, _run_local
 from .output import read_samples, write_campaign
 from .sampling import draw_samples, validate_samples
@@ -101,8 +101,9 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
         The address of a Dask scheduler; None: a LocalCluster.
     chunk_size : int, optional
         Samples per task; default about four tasks per worker (at most 16 samples).
-    out_dir : str or os.PathLike, optional
-        Where :func:`write_campaign` writes the results; None: nothing is written.
+    out_dir : str or os.PathLike or RunFolder, optional
+        Where :func:`write_campaign` writes the results, checked (and made) before anything runs; None: nothing is
+        written.
     progress : bool, default False
         Show a tqdm progress bar (else progress is logged).
     on_chunk : callable, optional
@@ -143,6 +144,7 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     todo = [(i, ov) for i, ov in enumerate(drawn.overrides) if i not in outcomes]
     tasks = _chunks(todo, chunk_size)
     submit_args = (copy.deepcopy(scenario.raw), (spec.position_tolerance, spec.deflection_tolerance_deg))
+    folder = out_dir if out_dir is None or isinstance(out_dir, RunFolder) else RunFolder(out_dir, "out_dir")
     bar = None
     if progress:
         from tqdm import tqdm
@@ -169,6 +171,10 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
             _run_dask(tasks, workers, submit_args, collect, scheduler, _lost_chunk)
     except KeyboardInterrupt:
         interrupted = True
+    except BaseException:
+        if folder is not None:
+            folder.discard()
+        raise
     finally:
         if bar is not None:
             bar.close()
@@ -180,8 +186,8 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
                         "resumed_from": None if resume is None else str(resume),
                         "samples_resumed": samples - len(todo)})
     result = CampaignResult(columns, rows, summary)
-    if out_dir is not None:
-        result.files = write_campaign(result, spec, out_dir)
+    if folder is not None:
+        result.files = write_campaign(result, spec, folder)
     return result
 
 

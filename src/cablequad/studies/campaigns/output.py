@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from ...errors import CablequadInputError
-from ...simulation.io import atomic_path, write_json
+from ...simulation.io import RunFolder, atomic_path, write_json
 from .spec import MonteCarloSpec, column_types
 
 log = logging.getLogger("cablequad.studies.campaigns")
@@ -33,6 +33,8 @@ def write_campaign(result: CampaignResult, spec: MonteCarloSpec, out_dir) -> lis
     """Write a campaign's files: ``samples.csv``, ``samples.parquet``, the plots and ``summary.json``.
 
     ``samples.parquet`` is written when pyarrow is installed; ``result.summary["files"]`` is set to the file names.
+    The files are committed together or not at all (:class:`~cablequad.simulation.io.RunFolder`): files of an
+    earlier run in the folder that this one does not write are removed.
 
     Parameters
     ----------
@@ -40,41 +42,46 @@ def write_campaign(result: CampaignResult, spec: MonteCarloSpec, out_dir) -> lis
         The finished campaign.
     spec : MonteCarloSpec
         Its ``[montecarlo]`` table (the column types and the plotted keys).
-    out_dir : str or os.PathLike
-        The output folder, created when missing.
+    out_dir : str or os.PathLike or RunFolder
+        The output folder, created when missing (or the RunFolder made for it before the campaign ran).
 
     Returns
     -------
     list of pathlib.Path
         The files written, ``summary.json`` last.
+
+    Raises
+    ------
+    CablequadInputError
+        When the folder cannot be written (one line; nothing written, earlier files unchanged).
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    with atomic_path(out / "samples.csv") as tmp:
-        with open(tmp, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(result.columns)
-            for r in result.rows:
-                w.writerow([_csv_cell(r[c]) for c in result.columns])
-    files.append(out / "samples.csv")
-    types = column_types(spec)
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        log.info("pyarrow is not installed: samples.parquet skipped (pip install pyarrow)")
-    else:
-        pa_types = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
-        schema = pa.schema([(c, pa_types[types[c]]) for c in result.columns])
-        table = pa.Table.from_pydict({c: [r[c] for r in result.rows] for c in result.columns}, schema=schema)
-        with atomic_path(out / "samples.parquet") as tmp:
-            pq.write_table(table, tmp)
-        files.append(out / "samples.parquet")
-    files += _plots(result, spec, out)
-    result.summary["files"] = [f.name for f in files] + ["summary.json"]
-    files.append(write_json(result.summary, out / "summary.json"))
-    return files
+    folder = out_dir if isinstance(out_dir, RunFolder) else RunFolder(out_dir, "out_dir")
+    with folder.writing() as out:
+        files = []
+        with atomic_path(out / "samples.csv") as tmp:
+            with open(tmp, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(result.columns)
+                for r in result.rows:
+                    w.writerow([_csv_cell(r[c]) for c in result.columns])
+        files.append(out / "samples.csv")
+        types = column_types(spec)
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            log.info("pyarrow is not installed: samples.parquet skipped (pip install pyarrow)")
+        else:
+            pa_types = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
+            schema = pa.schema([(c, pa_types[types[c]]) for c in result.columns])
+            table = pa.Table.from_pydict({c: [r[c] for r in result.rows] for c in result.columns}, schema=schema)
+            with atomic_path(out / "samples.parquet") as tmp:
+                pq.write_table(table, tmp)
+            files.append(out / "samples.parquet")
+        files += _plots(result, spec, out)
+        result.summary["files"] = [f.name for f in files] + ["summary.json"]
+        write_json(result.summary, out / "summary.json")
+    return folder.files
 
 
 def read_samples(path, spec: MonteCarloSpec) -> tuple[list, list]:

@@ -85,8 +85,9 @@ def write_results(config: ExperimentConfig, runs: dict, out, figures_too: bool =
         The experiment (recorded in the summary).
     runs : dict
         Case name -> :class:`ExperimentRun`.
-    out : str or os.PathLike
-        The output folder, created when missing.
+    out : str or os.PathLike or RunFolder
+        The output folder, created when missing; the files are committed together
+        (:class:`~cablequad.simulation.io.RunFolder`; Ctrl-C while they are drawn keeps them in its stage folder).
     figures_too : bool, default True
         Also draw :func:`figures`.
 
@@ -95,11 +96,17 @@ def write_results(config: ExperimentConfig, runs: dict, out, figures_too: bool =
     dict
         The summary, as written to ``summary.json`` (its ``files`` lists every file relative to ``out``).
     """
+    from ...simulation.io import RunFolder
+
+    folder = out if isinstance(out, RunFolder) else RunFolder(out, "out")
+    with folder.writing(hold_sigint=False) as stage:
+        return _write(config, runs, stage, figures_too)
+
+
+def _write(config: ExperimentConfig, runs: dict, out: Path, figures_too: bool) -> dict:
     from ...simulation.io import write_json, write_trajectory
     from ...viz.viewer import write_viewer
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     files = []
     for name, r in runs.items():
         (out / name).mkdir(exist_ok=True)
