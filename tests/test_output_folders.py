@@ -205,3 +205,40 @@ def test_view_refuses_an_unwritable_viewer_in_one_line_and_keeps_the_old_page(tm
     assert err.startswith("cablequad: --out: cannot write") and len(err.splitlines()) == 1
     assert (out / "viewer.html").read_bytes() == page
     assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
+
+
+@pytest.mark.parametrize("command", ["montecarlo", "paper", "experiment"])
+def test_every_command_checks_its_output_folder_before_it_runs(command, tmp_path, monkeypatch, capsys):
+    import cablequad.studies.campaigns as campaigns
+    import cablequad.studies.experiment as experiment
+    import cablequad.studies.paper as paper
+    from test_campaigns import paper_dict, write_toml
+
+    (tmp_path / "a_file").write_text("")
+    out = str(tmp_path / "a_file" / "sub")
+    runner = {"montecarlo": (campaigns, "run_campaign"), "paper": (paper, "reproduce"),
+              "experiment": (experiment, "run_cases")}[command]
+    monkeypatch.setattr(*runner, _no_simulation)
+    args = {"montecarlo": ["montecarlo", str(write_toml(tmp_path / "mc.toml", paper_dict())), "--samples", "2",
+                           "--seed", "0"], "paper": ["paper"], "experiment": ["experiment"]}[command]
+    assert cli.main([*args, "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert err == f"cablequad: --out: cannot write to '{out}': Not a directory\n"
+
+
+def test_a_campaign_on_a_full_disk_gives_one_line_and_keeps_the_earlier_campaign(small_tmpfs, tmp_path, capsys):
+    from test_campaigns import paper_dict, write_toml
+
+    path = write_toml(tmp_path / "mc.toml", paper_dict(duration=0.2))
+    out = small_tmpfs / "mc"
+    args = ["montecarlo", str(path), "--seed", "0", "--workers", "1", "--out", str(out), "--no-progress"]
+    assert cli.main([*args, "--samples", "2"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    st = os.statvfs(small_tmpfs)
+    (small_tmpfs / "filler").write_bytes(b"\0" * (st.f_bavail * st.f_frsize - 8192))  # room for 8 KiB more
+    capsys.readouterr()
+    assert cli.main([*args, "--samples", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cablequad: --out: cannot write the results to '{out}': ")
+    assert "No space left on device" in err and len(err.splitlines()) == 1  # pyarrow words it its own way
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
