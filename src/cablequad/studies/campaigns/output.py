@@ -56,32 +56,36 @@ def write_campaign(result: CampaignResult, spec: MonteCarloSpec, out_dir) -> lis
         When the folder cannot be written (one line; nothing written, earlier files unchanged).
     """
     folder = out_dir if isinstance(out_dir, RunFolder) else RunFolder(out_dir, "out_dir")
-    with folder.writing() as out:
-        files = []
-        with atomic_path(out / "samples.csv") as tmp:
-            with open(tmp, "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(result.columns)
-                for r in result.rows:
-                    w.writerow([_csv_cell(r[c]) for c in result.columns])
-        files.append(out / "samples.csv")
-        types = column_types(spec)
-        try:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-        except ImportError:
-            log.info("pyarrow is not installed: samples.parquet skipped (pip install pyarrow)")
-        else:
-            pa_types = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
-            schema = pa.schema([(c, pa_types[types[c]]) for c in result.columns])
-            table = pa.Table.from_pydict({c: [r[c] for r in result.rows] for c in result.columns}, schema=schema)
-            with atomic_path(out / "samples.parquet") as tmp:
-                pq.write_table(table, tmp)
-            files.append(out / "samples.parquet")
-        files += _plots(result, spec, out)
-        result.summary["files"] = [f.name for f in files] + ["summary.json"]
-        write_json(result.summary, out / "summary.json")
+    with folder.writing() as stage:
+        _write_files(result, spec, stage)
     return folder.files
+
+
+def _write_files(result: CampaignResult, spec: MonteCarloSpec, out: Path) -> None:
+    files = []
+    with atomic_path(out / "samples.csv") as tmp:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(result.columns)
+            for r in result.rows:
+                w.writerow([_csv_cell(r[c]) for c in result.columns])
+    files.append(out / "samples.csv")
+    types = column_types(spec)
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        log.info("pyarrow is not installed: samples.parquet skipped (pip install pyarrow)")
+    else:
+        pa_types = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
+        schema = pa.schema([(c, pa_types[types[c]]) for c in result.columns])
+        table = pa.Table.from_pydict({c: [r[c] for r in result.rows] for c in result.columns}, schema=schema)
+        with atomic_path(out / "samples.parquet") as tmp:
+            pq.write_table(table, tmp)
+        files.append(out / "samples.parquet")
+    files += _plots(result, spec, out)
+    result.summary["files"] = [f.name for f in files] + ["summary.json"]
+    write_json(result.summary, out / "summary.json")
 
 
 def read_samples(path, spec: MonteCarloSpec) -> tuple[list, list]:
