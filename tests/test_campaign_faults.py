@@ -180,3 +180,31 @@ def test_a_lost_dask_worker_does_not_end_the_campaign(tmp_path):
         [row for row in one.rows if row["sample"] in {x["sample"] for x in r.rows
                                                         if x["termination"] != "worker_lost"}])
     assert r.summary["samples_failed"] == sum(row["termination"] == "worker_lost" for row in r.rows) <= 1
+
+
+@linux_only
+def test_a_campaign_killed_outright_resumes_from_its_journal_bit_for_bit(tmp_path):
+    """``kill -9`` of the whole campaign (parent and workers, as a power cut): nothing committed, but the journal
+    of the finished samples lets ``--resume`` complete it into the table of an uninterrupted campaign."""
+    path = write_toml(tmp_path / "s.toml", paper_dict(duration=1.0))
+    out = tmp_path / "run"
+    cmd = [*CLI, "montecarlo", str(path), "--samples", "10", "--seed", "6", "--workers", "2", "--chunk-size", "1",
+           "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=ENV,
+                            start_new_session=True)
+    try:
+        for line in proc.stderr:  # at least one sample is finished (and journaled) by then
+            if "samples done" in line:
+                break
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert not (out / "summary.json").exists()  # nothing was committed
+    r = subprocess.run([*cmd, "--resume", str(out)], capture_output=True, text=True, env=ENV, timeout=600)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert 1 <= summary["samples_resumed"] < 10 and summary["samples_finished"] == 10
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []  # the killed run's stage is gone
+    run_campaign(scenario_from_dict(paper_dict(duration=1.0)), 10, seed=6, workers=2, out_dir=tmp_path / "full")
+    assert _csv_without_wall_time(out / "samples.csv") == _csv_without_wall_time(tmp_path / "full" / "samples.csv")

@@ -213,8 +213,10 @@ def _listed_files(out: Path) -> list[Path]:
 
 
 def _commit(stage: Path, out: Path) -> list[Path]:
-    """Move every file under ``stage`` into ``out``: the old summary out first, the new one in last."""
-    new = sorted((p for p in stage.rglob("*") if p.is_file()), key=lambda p: (p.name == "summary.json", str(p)))
+    """Move every file under ``stage`` but the dot files into ``out``: the old summary out first, the new one in
+    last."""
+    new = sorted((p for p in stage.rglob("*") if p.is_file() and not p.name.startswith(".")),
+                 key=lambda p: (p.name == "summary.json", str(p)))  # dot files: the run's own bookkeeping
     with _locked(out):  # two runs committing into one folder take turns
         stale = [p for p in _listed_files(out) if p.relative_to(out.resolve()) not in
                  {q.relative_to(stage) for q in new}]

@@ -7,6 +7,7 @@ import copy
 import logging
 import math
 import os
+import shutil
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -18,7 +19,7 @@ from ... import __version__
 from ...errors import CablequadInputError
 from ...simulation.io import RunFolder, dumps_json
 from .engines import _chunks, _dask_threads, _run_dask, _run_local
-from .output import read_samples, write_campaign
+from .output import _Journal, _read_journals, read_samples, write_campaign
 from .sampling import draw_samples, validate_samples
 from .spec import OUTCOME_COLUMNS, SETTLING_QUANTILES, parse_montecarlo
 from .worker import _lost_chunk, _single_samples
@@ -140,11 +141,15 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     workers = workers or os.cpu_count() or 1
     chunk_size = chunk_size or max(1, min(16, math.ceil(samples / (4 * workers))))
     columns = ["sample", *drawn.columns, *OUTCOME_COLUMNS]
-    outcomes: dict = {} if resume is None else _resumed(resume, spec, scenario, seed, drawn, columns)
+    outcomes, killed = ({}, []) if resume is None else _resumed(resume, spec, scenario, seed, drawn, columns)
     todo = [(i, ov) for i, ov in enumerate(drawn.overrides) if i not in outcomes]
     tasks = _chunks(todo, chunk_size)
     submit_args = (copy.deepcopy(scenario.raw), (spec.position_tolerance, spec.deflection_tolerance_deg))
     folder = out_dir if out_dir is None or isinstance(out_dir, RunFolder) else RunFolder(out_dir, "out_dir")
+    journal = None
+    if folder is not None:  # every finished sample, as it comes: what --resume reads if this run is killed
+        journal = _Journal(folder.stage, {"seed": seed, "scenario": _scenario_json(scenario), "columns": columns})
+        journal.add([{"sample": i, **drawn.values[i], **outcomes[i]} for i in sorted(outcomes)])
     bar = None
     if progress:
         from tqdm import tqdm
@@ -154,6 +159,8 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     def collect(chunk_result):
         for i, out in chunk_result:
             outcomes[i] = out
+        if journal is not None:
+            journal.add([{"sample": i, **drawn.values[i], **out} for i, out in chunk_result])
         if bar is not None:
             bar.update(len(chunk_result))
         elif time.monotonic() - last_log[0] > 2.0 or len(outcomes) == samples:
@@ -178,6 +185,8 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     finally:
         if bar is not None:
             bar.close()
+        if journal is not None:
+            journal.close()
     wall = time.perf_counter() - t0
     rows = [{"sample": i, **drawn.values[i], **outcomes[i]} for i in sorted(outcomes)]
     engine_name = "local" if engine == "local" else ("dask-local" if scheduler is None else "dask")
@@ -188,6 +197,8 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     result = CampaignResult(columns, rows, summary)
     if folder is not None:
         result.files = write_campaign(result, spec, folder)
+        for stage in killed:  # the killed runs' staging folders: their samples are in the table now
+            shutil.rmtree(stage, ignore_errors=True)
     return result
 
 
@@ -196,36 +207,60 @@ def _scenario_record(scenario) -> dict:
     return {**scenario.data, "montecarlo": copy.deepcopy(scenario.raw.get("montecarlo"))}
 
 
-def _resumed(folder, spec, scenario, seed: int, drawn, columns: list) -> dict:
+def _scenario_json(scenario) -> dict:
+    """:func:`_scenario_record` as it reads back from ``summary.json``."""
+    import json
+
+    return json.loads(dumps_json(_scenario_record(scenario)))
+
+
+def _resumed(folder, spec, scenario, seed: int, drawn, columns: list) -> tuple[dict, list]:
     """The outcomes (sample -> outcome columns) of the finished samples of an earlier run of this campaign in
-    ``folder``, checked to be that campaign: same seed, same scenario, same drawn values."""
+    ``folder`` (its samples.csv, and the journals of runs killed before they wrote one), checked to be that
+    campaign: same seed, same scenario, same columns, same drawn values. Also returns the staging folders of the
+    killed runs read (removed once this run is committed)."""
     import json
     from pathlib import Path
 
     folder = Path(folder)
-    try:
-        summary = json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError) as e:
-        raise CablequadInputError(f"--resume: '{folder}' holds no readable campaign summary.json ({e})") from None
-    if summary.get("seed") != seed:
-        raise CablequadInputError(f"--resume: the campaign in '{folder}' has seed {summary.get('seed')!r}, "
-                                  f"not {seed}")
-    if summary.get("scenario") != json.loads(dumps_json(_scenario_record(scenario))):
-        raise CablequadInputError(f"--resume: the campaign in '{folder}' was run with another scenario (its "
-                                  "summary.json records it)")
-    old_columns, rows = read_samples(folder / "samples.csv", spec)
-    if old_columns != columns:
-        raise CablequadInputError(f"--resume: the samples.csv in '{folder}' has other columns than this campaign")
+    record = _scenario_json(scenario)
+    sources = []
+    if (folder / "summary.json").exists():
+        try:
+            summary = json.loads((folder / "summary.json").read_text())
+        except (OSError, ValueError) as e:
+            raise CablequadInputError(f"--resume: cannot read '{folder / 'summary.json'}' ({e})") from None
+        if summary.get("seed") != seed:
+            raise CablequadInputError(f"--resume: the campaign in '{folder}' has seed {summary.get('seed')!r}, "
+                                      f"not {seed}")
+        if summary.get("scenario") != record:
+            raise CablequadInputError(f"--resume: the campaign in '{folder}' was run with another scenario (its "
+                                      "summary.json records it)")
+        old_columns, rows = read_samples(folder / "samples.csv", spec)
+        if old_columns != columns:
+            raise CablequadInputError(f"--resume: the samples.csv in '{folder}' has other columns than this "
+                                      "campaign")
+        sources.append(rows)
+    killed = []
+    for stage, header, rows in _read_journals(folder):
+        if header == {"seed": seed, "scenario": record, "columns": columns}:
+            sources.append(rows)
+            killed.append(stage)
+        else:
+            log.warning("--resume: %s is the journal of another campaign; not used", stage)
+    if not sources:
+        raise CablequadInputError(f"--resume: '{folder}' holds no campaign to resume (no summary.json, and no "
+                                  "journal of a killed run)")
     outcomes = {}
-    for r in rows:
+    for r in (r for rows in sources for r in rows):
         i = r["sample"]
-        if i >= len(drawn.values):
+        if i >= len(drawn.values) or i in outcomes:
             continue
         if any(r[c] != drawn.values[i][c] for c in drawn.columns):
             raise CablequadInputError(f"--resume: sample {i} in '{folder}' has other drawn values than this "
                                       "campaign's")
         outcomes[i] = {c: r[c] for c in OUTCOME_COLUMNS}
-    return outcomes
+    return outcomes, killed
 
 
 def _quantiles(values) -> dict | None:

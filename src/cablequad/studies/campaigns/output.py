@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import logging
 import math
 from pathlib import Path
@@ -122,6 +123,56 @@ def read_samples(path, spec: MonteCarloSpec) -> tuple[list, list]:
         raise CablequadInputError(f"--resume: cannot read '{path}' as a campaign's samples table "
                                   f"({type(e).__name__}: {e})") from None
     return columns, rows
+
+
+JOURNAL = ".journal.jsonl"  # in the run's staging folder; not committed (a dot file)
+
+
+class _Journal:
+    """The finished samples of a running campaign, one JSON line each, flushed as they come.
+
+    It lives in the run's staging folder (:class:`~cablequad.simulation.io.RunFolder`), so a campaign that ends
+    normally removes it with that folder; a campaign killed outright leaves it for ``--resume``
+    (:func:`_read_journals`). The first line is ``header``; floats are written with ``repr``, so read back exactly.
+    """
+
+    def __init__(self, stage: Path, header: dict):
+        self._fh = open(Path(stage) / JOURNAL, "w")
+        self._write(header)
+
+    def _write(self, obj) -> None:
+        self._fh.write(json.dumps(obj, default=lambda o: o.item()) + "\n")
+
+    def add(self, rows: list) -> None:
+        """Append ``rows`` (dicts: column -> value) and flush them to the file."""
+        for r in rows:
+            self._write(r)
+        self._fh.flush()
+
+    def close(self) -> None:
+        """Close the file."""
+        self._fh.close()
+
+
+def _read_journals(folder) -> list:
+    """``[(staging folder, header, rows), ...]`` of the journals that killed campaigns left in ``folder``.
+
+    A line cut short by the kill is skipped.
+    """
+    from ...simulation.io import STAGE_PREFIX
+
+    found = []
+    for path in sorted(Path(folder).glob(f"{STAGE_PREFIX}*/{JOURNAL}")):
+        lines = []
+        with open(path) as fh:
+            for line in fh:
+                try:
+                    lines.append(json.loads(line))
+                except ValueError:  # the last line, cut short by the kill
+                    pass
+        if lines:
+            found.append((path.parent, lines[0], lines[1:]))
+    return found
 
 
 def _bins(x: np.ndarray):
