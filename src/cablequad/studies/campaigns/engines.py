@@ -30,10 +30,12 @@ _STARTED: Any = None  # in a pool worker: the queue on which it reports (its pid
 
 
 def _start_worker(started) -> None:
-    """Pool initializer: the worker leaves Ctrl-C to the parent and keeps the queue of :func:`_run_task`."""
+    """Pool initializer: the worker leaves Ctrl-C to the parent, reports its pid and keeps the queue for
+    :func:`_run_task`."""
     global _STARTED
     _ignore_sigint()
     _STARTED = started
+    started.put((os.getpid(), None))
 
 
 def _run_task(key, *args):
@@ -57,7 +59,8 @@ def _run_local(tasks, workers, submit_args: tuple, on_chunk, on_lost: Callable |
     started (workers dying as they start) makes every unfinished chunk a suspect, so the campaign always ends.
 
     On Ctrl-C the queued chunks are cancelled and the workers still running a chunk are stopped at once (the
-    executor has no public way to do that, so each worker reports its pid when it starts a chunk).
+    executor has no public way to do that, so each worker reports its pid when it starts, and the key of each
+    chunk it starts).
     """
     import multiprocessing
 
@@ -95,12 +98,15 @@ def _pool_pass(ctx, pending: dict, workers: int, submit_args: tuple, on_chunk) -
     from concurrent.futures.process import BrokenProcessPool
 
     started = ctx.SimpleQueue()  # a new one per pool: a worker killed while writing to it may hold its lock
-    begun: dict = {}
+    pids: set = set()
+    begun: set = set()
 
     def drain():
         while not started.empty():
             pid, key = started.get()
-            begun[key] = pid
+            pids.add(pid)
+            if key is not None:
+                begun.add(key)
 
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker, initargs=(started,))
     futures = {ex.submit(_run_task, k, *submit_args, t): k for k, t in pending.items()}
@@ -121,7 +127,7 @@ def _pool_pass(ctx, pending: dict, workers: int, submit_args: tuple, on_chunk) -
             f.cancel()
         drain()
         ex.shutdown(wait=False, cancel_futures=True)
-        for pid in set(begun.values()):  # stop the chunks in flight now rather than waiting for them
+        for pid in pids:  # stop the chunks in flight now rather than waiting for them
             try:
                 os.kill(pid, signal.SIGTERM)
             except ProcessLookupError:  # already gone
