@@ -110,12 +110,17 @@ def test_payload_is_the_last_mass_of_the_chain(rng):
     np.testing.assert_allclose(traj.payload, expected, rtol=0, atol=1e-12)
 
 
-def test_tension_and_payload_need_the_model(rng):
+def test_payload_needs_the_model_and_tension_without_record_or_model_is_nan(rng):
     import dataclasses
 
     p = random_params(2, rng)
     traj = dataclasses.replace(run(p, State.hanging(2), None, duration=0.01, step=1e-3), params=None)
-    with pytest.raises(ValueError, match="no model parameters"):
-        _ = traj.tension
+    assert np.all(np.isfinite(traj.tension))  # recorded by the run: kept without the model
     with pytest.raises(ValueError, match="no model parameters"):
         _ = traj.payload
+    unrecorded = dataclasses.replace(traj, tension=None)
+    assert unrecorded.tension.shape == (len(traj), 2) and np.all(np.isnan(unrecorded.tension))
+    computed = dataclasses.replace(traj, tension=None, params=p)  # e.g. an old file: the same solve afterwards
+    np.testing.assert_array_equal(computed.tension, traj.tension)
+    with pytest.raises(ValueError, match="tension has shape"):
+        dataclasses.replace(traj, tension=traj.tension[:, :1])

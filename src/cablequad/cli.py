@@ -1,7 +1,7 @@
 """The ``cablequad`` command: a thin layer over the Python API.
 
-Exit status: 0 success; 1 the run stopped early (NaN, controller domain, Ctrl-C; what was computed is written);
-2 bad input (one ``cablequad: <field>: <what is wrong>`` line on stderr, nothing written).
+Exit status: 0 success; 1 the run stopped early (NaN, controller domain, a slack cable, Ctrl-C; what was computed
+is written); 2 bad input (one ``cablequad: <field>: <what is wrong>`` line on stderr, nothing written).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def _out_dir(path: str) -> Path:
 
 
 def _cmd_simulate(args) -> int:
-    from .analysis.metrics import min_tension, payload_tracking
+    from .analysis.metrics import min_tension, payload_tracking, slack_intervals
     from .scenario import load_scenario
     from .simulation.io import energy_report, write_json, write_trajectory
     from .simulation.loop import simulate
@@ -60,6 +60,9 @@ def _cmd_simulate(args) -> int:
         "tension_min": min_tension(traj),
         "files": [traj_path.name, "summary.json"],
     }
+    intervals = slack_intervals(traj)
+    if intervals is not None:  # on_slack = "continue": when the rigid rods pushed
+        summary["slack_intervals"] = intervals
     tracking = payload_tracking(traj)
     if tracking is not None:
         summary["tracking"] = tracking

@@ -15,10 +15,11 @@ from .metrics import (
     payload_tracking_error,
     position_error,
     settling_time,
+    slack_intervals,
 )
 from .stability import ANALYZABLE_KINDS, analyze, format_report
 
 __all__ = ["ANALYZABLE_KINDS", "analyze", "closed_loop_statespace", "controllable_dimension", "deflection_deg",
            "final_errors", "format_report", "is_controllable", "kalman_rank", "link_direction_error",
            "link_rate_error", "min_tension", "payload_tracking", "payload_tracking_error", "pbh_margin",
-           "plant_statespace", "position_error", "settling_time", "state_names"]
+           "plant_statespace", "position_error", "settling_time", "slack_intervals", "state_names"]

@@ -202,17 +202,39 @@ def min_tension(traj) -> dict:
     Parameters
     ----------
     traj : Trajectory
-        A run carrying its model (its :attr:`~cablequad.simulation.trajectory.Trajectory.tension`, N).
+        A run (its recorded :attr:`~cablequad.simulation.trajectory.Trajectory.tension`, N).
 
     Returns
     -------
     dict
-        ``value`` (N), ``t`` (s) and ``link`` (1-based, link 1 at the quadrotor) of the smallest finite tension;
-        all None when the run has no finite tension.
+        ``value`` (N), ``t`` (s) and ``link`` (1-based, link 1 at the quadrotor) of the smallest finite tension
+        over the samples, all None when the run has no finite tension; ``per_link``: each link's smallest (N, None
+        where it has no finite one).
     """
-    tension = traj.tension
+    tension = np.asarray(traj.tension, dtype=float)
     tension = np.where(np.isfinite(tension), tension, np.inf)
+    per_link = [float(v) if np.isfinite(v) else None for v in tension.min(axis=0, initial=np.inf)]
     if tension.size == 0 or not np.isfinite(tension.min()):
-        return {"value": None, "t": None, "link": None}
+        return {"value": None, "t": None, "link": None, "per_link": per_link}
     k, i = np.unravel_index(int(np.argmin(tension)), tension.shape)
-    return {"value": float(tension[k, i]), "t": float(traj.t[k]), "link": int(i) + 1}
+    return {"value": float(tension[k, i]), "t": float(traj.t[k]), "link": int(i) + 1, "per_link": per_link}
+
+
+def slack_intervals(traj) -> list | None:
+    """The slack intervals of a run under ``on_slack = "continue"``, for ``summary.json``.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A run; its ``extra["slack_intervals"]`` (K, 3) rows are ``(t_start, t_end, link)``.
+
+    Returns
+    -------
+    list of dict or None
+        ``{"link": 1-based, "t_start": s, "t_end": s}`` per interval, by start; None when the run did not record
+        them (``on_slack = "stop"``).
+    """
+    rows = traj.extra.get("slack_intervals")
+    if rows is None:
+        return None
+    return [{"link": int(c), "t_start": float(a), "t_end": float(b)} for a, b, c in np.asarray(rows).reshape(-1, 3)]

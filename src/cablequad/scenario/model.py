@@ -99,6 +99,9 @@ class SimulationConfig:
         Relative tolerance of ``dop853``.
     atol : float
         Absolute tolerance of ``dop853``.
+    on_slack : str, optional
+        ``"stop"`` (a rod in compression ends the run, ``cable_slack``) or ``"continue"`` (the rigid-rod model goes
+        on; the slack intervals are recorded), see ``docs/tension-and-slack.md``.
     """
 
     duration: float
@@ -107,6 +110,7 @@ class SimulationConfig:
     integrator: str
     rtol: float
     atol: float
+    on_slack: str = "stop"
 
     @property
     def n_steps(self) -> int:
@@ -204,7 +208,7 @@ def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
     )
     assert sim.output_interval is not None  # SimulationTable fills it in when it validates
     simulation = SimulationConfig(duration=sim.duration, step=sim.step, output_interval=sim.output_interval,
-                                  integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol)
+                                  integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol, on_slack=sim.on_slack)
     try:
         controller = model.controller.resolve(params)
         reference = None

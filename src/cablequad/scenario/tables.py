@@ -115,6 +115,12 @@ class InitialTable(Table):
         return [list(v) for v in q], [list(v) for v in w]
 
 
+#: What a rod in compression does (``docs/tension-and-slack.md``); also the experiment's ``timing.on_slack``.
+OnSlack = Literal["stop", "continue"]
+ON_SLACK_DOC = ("a rod tension below zero (beyond round-off): stop the run (cable_slack, exit status 1), or go on "
+                "with the rigid-rod model and record the slack intervals")
+
+
 class SimulationTable(Table):
     """``[simulation]``: duration, step and output interval, and the integrator."""
 
@@ -127,6 +133,7 @@ class SimulationTable(Table):
                                                      "high-accuracy reference")
     rtol: Positive = setting(1e-12, doc="relative tolerance of dop853 (unused by rkmk4)")
     atol: Positive = setting(1e-12, doc="absolute tolerance of dop853 (unused by rkmk4)")
+    on_slack: OnSlack = setting("stop", doc=ON_SLACK_DOC)
 
     @model_validator(mode="after")
     def _whole_steps(self) -> SimulationTable:

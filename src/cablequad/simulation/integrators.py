@@ -19,6 +19,13 @@ the integrator's energy error whatever the inputs (``eqn:estef``).
 
 Flat layouts: the state ``y`` as in :mod:`cablequad.model.state`; the algebra vector (increments and stage slopes)
 ``[x (3) | v (3) | theta (3) | Omega (3) | phi (3n) | omega (3n) | z (nz) | W (1)]``.
+
+Slack: after every stage's tension solve the step compares the rod tensions with ``-tol``
+(:func:`~cablequad.model.dynamics.fast.slack_tolerance`, the solve's round-off); a rod below it is compressed, and
+the model is then a chain of rigid rods rather than a cable (``docs/tension-and-slack.md``). Under
+``on_slack = "stop"`` the step returns :data:`CABLE_SLACK` at the first such stage, the state unchanged (the time
+reported is that *stage's* time, ``t + c_s h``); under ``"continue"`` it finishes and flags the links, and the
+loop that called it logs the intervals (:func:`log_slack`, :class:`SlackIntervals`).
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..model.dynamics.fast import P_DR, P_DX, accelerations_ws
+from ..model.dynamics.fast import P_DR, P_DX, accelerations_ws, slack_tolerance
 from ..model.geometry import _rodrigues_coefficients, dexpinv3, reorthonormalize_flat, rotate3
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, vec3
 from .kinds import DIAG_SIZE, control_law
@@ -36,6 +43,14 @@ from .kinds import DIAG_SIZE, control_law
 # Where each part starts in an algebra vector: phi_i at A_PHI + 3 i, omega_i at A_PHI + 3 n + 3 i, then z at
 # A_PHI + 6 n and W last.
 A_X, A_V, A_THETA, A_OMEGA, A_PHI = 0, 3, 6, 9, 12
+#: Status of :func:`rkmk4_step` (and of the loops around it) when a rod is compressed under ``on_slack = "stop"``.
+CABLE_SLACK = 2
+# The slack record ``Workspace.slack`` (floats): 1.0 to stop at a compressed rod (0.0 to continue), the number of
+# links flagged in the last step, the number of open intervals, the closed intervals written into
+# ``Workspace.intervals`` since it was last drained, then per link the stage time (s) at which the last step found
+# it compressed (NaN if not) and the start (s) of its open interval (NaN when taut).
+SL_STOP, SL_FLAGGED, SL_OPEN, SL_COUNT, SL_TIMES = 0, 1, 2, 3, 4
+ON_SLACK = ("stop", "continue")
 
 
 @njit(cache=True)
@@ -136,15 +151,121 @@ class Workspace(NamedTuple):
     M: np.ndarray  # (3,) body moment at the stage point, N m
     diag: np.ndarray  # (DIAG_SIZE,) the law's diagnostics at the stage point (not recorded)
     law: np.ndarray  # (max(n_law, 1),) the control law's scratch space
+    slack: np.ndarray  # (4 + 2n,) the slack record (SL_* offsets)
+    intervals: np.ndarray  # (capacity, 3) closed slack intervals (t_start s, t_end s, link 1-based), see log_slack
 
 
-def make_workspace(n, nz, n_law) -> Workspace:
-    """A :class:`Workspace` for ``n`` links, ``nz`` controller states and a law needing ``n_law`` floats."""
+def make_workspace(n, nz, n_law, on_slack: str = "stop") -> Workspace:
+    """A :class:`Workspace` for ``n`` links, ``nz`` controller states and a law needing ``n_law`` floats.
+
+    ``on_slack`` is ``"stop"`` (a compressed rod ends the step with :data:`CABLE_SLACK`) or ``"continue"``.
+    """
+    if on_slack not in ON_SLACK:
+        raise ValueError(f"on_slack must be one of {ON_SLACK}, got {on_slack!r}")
     ny = LINKS_START + 6 * n
     na = A_PHI + 6 * n + nz + 1
+    slack = np.full(SL_TIMES + 2 * n, np.nan)
+    slack[:SL_TIMES] = (1.0 if on_slack == "stop" else 0.0, 0.0, 0.0, 0.0)
     return Workspace(ys=np.empty(ny), zs=np.empty(max(nz, 1)), th=np.empty(na), K=np.empty((4, na)),
                      acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(3 * n), Fth=np.empty(3),
-                     M=np.empty(3), diag=np.empty(DIAG_SIZE), law=np.empty(max(n_law, 1)))
+                     M=np.empty(3), diag=np.empty(DIAG_SIZE), law=np.empty(max(n_law, 1)), slack=slack,
+                     intervals=np.empty((1, 3)))
+
+
+@njit(cache=True)
+def flag_slack(t, y, Fth, P, n, tension, slack):
+    """Flag the rods of stage point ``y`` (time ``t``, s) whose tension ``tension[2 n:3 n]`` is below ``-tol``.
+
+    ``tol`` is :func:`~cablequad.model.dynamics.fast.slack_tolerance` (N). Under ``stop`` only the most compressed
+    rod is flagged and the result is True when one is; under ``continue`` every compressed rod not yet flagged in
+    this step gets the stage time, and the result is False.
+    """
+    tol = slack_tolerance(y, Fth, P, n)
+    worst, at = -tol, -1
+    for i in range(n):
+        T = tension[2 * n + i]
+        if T < -tol:
+            if slack[SL_STOP] == 0.0:
+                if np.isnan(slack[SL_TIMES + i]):
+                    slack[SL_TIMES + i] = t
+                    slack[SL_FLAGGED] += 1.0
+            elif T < worst:
+                worst, at = T, i
+    if at >= 0:
+        slack[SL_TIMES + at] = t
+        slack[SL_FLAGGED] = 1.0
+        return True
+    return False
+
+
+@njit(cache=True)
+def clear_flags(slack, n):
+    """Forget the rods flagged by the last step (or sample), before the next one is checked."""
+    if slack[SL_FLAGGED] > 0.0:
+        slack[SL_FLAGGED] = 0.0
+        for i in range(n):
+            slack[SL_TIMES + i] = np.nan
+
+
+@njit(cache=True)
+def log_slack(t, n, slack, intervals):
+    """After a step from ``t`` (s) under ``continue``: open an interval for each rod flagged in it, and close the
+    open interval of each rod that was not, at ``t`` (the end of its last compressed step) into ``intervals``."""
+    since = SL_TIMES + n
+    for i in range(n):
+        flagged = not np.isnan(slack[SL_TIMES + i])
+        if flagged and np.isnan(slack[since + i]):
+            slack[since + i] = slack[SL_TIMES + i]
+            slack[SL_OPEN] += 1.0
+        elif not flagged and not np.isnan(slack[since + i]):
+            c = int(slack[SL_COUNT])
+            intervals[c, 0], intervals[c, 1], intervals[c, 2] = slack[since + i], t, i + 1.0
+            slack[SL_COUNT] += 1.0
+            slack[since + i] = np.nan
+            slack[SL_OPEN] -= 1.0
+
+
+class SlackIntervals:
+    """The slack intervals of one run under ``on_slack = "continue"``, collected from a :class:`Workspace`.
+
+    Before each compiled call of ``k`` steps, :meth:`room` makes space for the intervals they can close (each needs
+    a compressed step before it: at most ``k // 2 + 2`` a link); after it, :meth:`drain` takes them; at the end,
+    :meth:`close` ends the open ones.
+    """
+
+    def __init__(self):
+        self.rows: list = []
+
+    def room(self, ws: Workspace, k: int) -> Workspace:
+        """``ws``, with room in ``ws.intervals`` for what ``k`` steps can close (a new workspace if it grew)."""
+        n = (ws.slack.size - SL_TIMES) // 2
+        need = n * (k // 2 + 2)
+        if ws.slack[SL_STOP] == 0.0 and ws.intervals.shape[0] < need:
+            return ws._replace(intervals=np.empty((need, 3)))
+        return ws
+
+    def drain(self, ws: Workspace) -> None:
+        """Take the intervals closed since the last call out of ``ws``."""
+        c = int(ws.slack[SL_COUNT])
+        self.rows.extend(map(tuple, ws.intervals[:c]))
+        ws.slack[SL_COUNT] = 0.0
+
+    def close(self, ws: Workspace, t_end: float) -> np.ndarray:
+        """All intervals ``(t_start, t_end, link)`` (s, s, 1-based), ordered by start; the open ones end at
+        ``t_end`` (s)."""
+        self.drain(ws)
+        n = (ws.slack.size - SL_TIMES) // 2
+        since = ws.slack[SL_TIMES + n:]
+        rows = self.rows + [(since[i], t_end, i + 1.0) for i in range(n) if np.isfinite(since[i])]
+        return np.array(sorted(rows), dtype=float).reshape(-1, 3)
+
+
+def slack_stop(ws: Workspace) -> tuple[str, float]:
+    """After :data:`CABLE_SLACK`: the message ``cable went slack: link i at t = ... s`` and that stage's time (s)."""
+    n = (ws.slack.size - SL_TIMES) // 2
+    times = ws.slack[SL_TIMES:SL_TIMES + n]
+    i = int(np.nanargmin(times))
+    return f"cable went slack: link {i + 1} at t = {times[i]:.6g} s", float(times[i])
 
 
 @njit(cache=True)
@@ -153,11 +274,14 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
 
     With ``hold`` the inputs ``(Fh, Mh)`` are held (zero-order hold) and ``z`` is left alone; otherwise the
     control law is evaluated at every stage and ``z`` integrated with the plant. ``ws`` is a :class:`Workspace`.
-    Returns the control status (``0`` = ok); on a non-zero status ``y`` and ``z`` are unchanged.
+    Returns the control status (``0`` = ok), or :data:`CABLE_SLACK` when a stage finds a compressed rod under
+    ``stop`` (module docstring); on a non-zero status ``y`` and ``z`` are unchanged.
     """
-    ys, zs, th, K, acc, zdot, tension, Fth, M, diag, law = ws  # unpacked once: faster than ws.<field> in the loop
+    ys, zs, th, K, acc, zdot, tension, Fth, M, diag, law, slack, _ = ws  # unpacked once: faster than ws.<field>
     c_stage = (0.0, 0.5, 0.5, 1.0)
     na = A_PHI + 6 * n + nz + 1
+    if slack[SL_FLAGGED] > 0.0:
+        clear_flags(slack, n)
     for s in range(4):
         if s == 0:
             for k in range(na):
@@ -177,6 +301,11 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
             if status != 0:
                 return status
         accelerations_ws(ys, Fth, M, P, n, acc, tension)
+        for i in range(n):  # the tensions are in the workspace: a rod below 0 is checked against round-off
+            if tension[2 * n + i] < 0.0:
+                if flag_slack(t + c_stage[s] * h, ys, Fth, P, n, tension, slack):
+                    return CABLE_SLACK
+                break
         algebra_field(th, ys, acc, n, nz, zdot, K[s])
         K[s, na - 1] = input_power(ys, Fth, M, P)
     for k in range(na):

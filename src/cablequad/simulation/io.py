@@ -26,10 +26,11 @@ FORMATS = ("npz", "csv", "mat")
 # The arrays of the simulate format, with their shapes (N samples, n links).
 ARRAY_FIELDS = ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u")
 # What the model gives from those (saved for readers of the file; a Trajectory recomputes them from its params).
-DERIVED_FIELDS = ("payload", "tension")
+DERIVED_FIELDS = ("payload",)
 # The entries of ``Trajectory.extra`` that are saved and read back: x_d ((3,) or (N, 3), m), the payload reference
-# y_d (N, 3) (m) and the time after which tracking is judged (s).
-EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time")
+# y_d (N, 3) (m), the time after which tracking is judged (s) and the slack intervals (K, 3) of on_slack = "continue"
+# (t_start s, t_end s, link 1-based).
+EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time", "slack_intervals")
 _PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
                  "moment_disturbance")
 
@@ -73,12 +74,13 @@ def params_from_arrays(d) -> Params:
 
 
 def trajectory_arrays(traj) -> dict:
-    """The arrays of the simulate file format: :data:`ARRAY_FIELDS`, ``z``, ``work``, the diagnostics by name,
-    the model (:func:`params_arrays`) with what it gives, ``payload`` (N, 3) (m) and ``tension`` (N, n) (N, positive
-    when taut), and the :data:`EXTRA_FIELDS` the run has."""
+    """The arrays of the simulate file format: :data:`ARRAY_FIELDS`, ``z``, ``work``, the recorded rod tensions
+    ``tension`` (N, n) (N, positive when taut), the diagnostics by name, the model (:func:`params_arrays`) with what
+    it gives, ``payload`` (N, 3) (m), and the :data:`EXTRA_FIELDS` the run has."""
     d = {k: getattr(traj, k) for k in ARRAY_FIELDS}
     d["z"] = traj.z
     d["work"] = traj.work
+    d["tension"] = traj.tension
     d.update(traj.diagnostics)
     if traj.params is not None:
         d.update(params_arrays(traj.params))
@@ -90,9 +92,10 @@ def trajectory_arrays(traj) -> dict:
 def read_npz(path: Path) -> dict:
     """The fields of a trajectory from a file of :func:`write_trajectory`.
 
-    Files from older versions lack some arrays: ``z`` is then empty, ``work`` and the diagnostics NaN, and
-    ``extra`` holds only the :data:`EXTRA_FIELDS` present (``settle_time`` as a float). The :data:`DERIVED_FIELDS`
-    are not read: the trajectory recomputes them from its state and model.
+    Files from older versions lack some arrays: ``z`` is then empty, ``work`` and the diagnostics NaN, ``tension``
+    None (the trajectory then computes it from its state, inputs and model by the same solve), and ``extra`` holds
+    only the :data:`EXTRA_FIELDS` present (``settle_time`` as a float). The :data:`DERIVED_FIELDS` are not read:
+    the trajectory recomputes them from its state and model.
 
     Parameters
     ----------
@@ -109,6 +112,7 @@ def read_npz(path: Path) -> dict:
         N = len(arrays["t"])
         z = d["z"] if "z" in d else np.zeros((N, 0))
         work = d["work"] if "work" in d else np.full(N, np.nan)
+        tension = d["tension"] if "tension" in d else None
         diag = (np.column_stack([d[name].reshape(N, -1) for name, _ in DIAG_LAYOUT])
                 if all(name in d for name, _ in DIAG_LAYOUT) else np.full((N, DIAG_SIZE), np.nan))
         term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
@@ -116,7 +120,7 @@ def read_npz(path: Path) -> dict:
         params = params_from_arrays(d) if "param_mass" in d else None
         extra = {k: (float(d[k]) if k == "settle_time" else d[k]) for k in EXTRA_FIELDS if k in d}
     return dict(**arrays, z=z, work=work, diag=diag, params=params, termination=term, message=msg, t_end=t_end,
-                extra=extra)
+                extra=extra, tension=tension)
 
 
 def _csv_table(traj) -> np.ndarray:

@@ -20,7 +20,20 @@ from ..model.geometry import hat
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, State
 from ..schema import input_error
-from .integrators import input_power, make_workspace, rkmk4_step
+from .integrators import (
+    CABLE_SLACK,
+    SL_FLAGGED,
+    SL_OPEN,
+    SL_STOP,
+    SlackIntervals,
+    clear_flags,
+    flag_slack,
+    input_power,
+    log_slack,
+    make_workspace,
+    rkmk4_step,
+    slack_stop,
+)
 from .kinds import DIAG_SIZE, Horizon, compile_controller, config_classes, control_law, kind_by_code
 from .samples import Samples, record
 from .stepper import run_sampled
@@ -43,7 +56,7 @@ def _steps_entry(kind: int):
     @njit(cache=True)
     def steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
         nz = z.shape[0]
-        law_ws = ws.law  # fields of a named tuple are read once, outside the loop (faster in Numba)
+        law_ws, tws, slack, intervals = ws.law, ws.tension, ws.slack, ws.intervals  # read once (faster in Numba)
         zdot = np.empty(max(nz, 1))
         Fth = np.empty(3)
         M = np.empty(3)
@@ -68,17 +81,19 @@ def _steps_entry(kind: int):
                         z[j] += ctrl_every * h * zdot[j]
             if k % spo == 0:
                 if ctrl_every > 0:
-                    record(k // spo, y, z, work[0], hold[HOLD_F], Fh, Mh, hold_diag, outs)
+                    record(k // spo, y, z, work[0], hold[HOLD_F], Fh, Mh, hold_diag, P, n, tws, outs)
                 else:
                     status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, law_ws)
                     if status != 0:
                         return status, k
-                    record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
+                    record(k // spo, y, z, work[0], f, Fth, M, diag, P, n, tws, outs)
             if k == k1 or k == k_final:
                 break
             status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
             if status != 0:
                 return status, k
+            if slack[SL_FLAGGED] > 0.0 or slack[SL_OPEN] > 0.0:
+                log_slack(t, n, slack, intervals)
             for j in range(y.shape[0]):
                 if not np.isfinite(y[j]):
                     return NONFINITE, k + 1
@@ -102,7 +117,9 @@ def steps_for(kind: int):
     into ``outs`` (:class:`~cablequad.simulation.samples.Samples`). ``ctrl_every > 0`` samples the controller
     every ``ctrl_every`` steps with zero-order hold (``hold`` keeps ``[f, Fth (3), M (3)]`` across calls, see
     ``HOLD_*``, and ``z`` takes a forward-Euler step per sample); ``0`` evaluates it at every stage. ``ws`` is
-    the integrator's :class:`~cablequad.simulation.integrators.Workspace`.
+    the integrator's :class:`~cablequad.simulation.integrators.Workspace` (its ``on_slack``: a compressed rod
+    stops the loop with :data:`~cablequad.simulation.integrators.CABLE_SLACK` at the start of that step, or is
+    logged into ``ws.intervals``, which must have room for what ``k1 - k0`` steps can close).
 
     Parameters
     ----------
@@ -113,7 +130,8 @@ def steps_for(kind: int):
     -------
     callable
         The compiled loop; it returns ``(status, k)``: ``status`` 0 when steps up to ``k1`` are done, otherwise
-        the control status or :data:`NONFINITE`, with ``k`` the step at whose start the run stopped.
+        the control status, :data:`NONFINITE` or ``CABLE_SLACK``, with ``k`` the step at whose start the run
+        stopped (for ``CABLE_SLACK`` the state is the one at that start).
     """
     code = kind_by_code(kind).code
     if code not in _STEPPERS:
@@ -132,11 +150,13 @@ def _timing(duration, step, output_interval):
 
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
         output_interval: float | None = None, integrator: str = "rkmk4", rtol: float = 1e-12,
-        atol: float = 1e-12, reference=None, progress: bool = False, base_dir: Path | None = None) -> Trajectory:
+        atol: float = 1e-12, reference=None, progress: bool = False, base_dir: Path | None = None,
+        on_slack: str = "stop") -> Trajectory:
     """Simulate ``params`` from ``initial`` under ``controller``.
 
-    The run stops early on NaN/inf or when the control law leaves its domain; what was computed is kept and the
-    trajectory's ``termination`` and ``message`` say when and why.
+    The run stops early on NaN/inf, when the control law leaves its domain or (``on_slack = "stop"``) when a rod
+    is compressed; what was computed is kept and the trajectory's ``termination`` and ``message`` say when and why.
+    Every sample records the rod tensions (``Trajectory.tension``).
 
     Parameters
     ----------
@@ -166,6 +186,12 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     base_dir : pathlib.Path, optional
         The folder a controller written in Python (``kind = "python"``) is found in when its ``object`` names a
         relative file; None: the working directory.
+    on_slack : {"stop", "continue"}, optional
+        A rod tension below ``-tol`` (:func:`~cablequad.model.dynamics.fast.slack_tolerance`, the solve's
+        round-off): ``"stop"`` ends the run (``cable_slack``, the message gives the link and the time: with
+        ``rkmk4`` the time of the RKMK4 stage that found it, checked at every stage; with ``dop853`` the first
+        sample where it is found, checked at the samples only); ``"continue"`` integrates the rigid-rod model on
+        and records the intervals in ``extra["slack_intervals"]`` (``docs/tension-and-slack.md``).
 
     Returns
     -------
@@ -196,7 +222,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         if reference is not None:
             raise ScenarioError("reference", f"controller kind {controller.kind!r} does not follow a reference")
         return run_sampled(params, initial, python_law(params, base_dir), rate=controller.rate, n_steps=n_steps,
-                           step=step, steps_per_output=spo)
+                           step=step, steps_per_output=spo, on_slack=on_slack)
     ctrl = compile_controller(controller, params, Horizon(duration=duration, step=step, integrator=integrator,
                                                           reference=as_reference(reference, params.n)))
     if ctrl.rate_hz is not None:
@@ -213,19 +239,24 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     y = initial.pack()
     z = np.array(ctrl.z0, dtype=float)
     P = pack_params(params)
+    ws = make_workspace(n, ctrl.nz, ctrl.workspace, on_slack)
+    log = SlackIntervals()
     t0 = time.perf_counter()
     if integrator == "rkmk4":
-        status, k_stop = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress, outs)
+        status, k_stop, ws = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress, outs, ws, log)
     elif integrator == "dop853":
         if ctrl_every:
             raise ValueError("the dop853 reference integrates continuous-time controllers only")
-        status, k_stop = _run_dop853(y, z, P, n, ctrl, step, n_steps, spo, rtol, atol, outs)
+        status, k_stop = _run_dop853(y, z, P, n, ctrl, step, n_steps, spo, rtol, atol, outs, ws, log)
     else:
         raise ValueError(f"unknown integrator {integrator!r}; known: 'rkmk4', 'dop853'")
     wall = time.perf_counter() - t0
     t_stop = k_stop * step
     if status == 0:
         reason, msg, count = TerminationReason.COMPLETED, "", N
+    elif status == CABLE_SLACK:  # the state at step k_stop is kept, with its sample if it has one
+        reason, count = TerminationReason.CABLE_SLACK, min(k_stop // spo + 1, N)
+        msg, t_stop = slack_stop(ws)
     else:
         count = k_stop // spo + 1 if k_stop % spo else k_stop // spo
         count = min(count, N)
@@ -236,9 +267,11 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         else:
             reason = TerminationReason.CONTROLLER_DOMAIN
             msg = f"{ctrl.record.message(status)} at t = {t_stop:.6g} s"
+    extra = _extra(controller, ctrl, np.arange(count) * output_interval)
+    if on_slack == "continue":
+        extra["slack_intervals"] = log.close(ws, t_stop if status else duration)
     return outs.trajectory(count, output_interval, n, termination=reason, message=msg,
-                           t_end=t_stop if status else duration, wall_time=wall, params=params,
-                           extra=_extra(controller, ctrl, np.arange(count) * output_interval))
+                           t_end=t_stop if status else duration, wall_time=wall, params=params, extra=extra)
 
 
 def _extra(controller, ctrl, t) -> dict:
@@ -250,8 +283,7 @@ def _extra(controller, ctrl, t) -> dict:
     return {} if xd is None else {"x_desired": np.asarray(xd, dtype=float).copy()}
 
 
-def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, outs):
-    ws = make_workspace(n, ctrl.nz, ctrl.workspace)
+def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, outs, ws, log):
     steps = steps_for(ctrl.kind)
     hold = np.zeros(HOLD_SIZE)
     hold_diag = np.full(DIAG_SIZE, np.nan)
@@ -263,17 +295,19 @@ def _run_rkmk4(y, z, P, n, ctrl, ctrl_every, h, n_steps, spo, progress, outs):
     try:
         while True:
             k1 = min(k + chunk, n_steps)
+            ws = log.room(ws, k1 - k)
             status, k_stop = steps(k, k1, n_steps, h, y, z, work, P, n, ctrl.cp, ctrl_every, spo, hold, hold_diag,
                                    ws, outs)
+            log.drain(ws)
             if bar is not None:
                 bar.update(k_stop - k)
             if status != 0:
-                return status, k_stop
+                return status, k_stop, ws
             if k1 == n_steps:
-                return 0, n_steps
+                return 0, n_steps, ws
             k = k1
     except KeyboardInterrupt:
-        return INTERRUPTED, k
+        return INTERRUPTED, k, ws
     finally:
         if bar is not None:
             bar.close()
@@ -319,7 +353,9 @@ class _ControlStop(Exception):
         self.status, self.t = status, t
 
 
-def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs):
+def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs, ws, log):
+    """The DOP853 reference run; the rods are checked for slack at the samples (an interval runs from the first
+    compressed sample to the next taut one)."""
     from scipy.integrate import solve_ivp
     N = n_steps // spo + 1
     t_eval = np.arange(N) * spo * h
@@ -336,10 +372,17 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs):
     Fth, M = np.empty(3), np.empty(3)
     diag = np.full(DIAG_SIZE, np.nan)
     cws = ctrl.scratch()
+    ws = log.room(ws, len(Y))
     for i, row in enumerate(Y):
         yi, zi = row[:ny], row[ny:-1]
         _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M, diag, cws)
-        record(i, yi, zi, row[-1], f, Fth, M, diag, outs)
+        record(i, yi, zi, row[-1], f, Fth, M, diag, P, n, ws.tension, outs)  # leaves the tensions in ws.tension
+        clear_flags(ws.slack, n)
+        if outs.tension[i].min() < 0.0 and flag_slack(t_eval[i], yi, Fth, P, n, ws.tension, ws.slack):
+            return CABLE_SLACK, i * spo
+        if ws.slack[SL_STOP] == 0.0:
+            log_slack(t_eval[i], n, ws.slack, ws.intervals)
+    log.drain(ws)
     return status, k_stop
 
 
@@ -399,7 +442,7 @@ def simulate(scenario, progress: bool = False) -> Trajectory:
         return run(scenario.params, scenario.initial, scenario.controller, duration=sim.duration, step=sim.step,
                    output_interval=sim.output_interval, integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol,
                    reference=scenario.reference, progress=progress,
-                   base_dir=None if source is None else source.parent)
+                   base_dir=None if source is None else source.parent, on_slack=sim.on_slack)
     except ScenarioError as exc:
         if not hasattr(scenario.controller, "python_law"):
             raise

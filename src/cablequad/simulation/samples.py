@@ -12,6 +12,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..model.dynamics.fast import _solve_tensions
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT
 from .kinds import DIAG_SIZE
 from .trajectory import Trajectory
@@ -27,12 +28,14 @@ class Samples(NamedTuple):
     u: np.ndarray  # (N, 3) control force on the quadrotor, N, inertial frame
     M: np.ndarray  # (N, 3) body moment, N m
     diag: np.ndarray  # (N, DIAG_SIZE) the law's diagnostics (cablequad.simulation.kinds.DIAG_LAYOUT)
+    tension: np.ndarray  # (N, n) rod tensions at the sample's state under its inputs, N (positive when taut)
 
     @classmethod
     def empty(cls, N: int, n: int, nz: int) -> "Samples":
-        """A buffer for ``N`` samples: states, work and diagnostics NaN until recorded, inputs zero."""
+        """A buffer for ``N`` samples: states, work, diagnostics and tensions NaN until recorded, inputs zero."""
         return cls(y=np.full((N, LINKS_START + 6 * n), np.nan), z=np.zeros((N, nz)), work=np.full(N, np.nan),
-                   f=np.zeros(N), u=np.zeros((N, 3)), M=np.zeros((N, 3)), diag=np.full((N, DIAG_SIZE), np.nan))
+                   f=np.zeros(N), u=np.zeros((N, 3)), M=np.zeros((N, 3)), diag=np.full((N, DIAG_SIZE), np.nan),
+                   tension=np.full((N, n), np.nan))
 
     def trajectory(self, count: int, interval: float, n: int, **meta) -> Trajectory:
         """The first ``count`` samples, taken every ``interval`` s from ``t = 0``, as a :class:`Trajectory`
@@ -44,13 +47,18 @@ class Samples(NamedTuple):
             R=Y[:, R_AT:OMEGA_AT].reshape(-1, 3, 3), Omega=Y[:, OMEGA_AT:LINKS_START],
             q=Y[:, LINKS_START:wb].reshape(-1, n, 3), omega=Y[:, wb:].reshape(-1, n, 3),
             f=self.f[:count], M=self.M[:count], u=self.u[:count], z=self.z[:count], work=self.work[:count],
-            diag=self.diag[:count], **meta)
+            diag=self.diag[:count], tension=self.tension[:count], **meta)
 
 
 @njit(cache=True)
-def record(i, y, z, work, f, Fth, M, diag, out):
+def record(i, y, z, work, f, Fth, M, diag, P, n, tws, out):
     """Write sample ``i`` of ``out`` (:class:`Samples`): state ``y``, controller state ``z``, work ``work`` (J),
-    thrust ``f`` (N), force ``Fth`` (N), moment ``M`` (N m) and diagnostics ``diag``."""
+    thrust ``f`` (N), force ``Fth`` (N), moment ``M`` (N m), diagnostics ``diag`` and the rod tensions (N) of ``y``
+    under ``Fth``, by the dynamics' own solve (Prop. 1, packed model ``P``, ``n`` links, ``3 n`` floats of scratch
+    ``tws``)."""
+    _, T = _solve_tensions(y, Fth, P, n, tws)
+    for k in range(n):
+        out.tension[i, k] = T[k]
     for k in range(y.shape[0]):
         out.y[i, k] = y[k]
     for k in range(diag.shape[0]):

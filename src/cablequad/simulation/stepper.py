@@ -24,10 +24,19 @@ import time
 import numpy as np
 from numba import njit
 
-from ..model.dynamics.fast import pack_params
+from ..model.dynamics.fast import pack_params, tensions_into
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, State
-from .integrators import make_workspace, rkmk4_step
+from .integrators import (
+    CABLE_SLACK,
+    SL_FLAGGED,
+    SL_OPEN,
+    SlackIntervals,
+    log_slack,
+    make_workspace,
+    rkmk4_step,
+    slack_stop,
+)
 from .kinds import DIAG_SIZE, kind_by_name
 from .samples import Samples
 from .trajectory import TerminationReason, Trajectory
@@ -36,6 +45,15 @@ from .trajectory import TerminationReason, Trajectory
 HELD_KIND = "open_loop"
 #: Status of :func:`advance_for` when NaN/inf appears in the state.
 NONFINITE = 1
+
+
+class CableSlackError(FloatingPointError):
+    """:meth:`Simulator.step` found a rod in compression under ``on_slack = "stop"``.
+
+    A subclass of :class:`FloatingPointError`, the error of a step that cannot go on, so that code catching a
+    failed step (the environments of :mod:`cablequad.envs` end the episode) catches this one too. The message is
+    ``cable went slack: link i at t = ... s``.
+    """
 # Columns of a recorded row: the flat state, then the work (J), f (N), the control force (N) and M (N m).
 _EXTRA = 1 + 1 + 3 + 3
 
@@ -43,11 +61,15 @@ _EXTRA = 1 + 1 + 3 + 3
 def _advance_entry(kind: int):
     @njit(cache=True)
     def advance(k, t0, h, y, work, P, n, cp, z, backup, ws):
+        slack, intervals = ws.slack, ws.intervals
         for i in range(k):
             for j in range(y.shape[0]):
                 backup[j] = y[j]
             backup[y.shape[0]] = work[0]
-            rkmk4_step(t0 + i * h, h, y, z, work, P, n, 0, kind, cp, False, cp, cp, ws)
+            if rkmk4_step(t0 + i * h, h, y, z, work, P, n, 0, kind, cp, False, cp, cp, ws) == CABLE_SLACK:
+                return CABLE_SLACK, i
+            if slack[SL_FLAGGED] > 0.0 or slack[SL_OPEN] > 0.0:
+                log_slack(t0 + i * h, n, slack, intervals)
             for j in range(y.shape[0]):
                 if not np.isfinite(y[j]):
                     for m in range(y.shape[0]):
@@ -70,7 +92,9 @@ def advance_for():
     ``cp[0]`` (N, along ``-R e3``) and body moment ``cp[1:4]`` (N m); ``P`` the packed model, ``z`` an empty
     array, ``backup`` ``y.size + 1`` floats of scratch, ``ws`` a
     :class:`~cablequad.simulation.integrators.Workspace` for no controller states. ``status`` is 0, or
-    :data:`NONFINITE` when step ``i`` gave NaN/inf: ``y`` and ``work`` are then left as they were before it.
+    :data:`NONFINITE` when step ``i`` gave NaN/inf: ``y`` and ``work`` are then left as they were before it, or
+    ``CABLE_SLACK`` when a stage of step ``i`` found a rod in compression under the workspace's ``on_slack =
+    "stop"`` (``y`` is the state at its start); under ``"continue"`` the slack intervals are logged into ``ws``.
 
     Returns
     -------
@@ -107,7 +131,10 @@ class Simulator:
     Notes
     -----
     A step that makes the state NaN/inf raises :class:`FloatingPointError` with the time at which it happened;
-    the simulator then keeps the last finite state and its time, and refuses to step until :meth:`reset`.
+    the simulator then keeps the last finite state and its time, and refuses to step until :meth:`reset`. Under
+    the scenario's ``simulation.on_slack = "stop"`` a rod in compression raises :class:`CableSlackError` (a
+    :class:`FloatingPointError`) in the same way, the state being the one at the start of the RKMK4 step that
+    found it; under ``"continue"`` the steps go on and :meth:`trajectory` records the slack intervals.
 
     Examples
     --------
@@ -120,10 +147,10 @@ class Simulator:
     """
 
     def __init__(self, scenario):
-        self._setup(scenario.params, scenario.initial, scenario.simulation.step)
+        self._setup(scenario.params, scenario.initial, scenario.simulation.step, scenario.simulation.on_slack)
 
     @classmethod
-    def of(cls, params: Params, initial: State, step: float = 1e-3) -> Simulator:
+    def of(cls, params: Params, initial: State, step: float = 1e-3, on_slack: str = "stop") -> Simulator:
         """A simulator of a model without a scenario.
 
         Parameters
@@ -134,6 +161,8 @@ class Simulator:
             The state :meth:`reset` returns to by default.
         step : float, optional
             The RKMK4 step (s).
+        on_slack : {"stop", "continue"}, optional
+            What a rod in compression does: raise :class:`CableSlackError`, or go on and be logged.
 
         Returns
         -------
@@ -141,10 +170,10 @@ class Simulator:
             Reset to ``initial`` at ``t = 0``.
         """
         sim = cls.__new__(cls)
-        sim._setup(params, initial, step)
+        sim._setup(params, initial, step, on_slack)
         return sim
 
-    def _setup(self, params: Params, initial: State, step: float) -> None:
+    def _setup(self, params: Params, initial: State, step: float, on_slack: str) -> None:
         if initial.n != params.n:
             raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
         if not step > 0:
@@ -152,7 +181,8 @@ class Simulator:
         self.params, self.initial, self.h = params, initial, float(step)
         self._n = params.n
         self._P = pack_params(params)
-        self._ws = make_workspace(params.n, 0, 0)
+        self._on_slack = on_slack
+        self._ws = make_workspace(params.n, 0, 0, on_slack)
         self._z = np.zeros(0)
         self._cp = np.zeros(4)  # the held inputs [f, M (3)]
         self._y = initial.pack()
@@ -183,9 +213,11 @@ class Simulator:
         if state.n != self._n:
             raise ValueError(f"state has {state.n} links, the model {self._n}")
         self._y[:] = state.pack()
+        self._ws = make_workspace(self._n, 0, 0, self._on_slack)  # no flags or open intervals carried over
+        self._slack = SlackIntervals()
         self._work[0] = 0.0
         self._k = 0  # integrator steps done since t = 0
-        self._stopped = ""
+        self._stopped, self._reason, self._t_slack = "", TerminationReason.COMPLETED, float("nan")
         self._rows = np.full((64, self._y.size + _EXTRA), np.nan)
         self._steps_at = np.zeros(64, dtype=np.int64)
         self._count = 0
@@ -278,12 +310,19 @@ class Simulator:
 
     def _advance_by(self, k: int) -> State:
         """``k`` steps under the held inputs, then record the new state."""
+        self._ws = self._slack.room(self._ws, k)
         status, done = self._advance(k, self._k * self.h, self.h, self._y, self._work, self._P, self._n, self._cp,
                                      self._z, self._backup, self._ws)
+        self._slack.drain(self._ws)
         self._k += done
         self._state = _view(self._y, self._n)
+        if status == CABLE_SLACK:
+            self._stopped, self._t_slack = slack_stop(self._ws)
+            self._reason = TerminationReason.CABLE_SLACK
+            raise CableSlackError(self._stopped)
         if status != 0:
             self._stopped = f"non-finite state at t = {self.t + self.h:.6g} s"
+            self._reason = TerminationReason.NONFINITE_STATE
             raise FloatingPointError(self._stopped)
         self._record()
         return self._state
@@ -311,21 +350,30 @@ class Simulator:
         Returns
         -------
         Trajectory
-            A copy; its termination is ``nonfinite_state`` when a step failed, else ``completed``.
+            A copy; its termination is ``cable_slack`` or ``nonfinite_state`` when a step failed, else
+            ``completed``; its ``tension`` is the dynamics' solve at each recorded state under the inputs held from
+            it (NaN for the last); under ``on_slack = "continue"`` ``extra["slack_intervals"]`` has the intervals
+            so far (an open one ending at :attr:`t`).
         """
         N, ny = self._count, self._y.size
         rows = self._rows[:N]
-        out = Samples(y=rows[:, :ny].copy(), z=np.zeros((N, 0)), work=rows[:, ny].copy(), f=rows[:, ny + 1].copy(),
-                      u=rows[:, ny + 2:ny + 5].copy(), M=rows[:, ny + 5:].copy(), diag=np.full((N, DIAG_SIZE), np.nan))
+        Y, U = rows[:, :ny].copy(), rows[:, ny + 2:ny + 5].copy()
+        tension = np.empty((N, self._n))
+        tensions_into(Y, U, self._P, self._n, tension)
+        out = Samples(y=Y, z=np.zeros((N, 0)), work=rows[:, ny].copy(), f=rows[:, ny + 1].copy(), u=U,
+                      M=rows[:, ny + 5:].copy(), diag=np.full((N, DIAG_SIZE), np.nan), tension=tension)
         t = self._steps_at[:N] * self.h
-        reason = TerminationReason.NONFINITE_STATE if self._stopped else TerminationReason.COMPLETED
+        reason = self._reason if self._stopped else TerminationReason.COMPLETED
+        extra = {}
+        if self._on_slack == "continue":
+            extra["slack_intervals"] = self._slack.close(self._ws, self.t)  # leaves the log as it was
         traj = out.trajectory(N, self.h, self._n, termination=reason, message=self._stopped, t_end=self.t,
-                              params=self.params)
+                              params=self.params, extra=extra)
         return dataclasses.replace(traj, t=t)  # the calls' dt may differ: their own times
 
 
 def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: int, step: float,
-                steps_per_output: int) -> Trajectory:
+                steps_per_output: int, on_slack: str = "stop") -> Trajectory:
     """The batch run of a law written in Python, sampled at ``rate`` with zero-order hold (a Python loop).
 
     At every sample ``t`` the law gives ``(f, M)``, held over ``1 / rate`` by :meth:`Simulator.step` (thrust
@@ -349,20 +397,23 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
         Integrator step (s).
     steps_per_output : int
         Steps between recorded samples.
+    on_slack : {"stop", "continue"}, optional
+        A rod in compression stops the run (``cable_slack``, at the RKMK4 stage that found it) or is logged
+        (``extra["slack_intervals"]``), as in :func:`~cablequad.simulation.loop.run`.
 
     Returns
     -------
     Trajectory
         The samples; a law that raises stops the run (``controller_error``, with its message and time), a
-        non-finite state too (``nonfinite_state``): what was computed up to there is kept, the state at the stop
-        included when it falls on an output time.
+        non-finite state or a compressed rod too (``nonfinite_state``, ``cable_slack``): what was computed up to
+        there is kept, the state at the stop included when it falls on an output time.
 
     Raises
     ------
     ValueError
         If the sample period is not a whole number of steps.
     """
-    sim = Simulator.of(params, initial, step)
+    sim = Simulator.of(params, initial, step, on_slack)
     try:
         every = sim.steps_in(1.0 / rate)
     except ValueError:
@@ -387,6 +438,8 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
             k_next = min((k // every + 1) * every, (k // steps_per_output + 1) * steps_per_output, n_steps)
             sim._advance_by(k_next - k)
             k = k_next
+    except CableSlackError as exc:
+        reason, msg = TerminationReason.CABLE_SLACK, str(exc)
     except FloatingPointError as exc:
         reason, msg = TerminationReason.NONFINITE_STATE, str(exc)
     except KeyboardInterrupt:
@@ -396,6 +449,8 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
     rows = len(traj) - 1 if failed else len(traj)
     keep = np.flatnonzero(sim._steps_at[:rows] % steps_per_output == 0)
     pick = {name: getattr(traj, name)[keep] for name in ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u",
-                                                         "z", "work", "diag")}
+                                                         "z", "work", "diag", "tension")}
     t_end = sim.t + (step if reason is TerminationReason.NONFINITE_STATE else 0.0)
+    if reason is TerminationReason.CABLE_SLACK:
+        t_end = sim._t_slack
     return dataclasses.replace(traj, **pick, termination=reason, message=msg, t_end=t_end, wall_time=wall)

@@ -34,6 +34,9 @@ class TerminationReason(str, enum.Enum):
         Stopped by the user (Ctrl-C).
     CONTROLLER_ERROR : str
         A controller written in Python raised (or returned a bad input); the message has its exception.
+    CABLE_SLACK : str
+        A rod's tension fell below zero (beyond round-off) under ``simulation.on_slack = "stop"``: the rigid rods
+        would push, which a cable cannot; the message names the link and the time.
     """
 
     COMPLETED = "completed"
@@ -41,6 +44,7 @@ class TerminationReason(str, enum.Enum):
     CONTROLLER_DOMAIN = "controller_domain"  # the control law left its domain (singular thrust, link up, ...)
     INTERRUPTED = "interrupted"  # stopped by the user (Ctrl-C)
     CONTROLLER_ERROR = "controller_error"  # a controller written in Python raised
+    CABLE_SLACK = "cable_slack"  # a rod went into compression (on_slack = "stop")
 
 
 @dataclass(frozen=True)
@@ -84,8 +88,15 @@ class Trajectory:
     params : Params or None, optional
         The model that was simulated (saved with the arrays).
     extra : dict, optional
-        Further fields saved with the run: ``x_desired`` (m, inertial; shape (3,) or (N, 3)), and for a run that
-        follows a payload reference ``payload_desired`` (N, 3) (m, inertial) and ``settle_time`` (s).
+        Further fields saved with the run: ``x_desired`` (m, inertial; shape (3,) or (N, 3)), for a run that
+        follows a payload reference ``payload_desired`` (N, 3) (m, inertial) and ``settle_time`` (s), and for a run
+        under ``on_slack = "continue"`` ``slack_intervals`` (K, 3): ``(t_start, t_end, link)`` (s, s, 1-based) of
+        each time a rod was in compression (``docs/tension-and-slack.md``).
+    tension : ndarray, shape (N, n), optional
+        Rod tensions at each sample (N), positive when the rod pulls (taut), link 1 at the quadrotor, as the run
+        recorded them (the dynamics' own solve, at the sample's state under its inputs). Not given (None):
+        computed from the state, ``u`` and ``params`` (:func:`~cablequad.model.dynamics.fast.tensions_into`,
+        the same solve), or NaN without ``params``.
     """
 
     t: np.ndarray
@@ -107,6 +118,20 @@ class Trajectory:
     wall_time: float = 0.0  # s
     params: Params | None = None  # the model that was simulated (saved with the arrays)
     extra: dict = field(default_factory=dict)
+    tension: np.ndarray | None = None  # (N, n) N; always an array once constructed (see __post_init__)
+
+    def __post_init__(self):
+        N, n = len(self), self.n
+        if self.tension is None:
+            tension = np.full((N, n), np.nan)
+            if self.params is not None:
+                Y = np.concatenate([self.x, self.v, self.R.reshape(N, 9), self.Omega, self.q.reshape(N, -1),
+                                    self.omega.reshape(N, -1)], axis=1)  # the flat layout of cablequad.model.state
+                tensions_into(np.ascontiguousarray(Y, dtype=float), np.ascontiguousarray(self.u, dtype=float),
+                              pack_params(self.params), n, tension)
+            object.__setattr__(self, "tension", tension)
+        elif np.shape(self.tension) != (N, n):
+            raise ValueError(f"tension has shape {np.shape(self.tension)}, the trajectory ({N}, {n})")
 
     @property
     def n(self) -> int:
@@ -158,33 +183,6 @@ class Trajectory:
             If the trajectory carries no model parameters (the link lengths).
         """
         return mass_positions(self, self._model("payload"))[:, -1, :]
-
-    @property
-    def tension(self) -> np.ndarray:
-        """Rod tensions at each sample (N), positive when the rod pulls (taut), link 1 at the quadrotor.
-
-        Computed on each access (one compiled O(N n) pass) from the state and the applied force ``u`` by the
-        dynamics' own O(n) solve (:func:`~cablequad.model.dynamics.fast.tensions_into`, Prop. 1): rod ``i`` pulls
-        mass ``i`` by ``-t_i q_i``.
-
-        Returns
-        -------
-        ndarray, shape (N, n)
-            ``t_1 .. t_n`` in N (NaN where the state is not finite).
-
-        Raises
-        ------
-        ValueError
-            If the trajectory carries no model parameters.
-        """
-        params = self._model("tension")
-        N = len(self)
-        Y = np.concatenate([self.x, self.v, self.R.reshape(N, 9), self.Omega, self.q.reshape(N, -1),
-                            self.omega.reshape(N, -1)], axis=1)  # the flat layout of cablequad.model.state
-        out = np.empty((N, self.n))
-        tensions_into(np.ascontiguousarray(Y, dtype=float), np.ascontiguousarray(self.u, dtype=float),
-                      pack_params(params), self.n, out)
-        return out
 
     def state(self, i: int) -> State:
         """The state at one sample.

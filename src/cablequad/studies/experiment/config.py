@@ -25,6 +25,7 @@ from ...model.flatness import FlatState, Reference, flat_state
 from ...model.params import Params
 from ...model.state import State
 from ...scenario.model import ReferenceTable
+from ...scenario.tables import ON_SLACK_DOC, OnSlack
 from ...schema import (
     Config,
     Flag,
@@ -108,6 +109,7 @@ class TimingTable(Config):
     seed: Integer = setting(0, ge=0, doc="numpy.random.default_rng seed of all sensor noise")
     settle_threshold_deg: Positive = setting(3.0, unit="deg", doc="swing settling: the deflection stays below "
                                              "this")
+    on_slack: OnSlack = setting("stop", doc=ON_SLACK_DOC)
 
     @model_validator(mode="after")
     def _whole_ticks(self) -> TimingTable:
@@ -303,6 +305,7 @@ class ExperimentConfig(Config):
     control_rate_hz: ClassVar[property] = _read("timing", "control_rate_hz")
     seed: ClassVar[property] = _read("timing", "seed")
     settle_threshold_deg: ClassVar[property] = _read("timing", "settle_threshold_deg")
+    on_slack: ClassVar[property] = _read("timing", "on_slack")
     cable_links: ClassVar[property] = _read("cable", "links")
 
     def plant_params(self) -> Params:

@@ -10,7 +10,7 @@ import numpy as np
 from ...control.tracking import desired_outputs
 from ...model.dynamics.fast import pack_params
 from ...model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, omega_slice, q_slice
-from ...simulation.integrators import make_workspace
+from ...simulation.integrators import CABLE_SLACK, SlackIntervals, make_workspace, slack_stop
 from ...simulation.kinds import DIAG_SIZE, compile_controller, control_law, kind_of_config
 from ...simulation.loop import HOLD_SIZE, steps_for
 from ...simulation.samples import Samples
@@ -184,7 +184,8 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
     E = {k: np.full((N, 3), np.nan) for k in ("x", "v", "q", "omega", "Omega")}
     E["R"] = np.full((N, 3, 3), np.nan)
     E["T_cmd"] = np.full((N, 4), np.nan)
-    ws = make_workspace(n, 0, 0)
+    ws = make_workspace(n, 0, 0, config.on_slack)
+    slack = SlackIntervals()
     plant_steps = steps_for(ROTOR_INPUT.code)
     work = np.zeros(1)
     hold, hold_diag = np.zeros(HOLD_SIZE), np.full(DIAG_SIZE, np.nan)
@@ -230,15 +231,24 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
                          ("T_cmd", T_cmd)):
             E[key][tick] = val
         k1 = min(k + every, K)
+        ws = slack.room(ws, k1 - k)
         status, k_stop = plant_steps(k, k1, K, h, y, z_plant, work, P, n, rcp, 0, every, hold, hold_diag, ws, outs)
+        slack.drain(ws)
         outs.z[tick] = z
         outs.diag[tick] = cdiag
+        if status == CABLE_SLACK:  # the state at step k_stop is kept, with its tick if it is one
+            message, t_end = slack_stop(ws)
+            reason, count = TerminationReason.CABLE_SLACK, k_stop // every + 1
+            break
         if status != 0:
             reason, message = TerminationReason.NONFINITE_STATE, f"non-finite state at t = {k_stop * h:.6g} s"
             count, t_end = tick + 1, k_stop * h
             break
+    extra = {k: v if k == "settle_time" else v[:count].copy() for k, v in desired.items()}
+    if config.on_slack == "continue":
+        extra["slack_intervals"] = slack.close(ws, t_end)
     traj = outs.trajectory(count, dt, n, termination=reason, message=message, t_end=t_end, params=plant,
-                           extra={k: v if k == "settle_time" else v[:count].copy() for k, v in desired.items()})
+                           extra=extra)
     estimates = {k: v[:count].copy() for k, v in E.items()}
     estimates["t"] = traj.t.copy()
     return ExperimentRun(name=name, trajectory=traj, estimates=estimates, mocap_times=np.array(mt),
