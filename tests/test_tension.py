@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cablequad.control import OpenLoop
@@ -105,7 +105,7 @@ def test_a_pendulum_under_a_heavy_quadrotor_has_the_energy_closed_form_tension()
 
 def test_payload_is_the_last_mass_of_the_chain(rng):
     p = random_params(4, rng)
-    traj = run(p, random_state(4, rng, spin=0.5), OpenLoop(), duration=0.05, step=1e-3)
+    traj = run(p, random_state(4, rng, spin=0.5), OpenLoop(), duration=0.05, step=1e-3, on_slack="continue")
     expected = traj.x + np.einsum("i,nij->nj", p.link_lengths, traj.q)  # x + sum_i l_i q_i
     np.testing.assert_allclose(traj.payload, expected, rtol=0, atol=1e-12)
 
@@ -124,3 +124,133 @@ def test_payload_needs_the_model_and_tension_without_record_or_model_is_nan(rng)
     np.testing.assert_array_equal(computed.tension, traj.tension)
     with pytest.raises(ValueError, match="tension has shape"):
         dataclasses.replace(traj, tension=traj.tension[:, :1])
+
+
+# ---- the tensions a run records ----------------------------------------------------------------------------------
+def _solved_along(traj) -> np.ndarray:
+    """``tensions_into`` (the same solve, run afterwards) at the samples' states and inputs."""
+    N, n = len(traj), traj.n
+    Y = np.concatenate([traj.x, traj.v, traj.R.reshape(N, 9), traj.Omega, traj.q.reshape(N, -1),
+                        traj.omega.reshape(N, -1)], axis=1)
+    out = np.empty((N, n))
+    tensions_into(np.ascontiguousarray(Y), np.ascontiguousarray(traj.u), pack_params(traj.params), n, out)
+    return out
+
+
+def _recorded_runs(rng):
+    from cablequad import Simulator
+    from cablequad.control import Geometric
+    from cablequad.studies.experiment import ExperimentConfig, run_experiment
+
+    p = random_params(3, rng)
+    s0 = random_state(3, rng, spin=0.5)  # some rods may push: the rigid-rod model goes on
+    kw = dict(duration=0.05, step=1e-3, output_interval=1e-2, on_slack="continue")
+    yield "rkmk4", run(p, s0, OpenLoop(), **kw)
+    yield "dop853", run(p, s0, OpenLoop(), integrator="dop853", **kw)
+    yield "sampled", run(p, State.hanging(3, x=[0.1, 0.0, 0.0]), Geometric(rate=100.0, gains="lqr"), **kw)
+    sim = Simulator.of(p, s0, 1e-3, on_slack="continue")
+    for _ in range(5):
+        sim.step(p.hover_thrust * 1.1, np.zeros(3), 0.01)
+    yield "simulator", sim.trajectory()
+    cfg = ExperimentConfig(timing={"duration": 0.1})
+    yield "experiment", run_experiment(cfg, cfg.case_II).trajectory
+
+
+def test_every_path_records_the_solve_at_each_sample_state_under_its_inputs(rng):
+    for name, traj in _recorded_runs(rng):
+        assert traj.tension.shape == (len(traj), traj.n), name
+        # the same compiled solve on the same numbers: identical, NaN only where no input was applied yet
+        np.testing.assert_array_equal(traj.tension, _solved_along(traj), err_msg=name)
+        assert np.all(np.isfinite(traj.tension[:-1])), name
+
+
+@pytest.mark.parametrize("masses", [[0.1], [0.3, 0.05], [0.02, 0.2, 0.07, 0.11, 0.4]])
+def test_hovering_at_rest_each_recorded_tension_is_the_weight_below_its_rod(masses):
+    n = len(masses)
+    p = Params(mass=0.8, inertia=[0.01, 0.01, 0.02], link_masses=masses, link_lengths=np.linspace(0.1, 0.3, n),
+               gravity=9.81)
+    traj = run(p, State.hanging(n), OpenLoop(), duration=0.2, step=1e-3, output_interval=1e-2)
+    expected = p.gravity * np.cumsum(np.asarray(masses)[::-1])[::-1]  # T_i = g sum_{j >= i} m_j
+    # The equilibrium holds exactly; the solve's round-off on forces of the weight's size.
+    np.testing.assert_allclose(traj.tension, np.broadcast_to(expected, traj.tension.shape), rtol=1e-13,
+                               atol=1e-13 * p.M00 * p.gravity)
+
+
+def test_single_pendulum_under_a_free_quadrotor_has_the_two_body_closed_form_tension():
+    # Hover thrust F = -M00 g e3 with R = I held: the relative coordinate r = l q obeys mu r'' = mu g' e3 - T q
+    # (reduced mass mu = m m1 / M00, field g' = g M00 / m), a pendulum; released at rest from theta_0, energy gives
+    # l thetadot^2 = 2 g' (cos(theta) - cos(theta_0)) and T = mu (g' cos(theta) + l thetadot^2)
+    # = mu g' (3 cos(theta) - 2 cos(theta_0)) = m1 g (3 cos(theta) - 2 cos(theta_0)), for any quadrotor mass.
+    p, theta0, traj = _one_link_run(0.3, 3.0)
+    expected = p.link_masses[0] * p.gravity * (3.0 * traj.q[:, 0, 2] - 2.0 * np.cos(theta0))
+    assert np.degrees(np.arccos(traj.q[:, 0, 2])).min() < 1.0  # the run sweeps the whole swing
+    # RKMK4's energy error at h = 1 ms over 3 s (order 4): measured 2e-12 relative.
+    np.testing.assert_allclose(traj.tension[:, 0], expected, rtol=1e-9)
+
+
+@settings(max_examples=20)
+@given(n=st.integers(1, 5), seed=st.integers(0, 2 ** 32 - 1))
+def test_recorded_tensions_balance_each_mass_under_the_dense_solvers_accelerations(n, seed):
+    rng = np.random.default_rng(seed)
+    p = random_params(n, rng)
+    traj = run(p, random_state(n, rng, spin=2.0), OpenLoop(thrust=float(rng.uniform(0.0, 2.0)) * p.hover_thrust),
+               duration=0.02, step=1e-3, output_interval=1e-2, on_slack="continue")  # rods may push: both models
+    assert len(traj) == 3
+    for k in range(len(traj)):
+        ref, _, _ = _balance_tensions(traj.state(k), float(traj.f[k]), p)
+        scale = p.M00 * p.gravity + float(np.max(np.abs(ref)))
+        # Two O(n^3) dense solves against the O(n) one: agreement to round-off of the force scale (N).
+        np.testing.assert_allclose(traj.tension[k], ref, rtol=0, atol=1e-10 * scale)
+
+
+def _exact_tensions(state: State, Fth, params: Params) -> np.ndarray:
+    """The tension system of the module docstring of ``fast`` solved in exact rational arithmetic from the same
+    floats (``fractions``): the reference for the round-off of the float64 solve."""
+    from fractions import Fraction as Fr
+
+    n = state.n
+    m, g = Fr(params.mass), Fr(params.gravity)
+    mi, li = [Fr(v) for v in params.link_masses], [Fr(v) for v in params.link_lengths]
+    q = [[Fr(c) for c in row] for row in state.q]
+    w = [[Fr(c) for c in row] for row in state.omega]
+    F0 = [Fr(Fth[k]) + Fr(params.force_disturbance[k]) for k in range(3)]
+    F0[2] += m * g
+    mu = [m] + mi[:-1]
+    d, e, r = [], [], []
+    for i in range(n):
+        c = [w[i][1] * q[i][2] - w[i][2] * q[i][1], w[i][2] * q[i][0] - w[i][0] * q[i][2],
+             w[i][0] * q[i][1] - w[i][1] * q[i][0]]
+        r.append(li[i] * sum(x * x for x in c))
+        d.append(1 / mi[i] + 1 / mu[i])
+        e.append(sum(q[i][k] * q[i + 1][k] for k in range(3)) / mi[i] if i + 1 < n else Fr(0))
+    r[0] += g * q[0][2] - sum(q[0][k] * F0[k] for k in range(3)) / m
+    up, rp = [Fr(0)] * n, [Fr(0)] * n  # d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i, eliminated downwards
+    for i in range(n):
+        den = d[i] + (e[i - 1] * up[i - 1] if i else 0)
+        up[i], rp[i] = -e[i] / den, (r[i] + (e[i - 1] * rp[i - 1] if i else 0)) / den
+    T = [Fr(0)] * n
+    for i in range(n - 1, -1, -1):
+        T[i] = rp[i] - (up[i] * T[i + 1] if i + 1 < n else 0)
+    return np.array([float(v) for v in T])
+
+
+@settings(max_examples=60)
+@given(n=st.integers(1, 8), seed=st.integers(0, 2 ** 32 - 1), aligned=st.booleans(), falling=st.booleans())
+def test_the_solves_round_off_stays_a_hundred_times_below_the_slack_tolerance(n, seed, aligned, falling):
+    # The worst cases: link masses spread over four decades, nearly aligned rods (the system's worst
+    # conditioning) and free fall (g q1.e3 - q1.F0 / m cancels). SLACK_ROUNDOFF = 100 keeps a factor 100 over the
+    # error bound n eps kappa M00 a_s, itself 5x over the worst measured (0.18 of it, 3000 random states).
+    from cablequad.model.dynamics.fast import slack_tolerance
+
+    rng = np.random.default_rng(seed)
+    p = random_params(n, rng, disturbances=not falling).with_(link_masses=10 ** rng.uniform(-4.0, 0.5, n),
+                                                               mass=10 ** rng.uniform(-1.0, 1.0))
+    s = random_state(n, rng, spin=float(10 ** rng.uniform(-3.0, 1.5)))
+    if aligned:
+        q = np.array([0.0, 0.0, 1.0]) + rng.normal(size=(n, 3)) * 10 ** rng.uniform(-8.0, -1.0)
+        q /= np.linalg.norm(q, axis=1)[:, None]
+        w = s.omega - np.sum(s.omega * q, axis=1)[:, None] * q
+        s = State(x=s.x, v=s.v, R=s.R, Omega=s.Omega, q=q, omega=w)
+    F = np.zeros(3) if falling else thrust_force(float(rng.uniform(0.0, 3.0)) * p.hover_thrust, s.R)
+    err = np.max(np.abs(_tensions(s, F, p) - _exact_tensions(s, F, p)))
+    assert err <= slack_tolerance(np.ascontiguousarray(s.pack()), F, pack_params(p), n) / 100.0

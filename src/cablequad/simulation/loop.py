@@ -387,7 +387,7 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs, ws, log):
 
 
 def simulate_open_loop(params: Params, initial: State, thrust: float, moment, duration: float, step: float,
-                       output_interval: float, integrator: str = "rkmk4") -> Trajectory:
+                       output_interval: float, integrator: str = "rkmk4", on_slack: str = "stop") -> Trajectory:
     """Open-loop run with constant thrust and body moment (the paper's first example).
 
     Parameters
@@ -404,6 +404,8 @@ def simulate_open_loop(params: Params, initial: State, thrust: float, moment, du
         Simulated time, integrator step and sample spacing (s), as for :func:`run`.
     integrator : str, optional
         ``"rkmk4"`` or ``"dop853"``.
+    on_slack : {"stop", "continue"}, optional
+        What a rod in compression does, as for :func:`run`.
 
     Returns
     -------
@@ -412,7 +414,7 @@ def simulate_open_loop(params: Params, initial: State, thrust: float, moment, du
     """
     config = config_classes()[DEFAULT_KIND](thrust=thrust, moment=np.asarray(moment, float))
     return run(params, initial, config, duration=duration,
-               step=step, output_interval=output_interval, integrator=integrator)
+               step=step, output_interval=output_interval, integrator=integrator, on_slack=on_slack)
 
 
 def simulate(scenario, progress: bool = False) -> Trajectory:

@@ -97,6 +97,11 @@ class Trajectory:
         recorded them (the dynamics' own solve, at the sample's state under its inputs). Not given (None):
         computed from the state, ``u`` and ``params`` (:func:`~cablequad.model.dynamics.fast.tensions_into`,
         the same solve), or NaN without ``params``.
+
+    Raises
+    ------
+    ValueError
+        If ``tension`` is given with a shape other than (N, n).
     """
 
     t: np.ndarray

@@ -206,9 +206,9 @@ def tensions_into(Y, U, P, n, out):
             out[k, i] = T[i]
 
 
-# Round-off of the tension solve, in units of n eps M00 a_s (docs/tension-and-slack.md): the worst measured against
-# an exact rational solve is 73 (link-mass ratios up to 3e4), below 5 for ratios up to 30; 1e4 leaves 100x margin.
-SLACK_ROUNDOFF = 1.0e4
+# Round-off of the tension solve in units of n eps kappa M00 a_s (docs/tension-and-slack.md): the worst of 3000
+# random states against an exact rational solve is 0.18 (mass ratios kappa up to 1e5, aligned rods, free fall).
+SLACK_ROUNDOFF = 100.0
 _EPS = float(np.finfo(np.float64).eps)
 
 
@@ -216,21 +216,24 @@ _EPS = float(np.finfo(np.float64).eps)
 def slack_tolerance(y, Fth, P, n):
     """The round-off bound (N) of the tensions that :func:`_solve_tensions` gives at ``y`` under ``Fth``.
 
-    ``SLACK_ROUNDOFF * n * eps * M00 * a_s`` with ``a_s = g + |F0|_1 / m + sum_i l_i |dq_i/dt|^2`` (m/s^2): every
-    term of the right-hand side of the tension system is an acceleration below ``a_s`` (before the cancellation of
-    ``g q_1.e3 - q_1.F0 / m`` in free fall), each of the n eliminations adds a relative ``eps`` of it, and the
-    inverse of the system's matrix (a mass, rod by rod the reduced mass of the chain cut there) is below ``M00``.
-    A tension below ``-slack_tolerance`` is a compressed rod, not round-off (``docs/tension-and-slack.md``).
+    ``SLACK_ROUNDOFF * n * eps * kappa * M00 * a_s`` with ``a_s = g + |F0|_1 / m + sum_i l_i |dq_i/dt|^2`` (m/s^2)
+    and ``kappa`` the ratio of the largest to the smallest of ``m, m_1 .. m_n``: every term of the right-hand side
+    of the tension system is an acceleration below ``a_s`` (before the cancellation of ``g q_1.e3 - q_1.F0 / m`` in
+    free fall), each of the n eliminations adds a relative ``eps`` of it, amplified up to ``kappa`` where a light
+    mass sits between heavy ones (``d_i - e_{i-1}^2 / den`` cancels terms of size ``1 / m_min``), and the inverse of
+    the system's matrix (a mass, rod by rod the reduced mass of the chain cut there) is below ``M00``. A tension
+    below ``-slack_tolerance`` is a compressed rod, not round-off (``docs/tension-and-slack.md``).
     """
     F0 = _quadrotor_force(Fth, P)
     m_ll0, ll0, _, _, _ = _link_offsets(n)
     a_s = P[P_G] + (abs(F0[0]) + abs(F0[1]) + abs(F0[2])) * P[P_INVM]
-    M00 = P[P_MASS]
+    M00 = m_max = m_min = P[P_MASS]
     for i in range(n):
         _, _, c = _link(y, n, i)
         a_s += P[ll0 + i] * dot3(c, c)
         M00 += P[m_ll0 + i]
-    return SLACK_ROUNDOFF * n * _EPS * M00 * a_s
+        m_max, m_min = max(m_max, P[m_ll0 + i]), min(m_min, P[m_ll0 + i])
+    return SLACK_ROUNDOFF * n * _EPS * (m_max / m_min) * M00 * a_s
 
 
 @njit(cache=True)
