@@ -53,7 +53,8 @@ def test_energy_is_conserved_in_free_fall(case, rng):
         s0 = random_state(8, rng, spin=2.0)
     drifts = []
     for h in (2e-3, 1e-3):
-        tr = run(p, s0, OpenLoop(thrust=0.0), duration=5.0, step=h, output_interval=0.01)
+        # a random chain falling freely can push (rods bent past 90 deg): the rigid-rod model is what is checked
+        tr = run(p, s0, OpenLoop(thrust=0.0), duration=5.0, step=h, output_interval=0.01, on_slack="continue")
         E = energies(tr, p)[2]
         T0 = energies(tr.state(0), p)[0]
         drifts.append(np.max(np.abs(E - E[0])) / T0)

@@ -201,7 +201,8 @@ def runs():
     out = {}
     for name, case in CASES.items():
         p, s, f, M = case()
-        ours = simulate_open_loop(p, s, f, M, DURATION, STEP, OUTPUT, integrator="rkmk4")
+        # the whipping cable of n8-random pushes at times: the referee's rigid ball joints push as well
+        ours = simulate_open_loop(p, s, f, M, DURATION, STEP, OUTPUT, integrator="rkmk4", on_slack="continue")
         ref = mc.simulate_mujoco(p, s, f, M, DURATION, STEP, OUTPUT)
         out[name] = (p, s, f, M, ours, ref)
     return out

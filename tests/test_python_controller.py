@@ -88,7 +88,7 @@ def test_the_object_is_constructed_with_the_options_and_reset_once(tmp_path, mon
     config = PythonController(object="user_pd_module:make", rate=50.0, options={"k_v": 2.0})
     params = paper_params()
     traj = run(params, random_state(5, np.random.default_rng(1), spin=0.2), config, duration=0.2, step=1e-3,
-               output_interval=0.01)
+               output_interval=0.01, on_slack="continue")  # the random start has rods that push
     import user_pd_module
     assert len(user_pd_module.MADE) == 1 and user_pd_module.MADE[0].k_v == 2.0
     assert user_pd_module.MADE[0].resets == 1

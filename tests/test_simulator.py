@@ -11,9 +11,9 @@ from conftest import paper_params, random_state
 ROOT_SCENARIO = "scenarios/paper_5link_open_loop.toml"
 
 
-def _sim(params=None, initial=None, step=1e-3):
+def _sim(params=None, initial=None, step=1e-3, on_slack="stop"):
     params = paper_params() if params is None else params
-    return Simulator.of(params, State.hanging(params.n) if initial is None else initial, step)
+    return Simulator.of(params, State.hanging(params.n) if initial is None else initial, step, on_slack)
 
 
 def test_constant_inputs_are_the_batch_open_loop_run_bit_for_bit():
@@ -22,8 +22,10 @@ def test_constant_inputs_are_the_batch_open_loop_run_bit_for_bit():
     params = paper_params()
     initial = random_state(5, np.random.default_rng(3), spin=0.5)
     f, M = 1.1 * params.hover_thrust, np.array([1e-3, -2e-3, 5e-4])
-    batch = run(params, initial, OpenLoop(thrust=f, moment=M), duration=0.5, step=1e-3, output_interval=5e-3)
-    sim = _sim(params, initial)
+    # the random start has rods that push: both paths integrate the rigid-rod model on
+    batch = run(params, initial, OpenLoop(thrust=f, moment=M), duration=0.5, step=1e-3, output_interval=5e-3,
+                on_slack="continue")
+    sim = _sim(params, initial, on_slack="continue")
     sim.reset()
     for _ in range(100):
         sim.step(f, M, 5e-3)
@@ -34,6 +36,8 @@ def test_constant_inputs_are_the_batch_open_loop_run_bit_for_bit():
     # inputs as applied from each sample on (the last sample's are not applied yet)
     np.testing.assert_allclose(traj.u[:-1], batch.u[:-1], rtol=0, atol=1e-12)
     np.testing.assert_allclose(traj.M[:-1], batch.M[:-1], rtol=0, atol=0)
+    np.testing.assert_allclose(traj.tension[:-1], batch.tension[:-1], rtol=1e-12)  # the same solve on them
+    np.testing.assert_allclose(traj.extra["slack_intervals"], batch.extra["slack_intervals"], rtol=0, atol=1e-12)
     assert np.isnan(traj.f[-1])
     assert sim.t == pytest.approx(0.5, abs=1e-12)
     np.testing.assert_array_equal(sim.state.x, traj.x[-1])
@@ -51,9 +55,10 @@ def test_inputs_changing_between_calls_match_runs_chained_by_hand():
     params = paper_params()
     initial = random_state(5, np.random.default_rng(4), spin=0.3)
     f1, M1, f2, M2 = 9.0, np.array([0.0, 1e-3, 0.0]), 10.5, np.array([-1e-3, 0.0, 2e-3])
-    first = run(params, initial, OpenLoop(thrust=f1, moment=M1), duration=0.02, step=1e-3)
-    second = run(params, first.state(-1), OpenLoop(thrust=f2, moment=M2), duration=0.03, step=1e-3)
-    sim = _sim(params, initial)
+    kw = dict(step=1e-3, on_slack="continue")  # the random start has rods that push
+    first = run(params, initial, OpenLoop(thrust=f1, moment=M1), duration=0.02, **kw)
+    second = run(params, first.state(-1), OpenLoop(thrust=f2, moment=M2), duration=0.03, **kw)
+    sim = _sim(params, initial, on_slack="continue")
     sim.step(f1, M1, 0.02)
     end = sim.step(f2, M2, 0.03)
     for name in ("x", "v", "R", "Omega", "q", "omega"):

@@ -149,11 +149,13 @@ def test_min_tension_names_the_smallest_finite_tension_its_time_and_link(base):
     # A non-finite sample (a run that blew up) is left out; with no finite sample at all there is no minimum.
     q = base.q.copy()
     q[k] = np.nan
-    poisoned = dataclasses.replace(base, q=q)
+    poisoned = dataclasses.replace(base, q=q, tension=None)  # tensions computed again from the poisoned states
     assert np.all(np.isnan(poisoned.tension[k]))
     assert metrics.min_tension(poisoned)["value"] == np.delete(T, k, axis=0).min()
     q[:] = np.nan
-    assert metrics.min_tension(dataclasses.replace(base, q=q)) == {"value": None, "t": None, "link": None}
+    assert metrics.min_tension(dataclasses.replace(base, q=q, tension=None)) == {
+        "value": None, "t": None, "link": None, "per_link": [None] * base.n}
+    assert metrics.min_tension(base)["per_link"] == list(T.min(axis=0))
 
 
 # ---------------------------------------------------------------------------------------------- command line

@@ -197,7 +197,8 @@ def _cmd_montecarlo(args) -> int:
                           progress=_progress(args))
     s = result.summary
     rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
-    print(f"{s['samples_finished']}/{s['samples_requested']} samples, {s['converged']} converged ({rate}), "
+    slack = f", {s['cable_slack']} with a slack cable" if s["cable_slack"] else ""
+    print(f"{s['samples_finished']}/{s['samples_requested']} samples, {s['converged']} converged ({rate}){slack}, "
           f"{s['wall_time_s']:.1f} s on {s['workers']} workers ({s['engine']}); wrote {out}")
     if result.interrupted:
         print(f"cablequad: interrupted; {s['samples_finished']} finished samples kept in {out}", file=sys.stderr)

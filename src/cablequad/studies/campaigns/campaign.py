@@ -195,6 +195,7 @@ def _summary(scenario, spec, rows, samples, seed, wall, interrupted, engine) -> 
         "converged": converged,
         "success_rate": converged / done if done else None,
         "terminations": dict(Counter(r["termination"] for r in rows)),
+        "cable_slack": sum(r["termination"] == "cable_slack" for r in rows),  # stopped: a rod would have pushed
         "convergence": {"position_tolerance_m": spec.position_tolerance,
                         "deflection_tolerance_deg": spec.deflection_tolerance_deg},
         "settling_time_s": _quantiles(r["settling_time_s"] for r in rows if r["converged"]),

@@ -28,8 +28,9 @@ OUTCOME_COLUMNS = {
     "final_e_omega_rad_s": "float64",
     "final_Psi": "float64",
     "final_link_deflection_deg": "float64",  # largest link deflection at the last sample
+    "min_tension_N": "float64",              # smallest recorded rod tension (N, < 0 only where a rod pushed)
     "t_end_s": "float64",
-    "termination": "string",
+    "termination": "string",                 # completed, cable_slack, nonfinite_state, controller_domain, ...
     "message": "string",
     "wall_time_s": "float64",
 }

@@ -50,7 +50,7 @@ def evaluate(traj, x_desired, position_tolerance: float, deflection_tolerance_de
     if len(traj) == 0:
         out.update(converged=False, settling_time_s=nan, peak_link_deflection_deg=nan, peak_tilt_deg=nan,
                    final_position_error_m=nan, final_e_q=nan, final_e_omega_rad_s=nan, final_Psi=nan,
-                   final_link_deflection_deg=nan)
+                   final_link_deflection_deg=nan, min_tension_N=nan)
         return out
     pos = metrics.position_error(traj, x_desired)
     defl = metrics.deflection_deg(traj)
@@ -65,6 +65,8 @@ def evaluate(traj, x_desired, position_tolerance: float, deflection_tolerance_de
         final_position_error_m=final["position_error_m"], final_e_q=final["e_q"],
         final_e_omega_rad_s=final["e_omega_rad_s"], final_Psi=final["Psi"],
         final_link_deflection_deg=float(defl[-1].max()))
+    low = metrics.min_tension(traj)["value"]
+    out["min_tension_N"] = nan if low is None else low
     return out
 
 
