@@ -254,3 +254,18 @@ def test_the_solves_round_off_stays_a_hundred_times_below_the_slack_tolerance(n,
     F = np.zeros(3) if falling else thrust_force(float(rng.uniform(0.0, 3.0)) * p.hover_thrust, s.R)
     err = np.max(np.abs(_tensions(s, F, p) - _exact_tensions(s, F, p)))
     assert err <= slack_tolerance(np.ascontiguousarray(s.pack()), F, pack_params(p), n) / 100.0
+
+
+def test_the_npz_keeps_the_recorded_tensions_and_an_old_file_without_them_gets_the_same_solve(tmp_path, rng):
+    from cablequad.simulation.trajectory import Trajectory
+
+    p = random_params(3, rng)
+    traj = run(p, random_state(3, rng, spin=0.5), OpenLoop(), duration=0.05, step=1e-3, on_slack="continue")
+    traj.save_npz(tmp_path / "run.npz")
+    back = Trajectory.load_npz(tmp_path / "run.npz")
+    np.testing.assert_array_equal(back.tension, traj.tension)
+    np.testing.assert_array_equal(back.extra["slack_intervals"], traj.extra["slack_intervals"])
+    with np.load(tmp_path / "run.npz") as d:  # a file of an earlier version: no tension, no slack intervals
+        old = {k: d[k] for k in d.files if k not in ("tension", "slack_intervals")}
+    np.savez(tmp_path / "old.npz", **old)
+    np.testing.assert_array_equal(Trajectory.load_npz(tmp_path / "old.npz").tension, traj.tension)
