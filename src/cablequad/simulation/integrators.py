@@ -147,6 +147,7 @@ class Workspace(NamedTuple):
     acc: np.ndarray  # (6 + 3n,) accelerations at the stage point
     zdot: np.ndarray  # (max(nz, 1),) dz/dt at the stage point
     tension: np.ndarray  # (3n,) workspace of accelerations_ws
+    tension0: np.ndarray  # (n,) the tensions of the step's first stage: at its start state and inputs, N
     Fth: np.ndarray  # (3,) control force at the stage point, N
     M: np.ndarray  # (3,) body moment at the stage point, N m
     diag: np.ndarray  # (DIAG_SIZE,) the law's diagnostics at the stage point (not recorded)
@@ -167,9 +168,9 @@ def make_workspace(n, nz, n_law, on_slack: str = "stop") -> Workspace:
     slack = np.full(SL_TIMES + 2 * n, np.nan)
     slack[:SL_TIMES] = (1.0 if on_slack == "stop" else 0.0, 0.0, 0.0, 0.0)
     return Workspace(ys=np.empty(ny), zs=np.empty(max(nz, 1)), th=np.empty(na), K=np.empty((4, na)),
-                     acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(3 * n), Fth=np.empty(3),
-                     M=np.empty(3), diag=np.empty(DIAG_SIZE), law=np.empty(max(n_law, 1)), slack=slack,
-                     intervals=np.empty((1, 3)))
+                     acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(3 * n),
+                     tension0=np.empty(n), Fth=np.empty(3), M=np.empty(3), diag=np.empty(DIAG_SIZE),
+                     law=np.empty(max(n_law, 1)), slack=slack, intervals=np.empty((1, 3)))
 
 
 @njit(cache=True)
@@ -275,9 +276,10 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
     With ``hold`` the inputs ``(Fh, Mh)`` are held (zero-order hold) and ``z`` is left alone; otherwise the
     control law is evaluated at every stage and ``z`` integrated with the plant. ``ws`` is a :class:`Workspace`.
     Returns the control status (``0`` = ok), or :data:`CABLE_SLACK` when a stage finds a compressed rod under
-    ``stop`` (module docstring); on a non-zero status ``y`` and ``z`` are unchanged.
+    ``stop`` (module docstring); on a non-zero status ``y`` and ``z`` are unchanged. Once the first stage is
+    evaluated, ``ws.tension0`` holds the rod tensions (N) at ``(t, y)`` under the inputs applied there.
     """
-    ys, zs, th, K, acc, zdot, tension, Fth, M, diag, law, slack, _ = ws  # unpacked once: faster than ws.<field>
+    ys, zs, th, K, acc, zdot, tension, tension0, Fth, M, diag, law, slack, _ = ws  # unpacked once (faster)
     c_stage = (0.0, 0.5, 0.5, 1.0)
     na = A_PHI + 6 * n + nz + 1
     if slack[SL_FLAGGED] > 0.0:
@@ -301,6 +303,9 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
             if status != 0:
                 return status
         accelerations_ws(ys, Fth, M, P, n, acc, tension)
+        if s == 0:  # stage 1's tensions are kept: those of a sample taken at t
+            for i in range(n):
+                tension0[i] = tension[2 * n + i]
         for i in range(n):  # the tensions are in the workspace: a rod below 0 is checked against round-off
             if tension[2 * n + i] < 0.0:
                 if flag_slack(t + c_stage[s] * h, ys, Fth, P, n, tension, slack):

@@ -35,7 +35,7 @@ from .integrators import (
     slack_stop,
 )
 from .kinds import DIAG_SIZE, Horizon, compile_controller, config_classes, control_law, kind_by_code
-from .samples import Samples, record
+from .samples import Samples, record, record_tension
 from .stepper import run_sampled
 from .trajectory import TerminationReason, Trajectory
 
@@ -56,7 +56,9 @@ def _steps_entry(kind: int):
     @njit(cache=True)
     def steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
         nz = z.shape[0]
-        law_ws, tws, slack, intervals = ws.law, ws.tension, ws.slack, ws.intervals  # read once (faster in Numba)
+        law_ws, slack, intervals = ws.law, ws.slack, ws.intervals  # read once (faster in Numba)
+        tws, t0ws = ws.tension, ws.tension0
+        pending = -1  # a sample whose tensions the next step's first stage gives
         zdot = np.empty(max(nz, 1))
         Fth = np.empty(3)
         M = np.empty(3)
@@ -81,15 +83,22 @@ def _steps_entry(kind: int):
                         z[j] += ctrl_every * h * zdot[j]
             if k % spo == 0:
                 if ctrl_every > 0:
-                    record(k // spo, y, z, work[0], hold[HOLD_F], Fh, Mh, hold_diag, P, n, tws, outs)
+                    record(k // spo, y, z, work[0], hold[HOLD_F], Fh, Mh, hold_diag, outs)
                 else:
                     status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, law_ws)
                     if status != 0:
                         return status, k
-                    record(k // spo, y, z, work[0], f, Fth, M, diag, P, n, tws, outs)
+                    record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
+                pending = k // spo
             if k == k1 or k == k_final:
+                if pending >= 0:  # no step follows in this call: solve them here
+                    record_tension(pending, y, Fh if ctrl_every > 0 else Fth, P, n, tws, outs)
                 break
             status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
+            if pending >= 0:  # the first stage solved them at (t, y) under the same inputs (stale only if the law
+                for j in range(n):  # failed there: that sample is then not kept)
+                    outs.tension[pending, j] = t0ws[j]
+                pending = -1
             if status != 0:
                 return status, k
             if slack[SL_FLAGGED] > 0.0 or slack[SL_OPEN] > 0.0:
@@ -376,7 +385,8 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs, ws, log):
     for i, row in enumerate(Y):
         yi, zi = row[:ny], row[ny:-1]
         _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M, diag, cws)
-        record(i, yi, zi, row[-1], f, Fth, M, diag, P, n, ws.tension, outs)  # leaves the tensions in ws.tension
+        record(i, yi, zi, row[-1], f, Fth, M, diag, outs)
+        record_tension(i, yi, Fth, P, n, ws.tension, outs)  # leaves them in ws.tension for flag_slack
         clear_flags(ws.slack, n)
         if outs.tension[i].min() < 0.0 and flag_slack(t_eval[i], yi, Fth, P, n, ws.tension, ws.slack):
             return CABLE_SLACK, i * spo

@@ -51,14 +51,21 @@ class Samples(NamedTuple):
 
 
 @njit(cache=True)
-def record(i, y, z, work, f, Fth, M, diag, P, n, tws, out):
-    """Write sample ``i`` of ``out`` (:class:`Samples`): state ``y``, controller state ``z``, work ``work`` (J),
-    thrust ``f`` (N), force ``Fth`` (N), moment ``M`` (N m), diagnostics ``diag`` and the rod tensions (N) of ``y``
-    under ``Fth``, by the dynamics' own solve (Prop. 1, packed model ``P``, ``n`` links, ``3 n`` floats of scratch
-    ``tws``)."""
+def record_tension(i, y, Fth, P, n, tws, out):
+    """Write the rod tensions (N) of sample ``i`` of ``out``: state ``y`` under the force ``Fth`` (N, inertial), by
+    the dynamics' own solve (Prop. 1; packed model ``P``, ``n`` links, ``3 n`` floats of scratch ``tws``, which
+    keeps them in ``tws[2 n:3 n]``). The RKMK4 loop copies them from its first stage instead
+    (``Workspace.tension0``), where the step after the sample has solved them already."""
     _, T = _solve_tensions(y, Fth, P, n, tws)
     for k in range(n):
         out.tension[i, k] = T[k]
+
+
+@njit(cache=True)
+def record(i, y, z, work, f, Fth, M, diag, out):
+    """Write sample ``i`` of ``out`` (:class:`Samples`) but its tensions (:func:`record_tension`): state ``y``,
+    controller state ``z``, work ``work`` (J), thrust ``f`` (N), force ``Fth`` (N), moment ``M`` (N m) and
+    diagnostics ``diag``."""
     for k in range(y.shape[0]):
         out.y[i, k] = y[k]
     for k in range(diag.shape[0]):
