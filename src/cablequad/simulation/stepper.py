@@ -46,6 +46,9 @@ HELD_KIND = "open_loop"
 #: Status of :func:`advance_for` when NaN/inf appears in the state.
 NONFINITE = 1
 
+# Columns of a recorded row: the flat state, then the work (J), f (N), the control force (N) and M (N m).
+_EXTRA = 1 + 1 + 3 + 3
+
 
 class CableSlackError(FloatingPointError):
     """:meth:`Simulator.step` found a rod in compression under ``on_slack = "stop"``.
@@ -54,8 +57,6 @@ class CableSlackError(FloatingPointError):
     failed step (the environments of :mod:`cablequad.envs` end the episode) catches this one too. The message is
     ``cable went slack: link i at t = ... s``.
     """
-# Columns of a recorded row: the flat state, then the work (J), f (N), the control force (N) and M (N m).
-_EXTRA = 1 + 1 + 3 + 3
 
 
 def _advance_entry(kind: int):

@@ -103,7 +103,10 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
     (``KindRecord.tracks``: Case II's geometric law) is compiled with it on the one-link design model, its
     feed-forward tabulated at the control ticks; any other (Case I's PID) has the point ``cable.length`` above the
     payload's reference, ``y(t) - L e3``, written into its set point at every tick. The trajectory records the
-    payload's reference and that ``x_desired`` (:func:`cablequad.control.tracking.desired_outputs`).
+    payload's reference and that ``x_desired`` (:func:`cablequad.control.tracking.desired_outputs`). The plant's
+    rod tensions are checked at every RKMK4 stage: under ``timing.on_slack = "stop"`` a compressed rod ends the
+    case (``cable_slack``, the ticks up to the step that found it kept), under ``"continue"`` the trajectory's
+    ``extra["slack_intervals"]`` lists them (``docs/tension-and-slack.md``).
 
     Parameters
     ----------
