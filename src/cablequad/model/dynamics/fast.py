@@ -225,14 +225,14 @@ def slack_tolerance(y, Fth, P, n):
     below ``-slack_tolerance`` is a compressed rod, not round-off (``docs/tension-and-slack.md``).
     """
     F0 = _quadrotor_force(Fth, P)
-    m_ll0, ll0, _, _, _ = _link_offsets(n)
+    mi0, ll0, _, _, _ = _link_offsets(n)
     a_s = P[P_G] + (abs(F0[0]) + abs(F0[1]) + abs(F0[2])) * P[P_INVM]
     M00 = m_max = m_min = P[P_MASS]
     for i in range(n):
         _, _, c = _link(y, n, i)
         a_s += P[ll0 + i] * dot3(c, c)
-        M00 += P[m_ll0 + i]
-        m_max, m_min = max(m_max, P[m_ll0 + i]), min(m_min, P[m_ll0 + i])
+        M00 += P[mi0 + i]
+        m_max, m_min = max(m_max, P[mi0 + i]), min(m_min, P[mi0 + i])
     return SLACK_ROUNDOFF * n * _EPS * (m_max / m_min) * M00 * a_s
 
 
