@@ -1,7 +1,7 @@
 """The ``cablequad`` command: a thin layer over the Python API.
 
-Exit status: 0 success; 1 the run stopped early (NaN, controller domain, Ctrl-C; what was computed is written);
-2 bad input (one ``cablequad: <field>: <what is wrong>`` line on stderr, nothing written).
+Exit status: 0 success; 1 the run stopped early (NaN, controller domain, a slack cable, Ctrl-C; what was computed
+is written); 2 bad input (one ``cablequad: <field>: <what is wrong>`` line on stderr, nothing written).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def _out_dir(path: str) -> Path:
 
 
 def _cmd_simulate(args) -> int:
-    from .analysis.metrics import min_tension, payload_tracking
+    from .analysis.metrics import min_tension, payload_tracking, slack_intervals
     from .scenario import load_scenario
     from .simulation.io import RunFolder, energy_report, write_json, write_trajectory
     from .simulation.loop import simulate
@@ -66,6 +66,9 @@ def _cmd_simulate(args) -> int:
             "tension_min": min_tension(traj),
             "files": [traj_path.name, "summary.json"],
         }
+        intervals = slack_intervals(traj)
+        if intervals is not None:  # on_slack = "continue": when the rigid rods pushed
+            summary["slack_intervals"] = intervals
         tracking = payload_tracking(traj)
         if tracking is not None:
             summary["tracking"] = tracking
@@ -223,7 +226,8 @@ def _cmd_montecarlo(args) -> int:
         raise
     s = result.summary
     rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
-    print(f"{s['samples_finished']}/{s['samples_requested']} samples, {s['converged']} converged ({rate}), "
+    slack = f", {s['cable_slack']} with a slack cable" if s["cable_slack"] else ""
+    print(f"{s['samples_finished']}/{s['samples_requested']} samples, {s['converged']} converged ({rate}){slack}, "
           f"{s['wall_time_s']:.1f} s on {s['workers']} workers ({s['engine']}); wrote {out}")
     if result.interrupted:
         print(f"cablequad: interrupted; {s['samples_finished']} finished samples kept in {out}", file=sys.stderr)
