@@ -525,10 +525,11 @@ def _pack(config: Geometric, params, horizon, simplified: bool):
     else:
         PBt = np.zeros((3, 2 * (2 * n + 3)))
     kR, kW = attitude_gains(config, params, Kx)
+    # The model behind dA/dt knows no drag (the wind is not measured): docs/tracking.md.
     if config.derivative_model == "plant":
-        model_params = params
+        model_params = params.without_drag()
     elif config.derivative_model == "nominal":
-        model_params = params.with_(force_disturbance=np.zeros(3), moment_disturbance=np.zeros(3))
+        model_params = params.without_drag().with_(force_disturbance=np.zeros(3), moment_disturbance=np.zeros(3))
     else:
         raise ValueError(f"derivative_model must be 'plant' or 'nominal', not {config.derivative_model!r}")
     head = np.zeros(HEADER)

@@ -249,14 +249,14 @@ def chart_vector_field(params: Params, z, du) -> np.ndarray:
     """``dz/dt`` of the nonlinear simplified model (``eqn:xddot_sim`` + ``eqn:qddot``) in chart coordinates.
 
     The accelerations come from the compiled O(n) model :func:`cablequad.model.dynamics.fast.accelerations_into`
-    with ``Fth = u = u0 + du`` (:func:`hover_input`) and ``Delta_x = 0``; the link accelerations are mapped back
-    to the chart by ``ddq_i = domega_i x q_i + omega_i x (omega_i x q_i)`` and
+    with ``Fth = u = u0 + du`` (:func:`hover_input`), ``Delta_x = 0`` and no drag; the link accelerations are
+    mapped back to the chart by ``ddq_i = domega_i x q_i + omega_i x (omega_i x q_i)`` and
     ``ddq_i = Dq(eta_i) etadd_i + b(eta_i, etad_i)`` (exact second derivative of the chart).
     """
     z = np.asarray(z, dtype=float)
     n = params.n
     N = 2 * n + 3
-    P = pack_params(params.with_(force_disturbance=np.zeros(3)))
+    P = pack_params(params.without_drag().with_(force_disturbance=np.zeros(3)))
     y = chart_to_state(z, n).pack()
     out = np.empty(6 + 3 * n)
     Fth = hover_input(params) + np.asarray(du, dtype=float)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .arrays import readonly
+from .wind import Wind
 
 
 @dataclass(frozen=True)
@@ -35,11 +36,20 @@ class Params:
         ``Delta_x``, N, inertial frame, acting on the quadrotor (``eqn:xddot``). Default zero.
     moment_disturbance : array_like, shape (3,), optional
         ``Delta_R``, N m, body frame (``eqn:Wdot``). Default zero.
+    vehicle_drag : array_like, shape (3,), optional
+        ``D``, N s/m, the quadrotor's linear drag coefficients along the body axes:
+        ``F_0 = -R diag(D) R^T (v - w)`` (``docs/wind-and-drag.md``). Default zero.
+    cable_drag : array_like, shape (n,), optional
+        ``c_i``, kg/m, the quadratic drag of each point mass: ``F_i = -c_i |v_i - w| (v_i - w)``. Default (or
+        empty): zero.
+    wind : Wind, optional
+        The wind ``w(t)``, uniform in space (:class:`cablequad.model.wind.Wind`). Default calm.
 
     Raises
     ------
     ValueError
-        If ``link_masses`` and ``link_lengths`` are empty or of different lengths.
+        If ``link_masses`` and ``link_lengths`` are empty or of different lengths, ``cable_drag`` has another
+        length, or a drag coefficient is negative.
     """
 
     mass: float
@@ -49,6 +59,9 @@ class Params:
     gravity: float = 9.81
     force_disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
     moment_disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    vehicle_drag: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    cable_drag: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    wind: Wind = field(default_factory=Wind)
 
     def __post_init__(self):
         J = np.asarray(self.inertia, dtype=float)
@@ -63,6 +76,13 @@ class Params:
         object.__setattr__(self, "moment_disturbance", readonly(self.moment_disturbance, (3,)))
         if self.link_masses.shape != self.link_lengths.shape or self.link_masses.size < 1:
             raise ValueError("link_masses and link_lengths must be non-empty and of equal length")
+        object.__setattr__(self, "vehicle_drag", readonly(self.vehicle_drag, (3,)))
+        c = readonly(self.cable_drag).ravel()
+        object.__setattr__(self, "cable_drag", readonly(np.zeros(self.n)) if c.size == 0 else c)
+        if self.cable_drag.shape != self.link_masses.shape:
+            raise ValueError("cable_drag must have one entry per link")
+        if np.any(self.vehicle_drag < 0) or np.any(self.cable_drag < 0):
+            raise ValueError("drag coefficients must be >= 0")
 
     # ---- derived quantities (eqn:Mij) -------------------------------------------------------------
     @property
@@ -92,6 +112,27 @@ class Params:
         idx = np.arange(self.n)
         big = tail[np.maximum.outer(idx, idx)]
         return big * np.outer(self.link_lengths, self.link_lengths)
+
+    @property
+    def has_drag(self) -> bool:
+        """Whether any drag coefficient is non-zero (the wind then acts on the chain).
+
+        Returns
+        -------
+        bool
+            ``any(vehicle_drag) or any(cable_drag)``.
+        """
+        return bool(np.any(self.vehicle_drag)) or bool(np.any(self.cable_drag))
+
+    def without_drag(self) -> "Params":
+        """The same model in still air with no drag: the model of a controller blind to the wind.
+
+        Returns
+        -------
+        Params
+            Zero ``vehicle_drag`` and ``cable_drag``, calm ``wind``.
+        """
+        return self.with_(vehicle_drag=np.zeros(3), cable_drag=np.zeros(self.n), wind=Wind())
 
     @property
     def hover_thrust(self) -> float:

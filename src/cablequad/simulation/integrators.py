@@ -13,9 +13,14 @@ ends with the orthogonal projection ``omega_i <- omega_i - (q_i . omega_i) q_i``
 no more than the local error and keeps the order 4 (Hairer, Lubich & Wanner, GNI IV.4). ``q_i`` is then
 renormalised and ``R`` given one polar Newton step: both only remove round-off.
 
-The step also integrates the work ``W`` done on the system by the inputs and disturbances,
-``dW/dt = (Fth + Delta_x) . v + (M + Delta_R) . Omega``, with the same tableau; ``E(t) - E(0) - W(t)`` then measures
-the integrator's energy error whatever the inputs (``eqn:estef``).
+The step also integrates the work ``W`` done on the system by the inputs, disturbances and drag,
+``dW/dt = (Fth + Delta_x) . v + (M + Delta_R) . Omega + F_0 . v + sum_i F_i . v_i``, with the same tableau;
+``E(t) - E(0) - W(t)`` then measures the integrator's energy error whatever the inputs (``eqn:estef``).
+
+Wind: with drag, each stage first writes the wind at its time ``t + c_s h`` into the packed model
+(:func:`~cablequad.model.dynamics.fast.set_wind`). The loops build the wind table on the grid of the stage times
+(spacing ``h / 2``: stages 2 and 3 share ``t + h / 2``, stage 4 is the next step's stage 1), so every stage reads
+a node of the sampled realization itself and no interpolated value (``docs/wind-and-drag.md``).
 
 Flat layouts: the state ``y`` as in :mod:`cablequad.model.state`; the algebra vector (increments and stage slopes)
 ``[x (3) | v (3) | theta (3) | Omega (3) | phi (3n) | omega (3n) | z (nz) | W (1)]``.
@@ -28,7 +33,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..model.dynamics.fast import P_DR, P_DX, accelerations_ws
+from ..model.dynamics.fast import P_DR, P_DX, accelerations_ws, drag_power, has_drag, set_wind
 from ..model.geometry import _rodrigues_coefficients, dexpinv3, reorthonormalize_flat, rotate3
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, vec3
 from .kinds import DIAG_SIZE, control_law
@@ -97,11 +102,14 @@ def algebra_field(th, ys, acc, n, nz, zdot, K):
 
 
 @njit(cache=True)
-def input_power(y, Fth, M, P):
-    """Power (W) of the control force, the moment and the disturbances at state ``y``."""
+def input_power(y, Fth, M, P, n):
+    """Power (W) of the control force, the moment, the disturbances and the drag (in ``P``'s wind now) at state
+    ``y`` of ``n`` links."""
     p = 0.0
     for k in range(3):
         p += (Fth[k] + P[P_DX + k]) * y[V_AT + k] + (M[k] + P[P_DR + k]) * y[OMEGA_AT + k]
+    if has_drag(P, n):
+        p += drag_power(y, P, n)
     return p
 
 
@@ -131,7 +139,7 @@ class Workspace(NamedTuple):
     K: np.ndarray  # (4, na) the stage slopes
     acc: np.ndarray  # (6 + 3n,) accelerations at the stage point
     zdot: np.ndarray  # (max(nz, 1),) dz/dt at the stage point
-    tension: np.ndarray  # (3n,) workspace of accelerations_ws
+    tension: np.ndarray  # (6n,) workspace of accelerations_ws
     Fth: np.ndarray  # (3,) control force at the stage point, N
     M: np.ndarray  # (3,) body moment at the stage point, N m
     diag: np.ndarray  # (DIAG_SIZE,) the law's diagnostics at the stage point (not recorded)
@@ -143,7 +151,7 @@ def make_workspace(n, nz, n_law) -> Workspace:
     ny = LINKS_START + 6 * n
     na = A_PHI + 6 * n + nz + 1
     return Workspace(ys=np.empty(ny), zs=np.empty(max(nz, 1)), th=np.empty(na), K=np.empty((4, na)),
-                     acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(3 * n), Fth=np.empty(3),
+                     acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(6 * n), Fth=np.empty(3),
                      M=np.empty(3), diag=np.empty(DIAG_SIZE), law=np.empty(max(n_law, 1)))
 
 
@@ -176,9 +184,11 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
             status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M, diag, law)
             if status != 0:
                 return status
+        if has_drag(P, n):
+            set_wind(P, n, t + c_stage[s] * h)
         accelerations_ws(ys, Fth, M, P, n, acc, tension)
         algebra_field(th, ys, acc, n, nz, zdot, K[s])
-        K[s, na - 1] = input_power(ys, Fth, M, P)
+        K[s, na - 1] = input_power(ys, Fth, M, P, n)
     for k in range(na):
         th[k] = h / 6.0 * (K[0, k] + 2.0 * K[1, k] + 2.0 * K[2, k] + K[3, k])
     retract(y, z, th, n, nz, ys, zs)

@@ -28,10 +28,10 @@ ARRAY_FIELDS = ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u")
 # What the model gives from those (saved for readers of the file; a Trajectory recomputes them from its params).
 DERIVED_FIELDS = ("payload", "tension")
 # The entries of ``Trajectory.extra`` that are saved and read back: x_d ((3,) or (N, 3), m), the payload reference
-# y_d (N, 3) (m) and the time after which tracking is judged (s).
-EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time")
+# y_d (N, 3) (m), the time after which tracking is judged (s) and the wind at the vehicle (N, 3) (m/s, inertial).
+EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time", "wind")
 _PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
-                 "moment_disturbance")
+                 "moment_disturbance", "vehicle_drag", "cable_drag")  # drag: absent from older files (zero)
 
 
 @contextmanager
@@ -68,7 +68,7 @@ def params_arrays(params: Params) -> dict:
 
 def params_from_arrays(d) -> Params:
     fields: dict[str, Any] = {k: (float(d[f"param_{k}"]) if np.ndim(d[f"param_{k}"]) == 0
-                                  else np.array(d[f"param_{k}"])) for k in _PARAM_FIELDS}
+                                  else np.array(d[f"param_{k}"])) for k in _PARAM_FIELDS if f"param_{k}" in d}
     return Params(**fields)
 
 

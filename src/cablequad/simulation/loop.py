@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import ScenarioError
-from ..model.dynamics.fast import accelerations_into, pack_params
+from ..model.dynamics.fast import accelerations_into, has_drag, pack_for_run, set_wind
 from ..model.flatness import as_reference
 from ..model.geometry import hat
 from ..model.params import Params
@@ -24,7 +24,7 @@ from .integrators import input_power, make_workspace, rkmk4_step
 from .kinds import DIAG_SIZE, Horizon, compile_controller, config_classes, control_law, kind_by_code
 from .samples import Samples, record
 from .stepper import run_sampled
-from .trajectory import TerminationReason, Trajectory
+from .trajectory import TerminationReason, Trajectory, wind_record
 
 NONFINITE = 1  # status code of the compiled loop: NaN/inf in the state
 INTERRUPTED = -2  # status of a run stopped by Ctrl-C between chunks
@@ -212,7 +212,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     outs = Samples.empty(N, n, ctrl.nz)
     y = initial.pack()
     z = np.array(ctrl.z0, dtype=float)
-    P = pack_params(params)
+    P = pack_for_run(params, step, n_steps)
     t0 = time.perf_counter()
     if integrator == "rkmk4":
         status, k_stop = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress, outs)
@@ -236,9 +236,10 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         else:
             reason = TerminationReason.CONTROLLER_DOMAIN
             msg = f"{ctrl.record.message(status)} at t = {t_stop:.6g} s"
+    t_samples = np.arange(count) * output_interval
     return outs.trajectory(count, output_interval, n, termination=reason, message=msg,
                            t_end=t_stop if status else duration, wall_time=wall, params=params,
-                           extra=_extra(controller, ctrl, np.arange(count) * output_interval))
+                           extra={**_extra(controller, ctrl, t_samples), **wind_record(params, P, t_samples)})
 
 
 def _extra(controller, ctrl, t) -> dict:
@@ -296,12 +297,15 @@ def _embedded_field(P, n, ctrl):
     cws = ctrl.scratch()
     wb = LINKS_START + 3 * n
     ny = LINKS_START + 6 * n
+    drag = has_drag(P, n)
 
     def field(t, yz):
         y, z = yz[:ny], yz[ny:-1]
         status, _ = control_law(ctrl.kind, ctrl.cp, t, y, z, P, n, zdot, Fth, M, diag, cws)
         if status != 0:
             raise _ControlStop(status, t)
+        if drag:
+            set_wind(P, n, t)
         accelerations_into(y, Fth, M, P, n, acc)
         R = y[R_AT:OMEGA_AT].reshape(3, 3)
         Om = y[OMEGA_AT:LINKS_START]
@@ -309,7 +313,7 @@ def _embedded_field(P, n, ctrl):
         w = y[wb:].reshape(n, 3)
         Rdot = R @ hat(Om)  # eqn:Rdot
         return np.concatenate([y[V_AT:R_AT], acc[0:3], Rdot.ravel(), acc[3:6], np.cross(w, q).ravel(), acc[6:],
-                               zdot[:nz], [input_power(y, Fth, M, P)]])
+                               zdot[:nz], [input_power(y, Fth, M, P, n)]])
     return field
 
 

@@ -24,13 +24,13 @@ import time
 import numpy as np
 from numba import njit
 
-from ..model.dynamics.fast import pack_params
+from ..model.dynamics.fast import pack_for_run
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, State
 from .integrators import make_workspace, rkmk4_step
 from .kinds import DIAG_SIZE, kind_by_name
 from .samples import Samples
-from .trajectory import TerminationReason, Trajectory
+from .trajectory import TerminationReason, Trajectory, wind_record
 
 #: The kind whose law applies the held inputs ``cp = [f, M (3)]``: thrust ``f`` along ``-R e3`` at every stage.
 HELD_KIND = "open_loop"
@@ -38,6 +38,9 @@ HELD_KIND = "open_loop"
 NONFINITE = 1
 # Columns of a recorded row: the flat state, then the work (J), f (N), the control force (N) and M (N m).
 _EXTRA = 1 + 1 + 3 + 3
+# Steps the first wind table of a turbulent run covers; it is rebuilt twice as long (the same gusts, a longer
+# table: model.wind) whenever the run goes past it.
+_WIND_STEPS = 4096
 
 
 def _advance_entry(kind: int):
@@ -151,7 +154,8 @@ class Simulator:
             raise ValueError(f"the step must be > 0 s, got {step!r}")
         self.params, self.initial, self.h = params, initial, float(step)
         self._n = params.n
-        self._P = pack_params(params)
+        self._wind_steps = _WIND_STEPS
+        self._P = pack_for_run(params, self.h, self._wind_steps)
         self._ws = make_workspace(params.n, 0, 0)
         self._z = np.zeros(0)
         self._cp = np.zeros(4)  # the held inputs [f, M (3)]
@@ -278,6 +282,9 @@ class Simulator:
 
     def _advance_by(self, k: int) -> State:
         """``k`` steps under the held inputs, then record the new state."""
+        if self.params.wind.turbulence is not None and self._k + k > self._wind_steps:
+            self._wind_steps = max(2 * self._wind_steps, self._k + k)
+            self._P = pack_for_run(self.params, self.h, self._wind_steps)
         status, done = self._advance(k, self._k * self.h, self.h, self._y, self._work, self._P, self._n, self._cp,
                                      self._z, self._backup, self._ws)
         self._k += done
@@ -320,7 +327,7 @@ class Simulator:
         t = self._steps_at[:N] * self.h
         reason = TerminationReason.NONFINITE_STATE if self._stopped else TerminationReason.COMPLETED
         traj = out.trajectory(N, self.h, self._n, termination=reason, message=self._stopped, t_end=self.t,
-                              params=self.params)
+                              params=self.params, extra=wind_record(self.params, self._P, t))
         return dataclasses.replace(traj, t=t)  # the calls' dt may differ: their own times
 
 
@@ -398,4 +405,5 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
     pick = {name: getattr(traj, name)[keep] for name in ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u",
                                                          "z", "work", "diag")}
     t_end = sim.t + (step if reason is TerminationReason.NONFINITE_STATE else 0.0)
-    return dataclasses.replace(traj, **pick, termination=reason, message=msg, t_end=t_end, wall_time=wall)
+    return dataclasses.replace(traj, **pick, termination=reason, message=msg, t_end=t_end, wall_time=wall,
+                               extra={k: v[keep] for k, v in traj.extra.items()})

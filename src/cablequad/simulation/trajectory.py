@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.dynamics.energy import mass_positions
-from ..model.dynamics.fast import pack_params, tensions_into
+from ..model.dynamics.fast import pack_params, tensions_into, winds
 from ..model.params import Params
 from ..model.state import State
 from .io import read_npz, write_trajectory
@@ -85,7 +85,9 @@ class Trajectory:
         The model that was simulated (saved with the arrays).
     extra : dict, optional
         Further fields saved with the run: ``x_desired`` (m, inertial; shape (3,) or (N, 3)), and for a run that
-        follows a payload reference ``payload_desired`` (N, 3) (m, inertial) and ``settle_time`` (s).
+        follows a payload reference ``payload_desired`` (N, 3) (m, inertial) and ``settle_time`` (s); for a run in
+        wind (``params.wind`` not calm) ``wind`` (N, 3), the wind at the vehicle (m/s, inertial; the field is
+        uniform, so the same at every body).
     """
 
     t: np.ndarray
@@ -165,7 +167,7 @@ class Trajectory:
 
         Computed on each access (one compiled O(N n) pass) from the state and the applied force ``u`` by the
         dynamics' own O(n) solve (:func:`~cablequad.model.dynamics.fast.tensions_into`, Prop. 1): rod ``i`` pulls
-        mass ``i`` by ``-t_i q_i``.
+        mass ``i`` by ``-t_i q_i``. With drag, the recorded ``extra["wind"]`` is the wind of each sample.
 
         Returns
         -------
@@ -182,8 +184,10 @@ class Trajectory:
         Y = np.concatenate([self.x, self.v, self.R.reshape(N, 9), self.Omega, self.q.reshape(N, -1),
                             self.omega.reshape(N, -1)], axis=1)  # the flat layout of cablequad.model.state
         out = np.empty((N, self.n))
+        W = self.extra.get("wind")
+        args = () if W is None or not params.has_drag else (np.ascontiguousarray(W, dtype=float),)
         tensions_into(np.ascontiguousarray(Y, dtype=float), np.ascontiguousarray(self.u, dtype=float),
-                      pack_params(params), self.n, out)
+                      pack_params(params), self.n, out, *args)
         return out
 
     def state(self, i: int) -> State:
@@ -228,3 +232,24 @@ class Trajectory:
         fields = read_npz(Path(path))
         fields["termination"] = TerminationReason(fields["termination"])
         return cls(**fields)
+
+
+def wind_record(params: Params, P: np.ndarray, t) -> dict:
+    """What a trajectory records of the wind: ``{"wind": (N, 3)}``, the wind at the vehicle (m/s, inertial) at the
+    sample times ``t`` from the run's packed model ``P``, when ``params`` has wind; else nothing.
+
+    Parameters
+    ----------
+    params : Params
+        The run's model.
+    P : ndarray
+        Its packed model with the run's wind table (:func:`~cablequad.model.dynamics.fast.pack_for_run`).
+    t : array_like, shape (N,)
+        The sample times, s.
+
+    Returns
+    -------
+    dict
+        The ``extra`` entry of the :class:`Trajectory`.
+    """
+    return {"wind": winds(P.copy(), params.n, t)} if params.wind.active else {}

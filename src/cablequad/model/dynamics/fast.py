@@ -20,10 +20,22 @@ paper's dense (3n+3)-square matrix.
 
 The attitude obeys ``eqn:Wdot``: ``J dOmega/dt + Omega x J Omega = M + Delta_R``.
 
+Drag (``docs/wind-and-drag.md``) adds external forces, ``F_0 = -R diag(D) R^T (v - w)`` on the quadrotor and
+``F_i = -c_i |v_i - w| (v_i - w)`` on mass i (``v_i = v + sum_{j<=i} l_j dq_j/dt``, ``w`` the wind, the same at
+every body). They enter like ``Delta_x``: ``F_0`` joins ``F_0`` above, ``a_i`` gains ``F_i / m_i`` and the
+right-hand side of row i gains ``q_i . (F_i/m_i - F_{i-1}/m_{i-1})`` (the ``i = 1`` row's ``F_0/m`` part is already
+in ``-q_1.F_0/m``). Without drag that code is skipped, so drag-free runs are unchanged.
+
 All model parameters travel to compiled code as one flat array (:func:`pack_params`):
 ``[m, g, J (9), J^-1 (9), Delta_x (3), Delta_R (3), 1/m, m_1..m_n, l_1..l_n, 1/m_1..1/m_n, 1/l_1..1/l_n,
 d_1..d_n]`` with the constant diagonal ``d_i = 1/m_i + 1/mu_{i-1}`` of the tension system: the reciprocals are
-computed once per run, so the hot path divides only in the elimination itself.
+computed once per run, so the hot path divides only in the elimination itself. The drag block follows at
+``P_LINKS + 5 n`` (:func:`_drag_offsets`):
+``[has drag (1 or 0), D (3), c_1..c_n, w (3), spacing, N_w, w(0), w(spacing), ... (3 N_w)]``: the coefficients,
+the wind *now* ``w`` (the one part of ``P`` written during a run: :func:`set_wind` puts the wind of the time about
+to be evaluated there, the integrators do so before every evaluation), then the wind table: ``N_w`` nodes at
+``t = k spacing`` (``model.wind.Wind.nodes``), linear in between and constant past the ends; one node is a
+constant wind.
 """
 
 from __future__ import annotations
@@ -33,7 +45,7 @@ from numba import njit
 
 from ..geometry import cross3, dot3, link_velocity
 from ..params import Params
-from ..state import LINKS_START, OMEGA_AT, State, link_vectors, vec3
+from ..state import LINKS_START, OMEGA_AT, R_AT, V_AT, State, link_vectors, vec3
 
 # Offsets into the packed parameter array.
 P_MASS, P_G, P_J, P_JINV, P_DX, P_DR, P_INVM, P_LINKS = 0, 1, 2, 11, 20, 23, 26, 27
@@ -45,27 +57,162 @@ def _link_offsets(n):
     return P_LINKS, P_LINKS + n, P_LINKS + 2 * n, P_LINKS + 3 * n, P_LINKS + 4 * n
 
 
-def pack_params(params: Params) -> np.ndarray:
+@njit(inline="always")
+def _drag_offsets(n):
+    """Offsets of the drag block: the flag, ``D``, ``c_i``, the wind now, the table's spacing (then ``N_w`` and
+    the nodes)."""
+    o = P_LINKS + 5 * n
+    return o, o + 1, o + 4, o + 4 + n, o + 7 + n
+
+
+@njit(inline="always")
+def has_drag(P, n):
+    """Whether the packed model ``P`` of ``n`` links has drag (the branch that keeps drag-free runs unchanged)."""
+    return P[P_LINKS + 5 * n] != 0.0
+
+
+def pack_params(params: Params, wind_nodes=None, spacing: float = 0.0) -> np.ndarray:
     """Flat float64 parameter array for compiled code (layout in the module docstring).
 
     Parameters
     ----------
     params : Params
         The model to pack.
+    wind_nodes : array_like, shape (N_w, 3), optional
+        The wind table (m/s, inertial) at ``t = k spacing``; default one node, ``params.wind``'s mean.
+    spacing : float, optional
+        Time between the nodes, s.
 
     Returns
     -------
-    ndarray, shape (27 + 5 n,)
-        Masses, gravity, ``J`` and ``J^-1``, disturbances and the per-link masses, lengths and their inverses.
+    ndarray, shape (36 + 6 n + 3 N_w,)
+        Masses, gravity, ``J`` and ``J^-1``, disturbances and the per-link masses, lengths and their inverses;
+        then the drag coefficients and the wind (the wind now set to the first node).
     """
     J = np.asarray(params.inertia, dtype=float)
     mi = np.asarray(params.link_masses, dtype=float)
     mu_prev = np.concatenate([[params.mass], mi[:-1]])
+    nodes = np.asarray(params.wind.mean[None, :] if wind_nodes is None else wind_nodes, dtype=float)
     return np.concatenate([
         [params.mass, params.gravity], J.ravel(), np.linalg.inv(J).ravel(),
         params.force_disturbance, params.moment_disturbance, [1.0 / params.mass], mi, params.link_lengths,
         1.0 / mi, 1.0 / np.asarray(params.link_lengths, dtype=float), 1.0 / mi + 1.0 / mu_prev,
+        [1.0 if params.has_drag else 0.0], params.vehicle_drag, params.cable_drag, nodes[0],
+        [float(spacing), float(nodes.shape[0])], nodes.ravel(),
     ]).astype(np.float64)
+
+
+def pack_for_run(params: Params, step: float, n_steps: int) -> np.ndarray:
+    """:func:`pack_params` with the wind table a fixed-step run needs: with turbulence, the nodes on the grid of
+    the RKMK4 stage times (spacing ``step / 2``) for ``n_steps`` steps; without, the constant mean wind.
+
+    Parameters
+    ----------
+    params : Params
+        The model and its wind.
+    step : float
+        The integrator step, s.
+    n_steps : int
+        Steps the table must cover (later times keep the last node's wind).
+
+    Returns
+    -------
+    ndarray
+        The packed model.
+    """
+    if params.wind.turbulence is None:
+        return pack_params(params)
+    return pack_params(params, params.wind.nodes(0.5 * step, 2 * int(n_steps) + 1), 0.5 * step)
+
+
+def winds(P: np.ndarray, n: int, times) -> np.ndarray:
+    """The wind of the packed model ``P`` (:func:`set_wind`) at each of ``times``.
+
+    Parameters
+    ----------
+    P : ndarray
+        A packed model (:func:`pack_params`); its wind-now slot is left at the last time.
+    n : int
+        Number of links.
+    times : array_like, shape (N,)
+        Times, s.
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        The wind, m/s, inertial frame (the same at every body).
+    """
+    t = np.ascontiguousarray(times, dtype=float)
+    out = np.empty((t.size, 3))
+    winds_at(P, n, t, out)
+    return out
+
+
+@njit(cache=True)
+def set_wind(P, n, t):
+    """Write the wind at time ``t`` (s) into the wind-now slot of ``P`` (linear between the table's nodes)."""
+    _, _, _, ow, osp = _drag_offsets(n)
+    count = int(P[osp + 1])
+    base = osp + 2
+    if count == 1 or P[osp] <= 0.0:
+        k, frac = 0, 0.0
+    else:
+        s = t / P[osp]
+        k = min(max(int(np.floor(s)), 0), count - 2)
+        frac = min(max(s - k, 0.0), 1.0)
+    k1 = min(k + 1, count - 1)
+    for a in range(3):
+        P[ow + a] = (1.0 - frac) * P[base + 3 * k + a] + frac * P[base + 3 * k1 + a]
+
+
+@njit(cache=True)
+def winds_at(P, n, times, out):
+    """The wind (m/s, inertial) at each of ``times`` (s) into ``out`` (N, 3), by :func:`set_wind`; the wind-now
+    slot of ``P`` is left at the last time."""
+    _, _, _, ow, _ = _drag_offsets(n)
+    for k in range(times.shape[0]):
+        set_wind(P, n, times[k])
+        for a in range(3):
+            out[k, a] = P[ow + a]
+
+
+@njit(inline="always")
+def _vehicle_drag(y, P, n):
+    """``F_0 = -R diag(D) R^T (v - w)`` (N, inertial): the quadrotor's linear drag in the wind now."""
+    _, od, _, ow, _ = _drag_offsets(n)
+    rx, ry, rz = y[V_AT] - P[ow], y[V_AT + 1] - P[ow + 1], y[V_AT + 2] - P[ow + 2]
+    # body components of R^T (v - w), each scaled by -D_b, then back to the inertial frame by R (row-major in y)
+    c0 = -P[od] * (y[R_AT] * rx + y[R_AT + 3] * ry + y[R_AT + 6] * rz)
+    c1 = -P[od + 1] * (y[R_AT + 1] * rx + y[R_AT + 4] * ry + y[R_AT + 7] * rz)
+    c2 = -P[od + 2] * (y[R_AT + 2] * rx + y[R_AT + 5] * ry + y[R_AT + 8] * rz)
+    return (y[R_AT] * c0 + y[R_AT + 1] * c1 + y[R_AT + 2] * c2, y[R_AT + 3] * c0 + y[R_AT + 4] * c1
+            + y[R_AT + 5] * c2, y[R_AT + 6] * c0 + y[R_AT + 7] * c1 + y[R_AT + 8] * c2)
+
+
+@njit(inline="always")
+def _mass_drag(vel, P, n, i):
+    """``F_i / m_i = -c_i |v_i - w| (v_i - w) / m_i`` (m/s^2, inertial) of mass ``i`` (from 0) at velocity
+    ``vel``."""
+    _, _, oc, ow, _ = _drag_offsets(n)
+    rx, ry, rz = vel[0] - P[ow], vel[1] - P[ow + 1], vel[2] - P[ow + 2]
+    k = -P[oc + i] * np.sqrt(rx * rx + ry * ry + rz * rz) * P[P_LINKS + 2 * n + i]
+    return k * rx, k * ry, k * rz
+
+
+@njit(cache=True)
+def drag_power(y, P, n):
+    """Power (W) of the drag forces at flat state ``y`` in the wind now: ``F_0 . v + sum_i F_i . v_i``."""
+    F0 = _vehicle_drag(y, P, n)
+    vx, vy, vz = y[V_AT], y[V_AT + 1], y[V_AT + 2]
+    p = F0[0] * vx + F0[1] * vy + F0[2] * vz
+    for i in range(n):
+        q, w = link_vectors(y, n, i)
+        c = link_velocity(q, w)
+        li = P[P_LINKS + n + i]
+        vx, vy, vz = vx + li * c[0], vy + li * c[1], vz + li * c[2]
+        G = _mass_drag((vx, vy, vz), P, n, i)
+        p += P[P_LINKS + i] * (G[0] * vx + G[1] * vy + G[2] * vz)
+    return p
 
 
 @njit(cache=True)
@@ -75,9 +222,9 @@ def accelerations_into(y, Fth, M, P, n, out):
     ``Fth`` is the control force on the quadrotor in N, inertial frame: ``-f R e3`` for the full model
     (``eqn:xddot``), or the fictitious input ``u`` of the simplified model (``eqn:xddot_sim``). ``M`` is the body
     moment in N m. Only the tangent part of each ``omega_i`` enters (through ``dq_i/dt = omega_i x q_i``), so the
-    field is defined off TS^2 as well.
+    field is defined off TS^2 as well. With drag, the wind is the one in ``P``'s wind-now slot (:func:`set_wind`).
     """
-    accelerations_ws(y, Fth, M, P, n, out, np.empty(3 * n))
+    accelerations_ws(y, Fth, M, P, n, out, np.empty(6 * n))
 
 
 @njit(inline="always")
@@ -102,18 +249,32 @@ def _link(y, n, i):
 @njit(inline="always")
 def _solve_tensions(y, Fth, P, n, ws):
     """Internal: the rod tensions ``T_1..T_n`` (N) of flat state ``y`` under ``Fth``: the tridiagonal system of the
-    module docstring, solved by the Thomas algorithm in ``ws`` (at least ``3 n`` floats).
+    module docstring, solved by the Thomas algorithm in ``ws`` (at least ``3 n`` floats, ``6 n`` with drag).
 
-    Returns ``(F0, T)``: the quadrotor's non-rod force (a tuple) and the view ``ws[2 n:3 n]`` holding the tensions.
+    Returns ``(F0, T)``: the quadrotor's non-rod force (a tuple, its drag included) and the view ``ws[2 n:3 n]``
+    holding the tensions; with drag, ``ws[3 n:6 n]`` holds ``F_i / m_i`` of each mass.
     """
     g, inv_m = P[P_G], P[P_INVM]
     _, ll0, im0, _, dd0 = _link_offsets(n)
     # Tridiagonal system  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (d_i constant, in P; workspace: e, r, T).
     F0, e, r, T = _tension_system(Fth, P, n, ws)
+    drag = has_drag(P, n)
+    if drag:
+        Fd = _vehicle_drag(y, P, n)
+        F0 = (F0[0] + Fd[0], F0[1] + Fd[1], F0[2] + Fd[2])
+    vx, vy, vz = y[V_AT], y[V_AT + 1], y[V_AT + 2]
+    Gx = Gy = Gz = 0.0  # F_{i-1} / m_{i-1} of the mass above link i (its F_0 / m part is in F0)
     for i in range(n):
         q, _, c = _link(y, n, i)
         r[i] = P[ll0 + i] * dot3(c, c)  # l_i |dq/dt|^2
         e[i] = dot3(q, vec3(y, LINKS_START + 3 * i + 3)) * P[im0 + i] if i + 1 < n else 0.0
+        if drag:  # r_i += q_i . (F_i/m_i - F_{i-1}/m_{i-1}), v_i = v_{i-1} + l_i dq_i/dt
+            li = P[ll0 + i]
+            vx, vy, vz = vx + li * c[0], vy + li * c[1], vz + li * c[2]
+            Hx, Hy, Hz = _mass_drag((vx, vy, vz), P, n, i)
+            r[i] += q[0] * (Hx - Gx) + q[1] * (Hy - Gy) + q[2] * (Hz - Gz)
+            ws[3 * n + 3 * i], ws[3 * n + 3 * i + 1], ws[3 * n + 3 * i + 2] = Hx, Hy, Hz
+            Gx, Gy, Gz = Hx, Hy, Hz
     q1 = vec3(y, LINKS_START)
     r[0] += g * q1[2] - dot3(q1, F0) * inv_m
     # Thomas algorithm (SPD tridiagonal: no pivoting needed). e is overwritten by the modified upper diagonal.
@@ -133,13 +294,15 @@ def _solve_tensions(y, Fth, P, n, ws):
 
 @njit(cache=True)
 def accelerations_ws(y, Fth, M, P, n, out, ws):
-    """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``3 n`` floats.
+    """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``3 n`` floats (``6 n`` when
+    ``P`` has drag).
 
     Written in scalar arithmetic with no allocation: it is the innermost loop of every simulation.
     """
     g, inv_m = P[P_G], P[P_INVM]
     _, _, im0, il0, _ = _link_offsets(n)
     F0, T = _solve_tensions(y, Fth, P, n, ws)
+    drag = has_drag(P, n)
     q1 = vec3(y, LINKS_START)
 
     # Quadrotor acceleration a_0 = (F0 + T_1 q_1) / m, then each link: ddq_i = (a_i - a_{i-1}) / l_i.
@@ -158,6 +321,10 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
             aix += T[i + 1] * y[j + 3] * inv_mi
             aiy += T[i + 1] * y[j + 4] * inv_mi
             aiz += T[i + 1] * y[j + 5] * inv_mi
+        if drag:  # a_i += F_i / m_i
+            aix += ws[3 * n + 3 * i]
+            aiy += ws[3 * n + 3 * i + 1]
+            aiz += ws[3 * n + 3 * i + 2]
         inv_l = P[il0 + i]
         dd = ((aix - apx) * inv_l, (aiy - apy) * inv_l, (aiz - apz) * inv_l)
         # domega_i = q_i x ddq_i
@@ -178,8 +345,9 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
 
 
 @njit(cache=True)
-def tensions_into(Y, U, P, n, out):
-    """Rod tensions along a run: row ``k`` of ``out`` gets ``T_1..T_n`` (N) of flat state ``Y[k]`` under ``U[k]``.
+def tensions_into(Y, U, P, n, out, W=None):
+    """Rod tensions along a run: row ``k`` of ``out`` gets ``T_1..T_n`` (N) of flat state ``Y[k]`` under ``U[k]``
+    (and, when given, the wind ``W[k]``, m/s, inertial: with drag the tensions depend on it).
 
     The same O(n) solve as :func:`accelerations_ws` (Prop. 1's tridiagonal system, Thomas algorithm). ``U[k]`` is
     the control force on the quadrotor (N, inertial: ``-f R e3``, or the simplified model's ``u``); the moment
@@ -198,9 +366,15 @@ def tensions_into(Y, U, P, n, out):
         Number of links.
     out : ndarray, shape (N, n)
         Filled with the tensions, N.
+    W : ndarray, shape (N, 3), optional
+        The wind at each state, written into ``P``'s wind-now slot before each solve; default: ``P``'s as it is.
     """
-    ws = np.empty(3 * n)
+    ws = np.empty(6 * n)
+    _, _, _, ow, _ = _drag_offsets(n)
     for k in range(Y.shape[0]):
+        if W is not None:
+            for a in range(3):
+                P[ow + a] = W[k, a]
         _, T = _solve_tensions(Y[k], U[k], P, n, ws)
         for i in range(n):
             out[k, i] = T[i]
@@ -214,7 +388,9 @@ def accelerations_tangent(y, Fth, dF, acc, P, n, dout, ws):
     accelerations at ``y`` under ``Fth``) and ``dFth/dt = dF`` (a 3-tuple). Writes the derivative of the
     accelerations (the jerk: ``dddx`` into ``dout[0:3]``, ``d2omega_i/dt2`` into ``dout[6 + 3 i:]``; ``dout[3:6]``
     is zeroed, unused) by differentiating the tension solve (Thomas algorithm) exactly, step by step; the result
-    is the complex-step derivative's, to round-off. Workspace ``ws``: at least ``6 n`` floats.
+    is the complex-step derivative's, to round-off. Workspace ``ws``: at least ``6 n`` floats. It is the
+    derivative of the drag-free model (a controller's, :meth:`~cablequad.model.params.Params.without_drag`):
+    drag in ``P`` is not seen.
     """
     g, inv_m = P[P_G], P[P_INVM]
     _, ll0, im0, il0, dd0 = _link_offsets(n)
@@ -336,10 +512,11 @@ def thrust_force(f: float, R) -> np.ndarray:
     return -float(f) * np.asarray(R, dtype=float)[:, 2]
 
 
-def accelerations(t: float, state: State, inputs, params: Params):
+def accelerations(t: float, state: State, inputs, params: Params, wind=None):
     """Accelerations of ``eqn:ELwm`` and ``eqn:Wdot`` at ``state`` under ``inputs``, by the compiled tridiagonal solve.
 
-    Argument order ``(t, state, inputs, params)`` as everywhere in cablequad.
+    Argument order ``(t, state, inputs, params)`` as everywhere in cablequad; drag (``params.vehicle_drag``,
+    ``params.cable_drag``) acts in the wind ``wind``.
 
     Parameters
     ----------
@@ -351,6 +528,8 @@ def accelerations(t: float, state: State, inputs, params: Params):
         ``(f, M)``: thrust magnitude (N, along ``-R e3``, ``eqn:fi``) and body moment (N m, ``eqn:Mi``).
     params : Params
         The model.
+    wind : array_like, shape (3,), optional
+        The wind at ``t`` (m/s, inertial, the same at every body); default ``params.wind.mean``.
 
     Returns
     -------
@@ -360,6 +539,6 @@ def accelerations(t: float, state: State, inputs, params: Params):
     f, M = inputs
     n = state.n
     out = np.empty(6 + 3 * n)
-    accelerations_into(state.pack(), thrust_force(f, state.R), np.asarray(M, dtype=float), pack_params(params), n,
-                       out)
+    P = pack_params(params, None if wind is None else np.asarray(wind, dtype=float).reshape(1, 3))
+    accelerations_into(state.pack(), thrust_force(f, state.R), np.asarray(M, dtype=float), P, n, out)
     return out[0:3].copy(), out[3:6].copy(), out[6:].reshape(n, 3).copy()

@@ -10,6 +10,7 @@ import numpy as np
 from ..geometry import hat
 from ..params import Params
 from ..state import State
+from ..wind import drag_forces
 
 
 def system_matrix(state: State, params: Params) -> np.ndarray:
@@ -43,10 +44,13 @@ def system_matrix(state: State, params: Params) -> np.ndarray:
     return A
 
 
-def accelerations_dense(t: float, state: State, inputs, params: Params):
+def accelerations_dense(t: float, state: State, inputs, params: Params, wind=None):
     """Accelerations ``(ddx, dOmega, domega)`` from ``eqn:ELwm`` and ``eqn:Wdot`` by a dense solve (the reference).
 
     ``omega_i`` is first projected onto the tangent plane of ``q_i`` (the model's domain is ``omega_i . q_i = 0``).
+    Drag enters as generalized forces: the virtual work ``F_0 . delta x + sum_i F_i . delta x_i`` with
+    ``delta x_i = delta x + sum_{j<=i} l_j delta q_j`` adds ``F_0 + sum_i F_i`` to the row of ``x`` and
+    ``l_i q_i x sum_{a>=i} F_a`` to the row of ``omega_i`` (as gravity's ``sum_{a>=i} m_a g l_i q_i x e3``).
 
     Parameters
     ----------
@@ -57,7 +61,9 @@ def accelerations_dense(t: float, state: State, inputs, params: Params):
     inputs : tuple
         ``(f, M)``: thrust (N) and body moment (N m).
     params : Params
-        The model, disturbances included.
+        The model, disturbances and drag included.
+    wind : array_like, shape (3,), optional
+        The wind at ``t`` (m/s, inertial, uniform); default ``params.wind.mean``.
 
     Returns
     -------
@@ -77,6 +83,14 @@ def accelerations_dense(t: float, state: State, inputs, params: Params):
     for i in range(n):
         s = sum(Mij[i, j] * w2[j] * np.cross(q[i], q[j]) for j in range(n) if j != i)
         rhs[3 + 3 * i:6 + 3 * i] = s + tail[i] * g * params.link_lengths[i] * np.cross(q[i], e3)
+    if params.has_drag:
+        l = params.link_lengths
+        vel = state.v + np.cumsum(l[:, None] * np.cross(w, q), axis=0)  # v_i = v + sum_{j<=i} l_j dq_j/dt
+        F = drag_forces(state.R, np.vstack([state.v, vel]), params.wind.mean if wind is None else wind,
+                        params.vehicle_drag, params.cable_drag)
+        rhs[0:3] += F.sum(axis=0)
+        tail_F = np.cumsum(F[1:][::-1], axis=0)[::-1]  # sum_{a>=i} F_a
+        rhs[3:] += (l[:, None] * np.cross(q, tail_F)).ravel()
     sol = np.linalg.solve(system_matrix(state, params), rhs)
     J = params.inertia
     Om = state.Omega

@@ -8,13 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...control.tracking import desired_outputs
-from ...model.dynamics.fast import pack_params
+from ...model.dynamics.fast import pack_for_run, pack_params
 from ...model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, omega_slice, q_slice
 from ...simulation.integrators import make_workspace
 from ...simulation.kinds import DIAG_SIZE, compile_controller, control_law, kind_of_config
 from ...simulation.loop import HOLD_SIZE, steps_for
 from ...simulation.samples import Samples
-from ...simulation.trajectory import TerminationReason, Trajectory
+from ...simulation.trajectory import TerminationReason, Trajectory, wind_record
 from ...vehicle.estimators import MocapEstimator
 from ...vehicle.rotors import ROTOR_INPUT, set_command
 from ...vehicle.sensors import IMU, MotionCapture
@@ -170,7 +170,7 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
         start = config.flat_start(reference)
         y, thrusts = start.state.pack(), rotors.allocate(start.thrust, start.moment)
     rcp = rotors.make_cp(thrusts, t_0=0.0)
-    P = pack_params(plant)
+    P = pack_for_run(plant, h, K)  # the plant's wind on the grid of its RKMK4 stages
     P_design = pack_params(params)
     n = plant.n
     lengths = plant.link_lengths
@@ -238,7 +238,8 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
             count, t_end = tick + 1, k_stop * h
             break
     traj = outs.trajectory(count, dt, n, termination=reason, message=message, t_end=t_end, params=plant,
-                           extra={k: v if k == "settle_time" else v[:count].copy() for k, v in desired.items()})
+                           extra={**{k: v if k == "settle_time" else v[:count].copy() for k, v in desired.items()},
+                                  **wind_record(plant, P, np.arange(count) * dt)})
     estimates = {k: v[:count].copy() for k, v in E.items()}
     estimates["t"] = traj.t.copy()
     return ExperimentRun(name=name, trajectory=traj, estimates=estimates, mocap_times=np.array(mt),
