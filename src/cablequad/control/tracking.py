@@ -46,7 +46,8 @@ TENSION_FLOOR = 1e-6
 
 
 def nominal(params: Params) -> Params:
-    """The model a controller blind to the disturbances designs its feed-forward on (``Delta_x = Delta_R = 0``).
+    """The model a controller blind to the disturbances designs its feed-forward on (``Delta_x = Delta_R = 0``, no
+    drag, still air: the wind is not measured, ``docs/tracking.md``).
 
     Parameters
     ----------
@@ -56,9 +57,9 @@ def nominal(params: Params) -> Params:
     Returns
     -------
     Params
-        The same model without ``force_disturbance`` and ``moment_disturbance``.
+        The same model without ``force_disturbance``, ``moment_disturbance``, drag and wind.
     """
-    return params.with_(force_disturbance=np.zeros(3), moment_disturbance=np.zeros(3))
+    return params.without_drag().with_(force_disturbance=np.zeros(3), moment_disturbance=np.zeros(3))
 
 
 def _grid(duration: float, spacing: float) -> np.ndarray:
@@ -181,7 +182,9 @@ _LAST_TABLE: dict = {}
 
 
 def _params_key(params: Params) -> tuple:
-    return tuple(np.asarray(getattr(params, f.name), dtype=float).tobytes() for f in dataclasses.fields(params))
+    # the numeric fields; the wind is left out: the feed-forward's model (nominal) is in still air
+    return tuple(np.asarray(getattr(params, f.name), dtype=float).tobytes() for f in dataclasses.fields(params)
+                 if f.name != "wind")
 
 
 def _table(params, reference, duration, spacing, feedforward, links, extra, max_link_angle) -> np.ndarray:

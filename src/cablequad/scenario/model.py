@@ -201,6 +201,8 @@ def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
         mass=vehicle.mass, inertia=vehicle.inertia_matrix(), link_masses=np.asarray(cable.link_masses),
         link_lengths=np.asarray(cable.link_lengths), gravity=env.gravity,
         force_disturbance=np.asarray(env.force_disturbance), moment_disturbance=np.asarray(env.moment_disturbance),
+        vehicle_drag=np.asarray(vehicle.drag, dtype=float), cable_drag=cable.drag_coefficients(),
+        wind=env.wind_model(),
     )
     assert sim.output_interval is not None  # SimulationTable fills it in when it validates
     simulation = SimulationConfig(duration=sim.duration, step=sim.step, output_interval=sim.output_interval,
@@ -228,8 +230,8 @@ def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
         initial = State(x=np.asarray(ini.position), v=np.asarray(ini.velocity), R=np.asarray(ini.attitude),
                         Omega=np.asarray(ini.angular_velocity), q=np.asarray(q), omega=np.asarray(w))
     data = {
-        "vehicle": {"mass": vehicle.mass, "inertia": params.inertia.tolist()},
-        "cable": cable.model_dump(mode="json"),
+        "vehicle": {"mass": vehicle.mass, "inertia": params.inertia.tolist(), "drag": list(vehicle.drag)},
+        "cable": {**cable.model_dump(mode="json"), "drag": params.cable_drag.tolist()},
         "environment": env.model_dump(mode="json"),
         "initial": ({"from_reference": True} if ini.from_reference else
                     {**ini.model_dump(mode="json"), "link_directions": q, "link_angular_velocities": w}),

@@ -10,12 +10,15 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import AfterValidator, model_validator
+from pydantic import AfterValidator, Field, model_validator
 
 from ..model.geometry import is_rotation
+from ..model.wind import Turbulence, Wind
 from ..schema import (
     Flag,
+    Gains,
     Inertia,
+    Integer,
     LinkValues,
     Mat3,
     NonNegative,
@@ -24,6 +27,7 @@ from ..schema import (
     Table,
     UnitVec3,
     Vec3,
+    exactly,
     fail,
     multiple,
     setting,
@@ -45,6 +49,8 @@ def _rotation(R: tuple) -> tuple:
 
 
 Rotation = Annotated[Mat3, AfterValidator(_rotation), Note(f"rotation matrix (to {tol(ROTATION_TOL)})")]
+NonNegativeVec3 = Annotated[tuple[NonNegative, ...], exactly(3), Note("3 numbers >= 0")]
+PositiveVec3 = Annotated[tuple[Positive, ...], exactly(3), Note("3 numbers > 0")]
 
 
 def per_link(n: int, got: int) -> str:
@@ -57,6 +63,8 @@ class VehicleTable(Table):
 
     mass: Positive = setting(unit="kg", doc="quadrotor mass m")
     inertia: Inertia = setting(unit="kg m^2", doc="inertia J, body frame: the diagonal or the whole matrix")
+    drag: NonNegativeVec3 = setting(ZERO3, unit="N s/m", doc="D, linear drag along the body axes: "
+                                    "F = -R diag(D) R^T (v - wind)")
 
     def inertia_matrix(self) -> np.ndarray:
         J = np.array(self.inertia, dtype=float)
@@ -69,20 +77,61 @@ class CableTable(Table):
 
     link_masses: LinkValues = setting(unit="kg", doc="m_i, one per link, n >= 1")
     link_lengths: LinkValues = setting(unit="m", doc="l_i, one per link")
+    drag: Gains | None = setting(None, unit="kg/m", doc="c_i, quadratic drag of each mass: F_i = -c_i |v_i - "
+                                 "wind| (v_i - wind); none: all 0")
 
     @model_validator(mode="after")
     def _one_length_per_mass(self) -> CableTable:
-        if len(self.link_lengths) != len(self.link_masses):
-            raise fail(per_link(len(self.link_masses), len(self.link_lengths)), at=("link_lengths",))
+        for name in ("link_lengths", "drag"):
+            given = getattr(self, name)
+            if given is not None and len(given) != len(self.link_masses):
+                raise fail(per_link(len(self.link_masses), len(given)), at=(name,))
         return self
+
+    def drag_coefficients(self) -> np.ndarray:
+        """c_i (kg/m), zeros when not given."""
+        return np.zeros(len(self.link_masses)) if self.drag is None else np.asarray(self.drag, dtype=float)
+
+
+class TurbulenceTable(Table):
+    """``[environment.turbulence]``: Dryden gusts on top of the mean wind (MIL-F-8785C continuous forms, Taylor's
+    hypothesis at the airspeed |wind|; axes longitudinal along the wind's horizontal direction, lateral, vertical
+    e3: ``docs/wind-and-drag.md``)."""
+
+    model: Literal["dryden"] = setting("dryden", doc="the turbulence spectra")
+    sigma: NonNegativeVec3 = setting(unit="m/s", doc="RMS gust, longitudinal, lateral, vertical")
+    length_scale: PositiveVec3 = setting(unit="m", doc="scale lengths L_u, L_v, L_w")
+    seed: Integer = setting(0, doc="seed of numpy's PCG64: the same seed, the same gusts", ge=0)
+
+    def build(self, mean) -> Wind:
+        """The :class:`~cablequad.model.wind.Wind` of this turbulence on the mean wind ``mean`` (m/s)."""
+        return Wind(mean=np.asarray(mean, dtype=float),
+                    turbulence=Turbulence(sigma=np.asarray(self.sigma), length_scale=np.asarray(self.length_scale),
+                                          seed=self.seed, model=self.model))
 
 
 class EnvironmentTable(Table):
-    """``[environment]``: gravity and the fixed disturbances of ``eqn:xddot`` and ``eqn:Wdot``."""
+    """``[environment]``: gravity, the fixed disturbances of ``eqn:xddot`` and ``eqn:Wdot``, and the wind."""
 
     gravity: NonNegative = setting(9.81, unit="m/s^2", doc="g, along +e3")
     force_disturbance: Vec3 = setting(ZERO3, unit="N", doc="Delta_x, inertial frame (eqn:xddot)")
     moment_disturbance: Vec3 = setting(ZERO3, unit="N m", doc="Delta_R, body frame (eqn:Wdot)")
+    wind: Vec3 = setting(ZERO3, unit="m/s", doc="the mean wind, inertial frame, the same at every body")
+    turbulence: TurbulenceTable | None = Field(default=None, description="gusts on top of the mean wind; none: "
+                                               "a steady wind")
+
+    @model_validator(mode="after")
+    def _turbulence_needs_wind(self) -> EnvironmentTable:
+        if self.turbulence is not None and not any(self.wind):
+            raise fail("needs a non-zero environment.wind (the Dryden filters' airspeed is |wind|, Taylor's "
+                       "frozen turbulence)", at=("turbulence",))
+        return self
+
+    def wind_model(self) -> Wind:
+        """The :class:`~cablequad.model.wind.Wind` of this table."""
+        if self.turbulence is None:
+            return Wind(mean=np.asarray(self.wind, dtype=float))
+        return self.turbulence.build(self.wind)
 
 
 class InitialTable(Table):
