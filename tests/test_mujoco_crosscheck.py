@@ -237,3 +237,45 @@ def test_crosscheck_is_discriminating(runs):
     ref = mc.simulate_mujoco(p.with_(force_disturbance=np.zeros(3)), s, f, M, DURATION, STEP, OUTPUT)
     # |Delta_x| = 0.02 N for 1 s on 1 kg moves the cable by ~7 mm: 1e3 x the bound is a conservative floor.
     assert np.abs(ref["positions"] - mass_points(p, ours.x, ours.q)).max() > 1e3 * AGREEMENT_M
+
+
+# ---- wind and drag ------------------------------------------------------------------------------------------------
+
+def gusty_case():
+    """The paper's chain in a 5 m/s wind with Dryden gusts (short scale lengths: lively gusts within 1 s), drag on
+    the quadrotor and on every mass, released swinging."""
+    from cablequad.model.wind import Turbulence, Wind
+
+    p = paper_params().with_(vehicle_drag=[0.1, 0.1, 0.2], cable_drag=[0.01, 0.01, 0.02, 0.02, 0.05],
+                             wind=Wind(mean=[5.0, 0.0, 0.0], turbulence=Turbulence(
+                                 sigma=[1.0, 1.0, 0.5], length_scale=[20.0, 20.0, 5.0], seed=1)))
+    s = State(x=np.zeros(3), v=np.zeros(3), R=np.eye(3), Omega=np.zeros(3), q=curved_cable(5, 0.1, 0.7),
+              omega=np.zeros((5, 3)))
+    return p, s, 9.81, np.array([1e-3, -1e-3, 2e-4])
+
+
+@pytest.fixture(scope="module")
+def gusty_runs():
+    from cablequad.model.dynamics.fast import pack_for_run, winds
+
+    p, s, f, M = gusty_case()
+    ours = simulate_open_loop(p, s, f, M, DURATION, STEP, OUTPUT, integrator="rkmk4")
+    P = pack_for_run(p, STEP, round(DURATION / STEP))  # the run's own wind table (nodes at the RK4 stage times)
+    ref = mc.simulate_mujoco(p, s, f, M, DURATION, STEP, OUTPUT, wind=lambda t: winds(P, p.n, [t])[0])
+    still = mc.simulate_mujoco(p.without_drag(), s, f, M, DURATION, STEP, OUTPUT)
+    return p, ours, ref, still
+
+
+def test_same_chain_same_motion_in_mujoco_with_drag_in_gusts(gusty_runs):
+    p, ours, ref, still = gusty_runs
+    pts = mass_points(p, ours.x, ours.q)
+    err = max(np.abs(ref["x"] - ours.x).max(), np.abs(ref["positions"] - pts).max())
+    print(f"MuJoCo with the same drag forces in the same gusts: max position difference {err:.2e} m over 1 s")
+    # Both engines evaluate the drag at each RK4 stage from the same nodes of the gust table (stage times on the
+    # table's h/2 grid), so they integrate the same ODE with 4th-order RK4 at h = 1e-4: the 1e-6 m bound of the
+    # drag-free cases holds (the gust's roughness enters both alike).
+    np.testing.assert_allclose(ref["x"], ours.x, rtol=0, atol=AGREEMENT_M, err_msg="quadrotor position")
+    np.testing.assert_allclose(ref["positions"], pts, rtol=0, atol=AGREEMENT_M, err_msg="mass points")
+    np.testing.assert_allclose(ref["q"], ours.q, rtol=0, atol=AGREEMENT_M, err_msg="link directions")
+    # and the drag matters: without it MuJoCo's chain ends far from ours
+    assert np.abs(still["positions"] - pts).max() > 1e3 * AGREEMENT_M

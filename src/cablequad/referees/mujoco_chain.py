@@ -23,6 +23,13 @@ RK4 stage. The body-frame disturbance Delta_R is folded into the moment controls
 M does). The inertial disturbance Delta_x is ``xfrc_applied`` on the quadrotor (a world-frame force at its mass
 centre, constant over the step, hence exact at every stage).
 
+Drag (``docs/wind-and-drag.md``) is applied as what it physically is, external world-frame forces at the mass
+points: a control callback (``mujoco.set_mjcb_control``, called at every RK4 stage with ``data.time`` the stage's
+time and MuJoCo's own kinematics of the stage: ``xmat`` and the bodies' velocities from ``mj_objectVelocity``)
+writes ``F_0 + Delta_x`` on the quadrotor and ``F_i`` on link body i into ``xfrc_applied``, with the wind given by
+the caller's function of time and the force laws of :func:`cablequad.model.wind.drag_forces`. MuJoCo's own
+``wind``/``density``/``viscosity`` stay off (its fluid model is another drag law).
+
 MuJoCo state conventions used by the converters (each is checked by ``tests/test_mujoco_crosscheck.py`` against
 MuJoCo's own kinematics, ``xpos``/``xmat``/``mj_objectVelocity``):
 
@@ -46,6 +53,7 @@ import numpy as np
 
 from ..model.params import Params
 from ..model.state import State
+from ..model.wind import drag_forces
 
 try:  # MuJoCo is an optional dependency (extra "mujoco"); the module imports without it.
     import mujoco
@@ -357,9 +365,28 @@ def _count(total: float, unit: float, what: str) -> int:
     return k
 
 
+def _drag_callback(model, params: Params, wind, bodies):
+    """The control callback that applies the drag forces of ``params`` in the wind ``wind(t)`` at each stage."""
+    quad = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, _QUAD)
+    ids = [quad, *bodies]
+    res = np.zeros(6)
+    vel = np.empty((len(ids), 3))
+
+    def apply(m, d):
+        for k, b in enumerate(ids):
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, res, 0)  # [angular, linear], world
+            vel[k] = res[3:]
+        w = params.wind.mean if wind is None else np.asarray(wind(d.time), dtype=float)
+        F = drag_forces(d.xmat[quad].reshape(3, 3), vel, w, params.vehicle_drag, params.cable_drag)
+        d.xfrc_applied[quad, 0:3] = params.force_disturbance + F[0]
+        d.xfrc_applied[bodies, 0:3] = F[1:]
+
+    return apply
+
+
 def simulate_mujoco(params: Params, initial: State, thrust: float, moment, duration: float, step: float,
-                    output_interval: float, *, integrator: str = "RK4") -> dict:
-    """Open-loop MuJoCo run of the chain under constant ``(thrust, moment)``.
+                    output_interval: float, *, integrator: str = "RK4", wind=None) -> dict:
+    """Open-loop MuJoCo run of the chain under constant ``(thrust, moment)``, with drag when ``params`` has it.
 
     Returns a dict of arrays sampled at ``t = 0, output_interval, ..., duration`` (``N`` samples):
     ``t (N,)``, ``x, v, Omega (N, 3)``, ``R (N, 3, 3)``, ``q, omega (N, n, 3)``, and ``positions (N, n, 3)``, the
@@ -384,6 +411,9 @@ def simulate_mujoco(params: Params, initial: State, thrust: float, moment, durat
         Sampling interval of the result, s.
     integrator : str, optional
         MuJoCo's integrator (see :func:`build_mjcf`).
+    wind : callable, optional
+        ``wind(t) -> (3,)``, the wind (m/s, inertial, the same at every body) at time ``t`` (s), for the drag
+        forces; default ``params.wind.mean``. Unused without drag.
 
     Returns
     -------
@@ -409,12 +439,18 @@ def simulate_mujoco(params: Params, initial: State, thrust: float, moment, durat
     out = {"t": np.arange(N) * (per_sample * step), "x": np.empty((N, 3)), "v": np.empty((N, 3)),
            "R": np.empty((N, 3, 3)), "Omega": np.empty((N, 3)), "q": np.empty((N, n, 3)),
            "omega": np.empty((N, n, 3)), "positions": np.empty((N, n, 3))}
-    for k in range(N):
-        if k:
-            mujoco.mj_step(model, data, nstep=per_sample)
-        mujoco.mj_kinematics(model, data)  # xpos of the current qpos (mj_step leaves the pre-step kinematics)
-        s = mujoco_to_state(model, data, n)
-        for key in ("x", "v", "R", "Omega", "q", "omega"):
-            out[key][k] = getattr(s, key)
-        out["positions"][k] = data.xpos[bodies]
+    if params.has_drag:
+        mujoco.set_mjcb_control(_drag_callback(model, params, wind, bodies))
+    try:
+        for k in range(N):
+            if k:
+                mujoco.mj_step(model, data, nstep=per_sample)
+            mujoco.mj_kinematics(model, data)  # xpos of the current qpos (mj_step leaves the pre-step kinematics)
+            s = mujoco_to_state(model, data, n)
+            for key in ("x", "v", "R", "Omega", "q", "omega"):
+                out[key][k] = getattr(s, key)
+            out["positions"][k] = data.xpos[bodies]
+    finally:
+        if params.has_drag:
+            mujoco.set_mjcb_control(None)
     return out
