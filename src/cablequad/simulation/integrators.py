@@ -17,8 +17,9 @@ The step also integrates the work ``W`` done on the system by the inputs, distur
 ``dW/dt = (Fth + Delta_x) . v + (M + Delta_R) . Omega + F_0 . v + sum_i F_i . v_i``, with the same tableau;
 ``E(t) - E(0) - W(t)`` then measures the integrator's energy error whatever the inputs (``eqn:estef``).
 
-Wind: with drag, each stage first writes the wind at its time ``t + c_s h`` into the packed model
-(:func:`~cablequad.model.dynamics.fast.set_wind`). The loops build the wind table on the grid of the stage times
+Wind: with drag, each stage writes the wind at its time ``t + c_s h`` into the packed model
+(:func:`~cablequad.model.dynamics.fast.set_wind`) and adds the drag's share to the drag-free accelerations
+(:func:`~cablequad.model.dynamics.fast.add_drag`, which also gives the drag's power). The loops build the wind table on the grid of the stage times
 (spacing ``h / 2``: stages 2 and 3 share ``t + h / 2``, stage 4 is the next step's stage 1), so every stage reads
 a node of the sampled realization itself and no interpolated value (``docs/wind-and-drag.md``).
 
@@ -33,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..model.dynamics.fast import P_DR, P_DX, accelerations_ws, drag_power, has_drag, set_wind
+from ..model.dynamics.fast import P_DR, P_DX, accelerations_ws, add_drag, has_drag, set_wind
 from ..model.geometry import _rodrigues_coefficients, dexpinv3, reorthonormalize_flat, rotate3
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, vec3
 from .kinds import DIAG_SIZE, control_law
@@ -102,14 +103,12 @@ def algebra_field(th, ys, acc, n, nz, zdot, K):
 
 
 @njit(cache=True)
-def input_power(y, Fth, M, P, n):
-    """Power (W) of the control force, the moment, the disturbances and the drag (in ``P``'s wind now) at state
-    ``y`` of ``n`` links."""
+def input_power(y, Fth, M, P):
+    """Power (W) of the control force, the moment and the disturbances at state ``y`` (the drag's:
+    :func:`~cablequad.model.dynamics.fast.drag_power`)."""
     p = 0.0
     for k in range(3):
         p += (Fth[k] + P[P_DX + k]) * y[V_AT + k] + (M[k] + P[P_DR + k]) * y[OMEGA_AT + k]
-    if has_drag(P, n):
-        p += drag_power(y, P, n)
     return p
 
 
@@ -139,7 +138,7 @@ class Workspace(NamedTuple):
     K: np.ndarray  # (4, na) the stage slopes
     acc: np.ndarray  # (6 + 3n,) accelerations at the stage point
     zdot: np.ndarray  # (max(nz, 1),) dz/dt at the stage point
-    tension: np.ndarray  # (6n,) workspace of accelerations_ws
+    tension: np.ndarray  # (8n,) workspace of accelerations_ws and add_drag
     Fth: np.ndarray  # (3,) control force at the stage point, N
     M: np.ndarray  # (3,) body moment at the stage point, N m
     diag: np.ndarray  # (DIAG_SIZE,) the law's diagnostics at the stage point (not recorded)
@@ -151,7 +150,7 @@ def make_workspace(n, nz, n_law) -> Workspace:
     ny = LINKS_START + 6 * n
     na = A_PHI + 6 * n + nz + 1
     return Workspace(ys=np.empty(ny), zs=np.empty(max(nz, 1)), th=np.empty(na), K=np.empty((4, na)),
-                     acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(6 * n), Fth=np.empty(3),
+                     acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(8 * n), Fth=np.empty(3),
                      M=np.empty(3), diag=np.empty(DIAG_SIZE), law=np.empty(max(n_law, 1)))
 
 
@@ -184,11 +183,13 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
             status, _ = control_law(kind, cp, t + c_stage[s] * h, ys, zs, P, n, zdot, Fth, M, diag, law)
             if status != 0:
                 return status
-        if has_drag(P, n):
-            set_wind(P, n, t + c_stage[s] * h)
         accelerations_ws(ys, Fth, M, P, n, acc, tension)
+        p_drag = 0.0
+        if has_drag(P, n):  # the wind at the stage's time, then the drag's share (superposition) and its power
+            set_wind(P, n, t + c_stage[s] * h)
+            p_drag = add_drag(ys, P, n, acc, tension)
         algebra_field(th, ys, acc, n, nz, zdot, K[s])
-        K[s, na - 1] = input_power(ys, Fth, M, P, n)
+        K[s, na - 1] = input_power(ys, Fth, M, P) + p_drag
     for k in range(na):
         th[k] = h / 6.0 * (K[0, k] + 2.0 * K[1, k] + 2.0 * K[2, k] + K[3, k])
     retract(y, z, th, n, nz, ys, zs)

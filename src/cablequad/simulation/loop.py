@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import ScenarioError
-from ..model.dynamics.fast import accelerations_into, has_drag, pack_for_run, set_wind
+from ..model.dynamics.fast import accelerations_into, drag_power, has_drag, pack_for_run, set_wind
 from ..model.flatness import as_reference
 from ..model.geometry import hat
 from ..model.params import Params
@@ -313,7 +313,7 @@ def _embedded_field(P, n, ctrl):
         w = y[wb:].reshape(n, 3)
         Rdot = R @ hat(Om)  # eqn:Rdot
         return np.concatenate([y[V_AT:R_AT], acc[0:3], Rdot.ravel(), acc[3:6], np.cross(w, q).ravel(), acc[6:],
-                               zdot[:nz], [input_power(y, Fth, M, P, n)]])
+                               zdot[:nz], [input_power(y, Fth, M, P) + (drag_power(y, P, n) if drag else 0.0)]])
     return field
 
 

@@ -23,8 +23,10 @@ The attitude obeys ``eqn:Wdot``: ``J dOmega/dt + Omega x J Omega = M + Delta_R``
 Drag (``docs/wind-and-drag.md``) adds external forces, ``F_0 = -R diag(D) R^T (v - w)`` on the quadrotor and
 ``F_i = -c_i |v_i - w| (v_i - w)`` on mass i (``v_i = v + sum_{j<=i} l_j dq_j/dt``, ``w`` the wind, the same at
 every body). They enter like ``Delta_x``: ``F_0`` joins ``F_0`` above, ``a_i`` gains ``F_i / m_i`` and the
-right-hand side of row i gains ``q_i . (F_i/m_i - F_{i-1}/m_{i-1})`` (the ``i = 1`` row's ``F_0/m`` part is already
-in ``-q_1.F_0/m``). Without drag that code is skipped, so drag-free runs are unchanged.
+right-hand side of row i gains ``q_i . (F_i/m_i - F_{i-1}/m_{i-1})`` (with ``F_0/m`` for ``i = 1``: the same as
+joining ``-q_1.F_0/m``). The matrix does not change, so the drag's share is added by superposition
+(:func:`add_drag`: a second O(n) solve for the drag tensions ``dT``) after the drag-free evaluation; without drag it
+is skipped, so drag-free runs are unchanged, bit for bit and in speed.
 
 All model parameters travel to compiled code as one flat array (:func:`pack_params`):
 ``[m, g, J (9), J^-1 (9), Delta_x (3), Delta_R (3), 1/m, m_1..m_n, l_1..l_n, 1/m_1..1/m_n, 1/l_1..1/l_n,
@@ -200,31 +202,19 @@ def _mass_drag(vel, P, n, i):
 
 
 @njit(cache=True)
-def drag_power(y, P, n):
-    """Power (W) of the drag forces at flat state ``y`` in the wind now: ``F_0 . v + sum_i F_i . v_i``."""
-    F0 = _vehicle_drag(y, P, n)
-    vx, vy, vz = y[V_AT], y[V_AT + 1], y[V_AT + 2]
-    p = F0[0] * vx + F0[1] * vy + F0[2] * vz
-    for i in range(n):
-        q, w = link_vectors(y, n, i)
-        c = link_velocity(q, w)
-        li = P[P_LINKS + n + i]
-        vx, vy, vz = vx + li * c[0], vy + li * c[1], vz + li * c[2]
-        G = _mass_drag((vx, vy, vz), P, n, i)
-        p += P[P_LINKS + i] * (G[0] * vx + G[1] * vy + G[2] * vz)
-    return p
-
-
-@njit(cache=True)
 def accelerations_into(y, Fth, M, P, n, out):
     """Write ``[ddx (3), dOmega (3), domega_1..n (3n)]`` for flat state ``y`` into ``out``.
 
     ``Fth`` is the control force on the quadrotor in N, inertial frame: ``-f R e3`` for the full model
     (``eqn:xddot``), or the fictitious input ``u`` of the simplified model (``eqn:xddot_sim``). ``M`` is the body
     moment in N m. Only the tangent part of each ``omega_i`` enters (through ``dq_i/dt = omega_i x q_i``), so the
-    field is defined off TS^2 as well. With drag, the wind is the one in ``P``'s wind-now slot (:func:`set_wind`).
+    field is defined off TS^2 as well. Drag (when ``P`` has it) acts in the wind of ``P``'s wind-now slot
+    (:func:`set_wind`).
     """
-    accelerations_ws(y, Fth, M, P, n, out, np.empty(6 * n))
+    ws = np.empty(8 * n)
+    accelerations_ws(y, Fth, M, P, n, out, ws)
+    if has_drag(P, n):
+        add_drag(y, P, n, out, ws)
 
 
 @njit(inline="always")
@@ -249,32 +239,18 @@ def _link(y, n, i):
 @njit(inline="always")
 def _solve_tensions(y, Fth, P, n, ws):
     """Internal: the rod tensions ``T_1..T_n`` (N) of flat state ``y`` under ``Fth``: the tridiagonal system of the
-    module docstring, solved by the Thomas algorithm in ``ws`` (at least ``3 n`` floats, ``6 n`` with drag).
+    module docstring without drag, solved by the Thomas algorithm in ``ws`` (at least ``3 n`` floats).
 
-    Returns ``(F0, T)``: the quadrotor's non-rod force (a tuple, its drag included) and the view ``ws[2 n:3 n]``
-    holding the tensions; with drag, ``ws[3 n:6 n]`` holds ``F_i / m_i`` of each mass.
+    Returns ``(F0, T)``: the quadrotor's non-rod force (a tuple) and the view ``ws[2 n:3 n]`` holding the tensions.
     """
     g, inv_m = P[P_G], P[P_INVM]
     _, ll0, im0, _, dd0 = _link_offsets(n)
     # Tridiagonal system  d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i  (d_i constant, in P; workspace: e, r, T).
     F0, e, r, T = _tension_system(Fth, P, n, ws)
-    drag = has_drag(P, n)
-    if drag:
-        Fd = _vehicle_drag(y, P, n)
-        F0 = (F0[0] + Fd[0], F0[1] + Fd[1], F0[2] + Fd[2])
-    vx, vy, vz = y[V_AT], y[V_AT + 1], y[V_AT + 2]
-    Gx = Gy = Gz = 0.0  # F_{i-1} / m_{i-1} of the mass above link i (its F_0 / m part is in F0)
     for i in range(n):
         q, _, c = _link(y, n, i)
         r[i] = P[ll0 + i] * dot3(c, c)  # l_i |dq/dt|^2
         e[i] = dot3(q, vec3(y, LINKS_START + 3 * i + 3)) * P[im0 + i] if i + 1 < n else 0.0
-        if drag:  # r_i += q_i . (F_i/m_i - F_{i-1}/m_{i-1}), v_i = v_{i-1} + l_i dq_i/dt
-            li = P[ll0 + i]
-            vx, vy, vz = vx + li * c[0], vy + li * c[1], vz + li * c[2]
-            Hx, Hy, Hz = _mass_drag((vx, vy, vz), P, n, i)
-            r[i] += q[0] * (Hx - Gx) + q[1] * (Hy - Gy) + q[2] * (Hz - Gz)
-            ws[3 * n + 3 * i], ws[3 * n + 3 * i + 1], ws[3 * n + 3 * i + 2] = Hx, Hy, Hz
-            Gx, Gy, Gz = Hx, Hy, Hz
     q1 = vec3(y, LINKS_START)
     r[0] += g * q1[2] - dot3(q1, F0) * inv_m
     # Thomas algorithm (SPD tridiagonal: no pivoting needed). e is overwritten by the modified upper diagonal.
@@ -293,16 +269,100 @@ def _solve_tensions(y, Fth, P, n, ws):
 
 
 @njit(cache=True)
+def _drag_tensions(y, P, n, ws):
+    """Internal: the drag's share of the tensions, by superposition (the tension system is linear in its
+    right-hand side and its matrix does not depend on the forces).
+
+    The drag adds ``q_i . (F_i/m_i - F_{i-1}/m_{i-1})`` to row i's right-hand side (``F_0`` enters row 1 as
+    ``-q_1 . F_0 / m``); its solution ``dT`` is added to the tensions in ``ws[2 n:3 n]``. Workspace ``ws``
+    (``8 n`` floats): ``F_i / m_i`` of each mass in ``ws[3 n:6 n]``, then the eliminated ``e`` and ``dT``;
+    the Thomas elimination runs in the same pass as the right-hand side.
+    Returns the quadrotor's drag ``F_0`` (N, a tuple) and the drag's power ``F_0 . v + sum_i F_i . v_i`` (W).
+    """
+    _, ll0, im0, _, dd0 = _link_offsets(n)
+    e, dT = ws[6 * n:7 * n], ws[7 * n:8 * n]
+    F0 = _vehicle_drag(y, P, n)
+    vx, vy, vz = y[V_AT], y[V_AT + 1], y[V_AT + 2]
+    power = F0[0] * vx + F0[1] * vy + F0[2] * vz
+    Gx, Gy, Gz = F0[0] * P[P_INVM], F0[1] * P[P_INVM], F0[2] * P[P_INVM]  # F_{i-1} / m_{i-1}, from F_0 / m
+    e_up = 0.0  # e_{i-1} of the row above, before elimination (none above row 1)
+    for i in range(n):  # each row's right-hand side and its forward elimination in one pass
+        q, _, c = _link(y, n, i)
+        li = P[ll0 + i]
+        vx, vy, vz = vx + li * c[0], vy + li * c[1], vz + li * c[2]  # v_i = v_{i-1} + l_i dq_i/dt
+        Hx, Hy, Hz = _mass_drag((vx, vy, vz), P, n, i)
+        ws[3 * n + 3 * i], ws[3 * n + 3 * i + 1], ws[3 * n + 3 * i + 2] = Hx, Hy, Hz
+        power += P[P_LINKS + i] * (Hx * vx + Hy * vy + Hz * vz)
+        rhs = q[0] * (Hx - Gx) + q[1] * (Hy - Gy) + q[2] * (Hz - Gz)
+        Gx, Gy, Gz = Hx, Hy, Hz
+        pivot = 1.0 / (P[dd0 + i] + (e_up * e[i - 1] if i > 0 else 0.0))
+        dT[i] = (rhs + (e_up * dT[i - 1] if i > 0 else 0.0)) * pivot
+        e_up = dot3(q, vec3(y, LINKS_START + 3 * i + 3)) * P[im0 + i] if i + 1 < n else 0.0
+        e[i] = -e_up * pivot  # the modified upper diagonal
+    for i in range(n - 2, -1, -1):
+        dT[i] -= e[i] * dT[i + 1]
+    for i in range(n):
+        ws[2 * n + i] += dT[i]
+    return F0, power
+
+
+@njit(cache=True)
+def drag_power(y, P, n):
+    """Power (W) of the drag forces at flat state ``y`` in the wind now: ``F_0 . v + sum_i F_i . v_i``."""
+    ws = np.zeros(8 * n)
+    return _drag_tensions(y, P, n, ws)[1]
+
+
+@njit(cache=True)
+def add_drag(y, P, n, out, ws):
+    """Add the drag's share to the accelerations ``out`` that :func:`accelerations_ws` left with its workspace
+    ``ws`` (at least ``8 n`` floats), in the wind now of ``P``: superposition on Prop. 1's rod-tension form.
+
+    With the drag tensions ``dT`` (:func:`_drag_tensions`), ``a_0`` gains ``(F_0 + dT_1 q_1) / m`` and mass i
+    ``F_i / m_i + (-dT_i q_i + dT_{i+1} q_{i+1}) / m_i``; ``ddq_i = (a_i - a_{i-1}) / l_i`` and
+    ``domega_i = q_i x ddq_i`` follow. ``ws[2 n:3 n]`` then holds the total tensions. Returns the drag's power (W).
+    """
+    _, _, im0, il0, _ = _link_offsets(n)
+    F0, power = _drag_tensions(y, P, n, ws)
+    dT = ws[7 * n:8 * n]
+    inv_m = P[P_INVM]
+    q1 = vec3(y, LINKS_START)
+    apx = (F0[0] + dT[0] * q1[0]) * inv_m
+    apy = (F0[1] + dT[0] * q1[1]) * inv_m
+    apz = (F0[2] + dT[0] * q1[2]) * inv_m
+    out[0] += apx
+    out[1] += apy
+    out[2] += apz
+    for i in range(n):
+        j = LINKS_START + 3 * i
+        g = 3 * n + 3 * i
+        inv_mi = P[im0 + i]
+        nxt = dT[i + 1] if i + 1 < n else 0.0
+        qn = vec3(y, j + 3) if i + 1 < n else (0.0, 0.0, 0.0)
+        aix = ws[g] + (-dT[i] * y[j] + nxt * qn[0]) * inv_mi
+        aiy = ws[g + 1] + (-dT[i] * y[j + 1] + nxt * qn[1]) * inv_mi
+        aiz = ws[g + 2] + (-dT[i] * y[j + 2] + nxt * qn[2]) * inv_mi
+        inv_l = P[il0 + i]
+        d = cross3(vec3(y, j), ((aix - apx) * inv_l, (aiy - apy) * inv_l, (aiz - apz) * inv_l))
+        o = 6 + 3 * i
+        out[o] += d[0]
+        out[o + 1] += d[1]
+        out[o + 2] += d[2]
+        apx, apy, apz = aix, aiy, aiz
+    return power
+
+
+@njit(cache=True)
 def accelerations_ws(y, Fth, M, P, n, out, ws):
-    """:func:`accelerations_into` with a caller-provided workspace ``ws`` of at least ``3 n`` floats (``6 n`` when
-    ``P`` has drag).
+    """:func:`accelerations_into` *without drag*, with a caller-provided workspace ``ws`` of at least ``3 n`` floats;
+    :func:`add_drag` then adds the drag's share (superposition), so the drag-free path is exactly the code without
+    drag.
 
     Written in scalar arithmetic with no allocation: it is the innermost loop of every simulation.
     """
     g, inv_m = P[P_G], P[P_INVM]
     _, _, im0, il0, _ = _link_offsets(n)
     F0, T = _solve_tensions(y, Fth, P, n, ws)
-    drag = has_drag(P, n)
     q1 = vec3(y, LINKS_START)
 
     # Quadrotor acceleration a_0 = (F0 + T_1 q_1) / m, then each link: ddq_i = (a_i - a_{i-1}) / l_i.
@@ -321,10 +381,6 @@ def accelerations_ws(y, Fth, M, P, n, out, ws):
             aix += T[i + 1] * y[j + 3] * inv_mi
             aiy += T[i + 1] * y[j + 4] * inv_mi
             aiz += T[i + 1] * y[j + 5] * inv_mi
-        if drag:  # a_i += F_i / m_i
-            aix += ws[3 * n + 3 * i]
-            aiy += ws[3 * n + 3 * i + 1]
-            aiz += ws[3 * n + 3 * i + 2]
         inv_l = P[il0 + i]
         dd = ((aix - apx) * inv_l, (aiy - apy) * inv_l, (aiz - apz) * inv_l)
         # domega_i = q_i x ddq_i
@@ -369,13 +425,16 @@ def tensions_into(Y, U, P, n, out, W=None):
     W : ndarray, shape (N, 3), optional
         The wind at each state, written into ``P``'s wind-now slot before each solve; default: ``P``'s as it is.
     """
-    ws = np.empty(6 * n)
+    ws = np.empty(8 * n)
     _, _, _, ow, _ = _drag_offsets(n)
+    drag = has_drag(P, n)
     for k in range(Y.shape[0]):
         if W is not None:
             for a in range(3):
                 P[ow + a] = W[k, a]
         _, T = _solve_tensions(Y[k], U[k], P, n, ws)
+        if drag:
+            _drag_tensions(Y[k], P, n, ws)
         for i in range(n):
             out[k, i] = T[i]
 
