@@ -144,6 +144,15 @@ def test_montecarlo_samples_the_wind_and_drag_keys():
     spec = parse_montecarlo(sc)
     samples = draw_samples(spec, sc, 8, seed=3)
     validate_samples(spec, sc, samples)
+    # a choice among integer seeds stays integer: each sample its own gusts
+    seeds = scenario_from_toml_text(_text(**CONTRACT) + """
+[montecarlo.parameters]
+"environment.turbulence.seed" = { dist = "choice", values = [0, 1, 2, 3] }
+""")
+    spec = parse_montecarlo(seeds)
+    drawn = draw_samples(spec, seeds, 6, seed=0)
+    validate_samples(spec, seeds, drawn)
+    assert all(type(v["environment.turbulence.seed"]) is int for v in drawn.values)
     one = sc.with_overrides(**{"environment.wind": [6.0, 0.5, 0.0], "cable.drag": [0.0, 0.02, 0.1]})
     assert np.array_equal(one.params.wind.mean, [6.0, 0.5, 0.0])
     assert np.array_equal(one.params.cable_drag, [0.0, 0.02, 0.1])

@@ -145,7 +145,8 @@ class Params:
         Parameters
         ----------
         **changes
-            New values of fields, by name (units as in :class:`Params`).
+            New values of fields, by name (units as in :class:`Params`). A copy with another number of links and
+        no ``cable_drag`` given has zero cable drag, if the original had no drag.
 
         Returns
         -------
@@ -154,4 +155,6 @@ class Params:
         """
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         d.update(changes)
+        if "cable_drag" not in changes and not self.has_drag and np.size(d["link_masses"]) != self.n:
+            d["cable_drag"] = np.zeros(0)  # another number of links, still no drag
         return Params(**d)

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
+from numba import njit
 
 from .arrays import readonly
 
@@ -134,10 +135,10 @@ class Wind:
         ndarray, shape (count, 3)
             m/s, inertial frame. Without turbulence every row is the mean wind.
         """
-        out = np.tile(self.mean, (count, 1))
-        if self.turbulence is not None:
-            out += gust_samples(self.turbulence, float(np.linalg.norm(self.mean)), spacing, count) @ self.axes()
-        return out
+        if self.turbulence is None:
+            return np.tile(self.mean, (count, 1))
+        return self.mean + gust_samples(self.turbulence, float(np.linalg.norm(self.mean)), spacing, count,
+                                        axes=self.axes())
 
 
 def dryden_filters(sigma, length_scale, airspeed: float):
@@ -243,7 +244,7 @@ def exact_discretization(A, B, dt: float):
     return Phi, 0.5 * (Q + Q.T)
 
 
-def gust_samples(turbulence: Turbulence, airspeed: float, spacing: float, count: int) -> np.ndarray:
+def gust_samples(turbulence: Turbulence, airspeed: float, spacing: float, count: int, axes=None) -> np.ndarray:
     """A sampled Dryden gust along the turbulence axes at ``t = k spacing``, stationary from ``t = 0``.
 
     The filter state starts from ``N(0, P)`` with ``P`` the stationary covariance (``A P + P A^T + B B^T = 0``)
@@ -260,23 +261,45 @@ def gust_samples(turbulence: Turbulence, airspeed: float, spacing: float, count:
         Time between samples, s.
     count : int
         Number of samples.
+    axes : array_like, shape (3, 3), optional
+        The turbulence axes as rows (:meth:`Wind.axes`): the gust is then returned in the frame they are written
+        in, ``g_u e_u + g_v e_v + g_w e_w``.
 
     Returns
     -------
     ndarray, shape (count, 3)
-        Longitudinal, lateral, vertical gust, m/s.
+        Longitudinal, lateral, vertical gust, m/s (or, with ``axes``, its components along their frame).
     """
     A, B, C = dryden_filters(turbulence.sigma, turbulence.length_scale, airspeed)
+    if axes is not None:
+        C = np.asarray(axes, dtype=float).T @ C
     Phi, Q = exact_discretization(A, B, spacing)
     S0 = np.linalg.cholesky(scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T))
     Sq = np.linalg.cholesky(Q)
     xi = np.random.Generator(np.random.PCG64(turbulence.seed)).standard_normal((count, 5))
-    X = np.empty((count, 5))
-    X[0] = S0 @ xi[0]
-    drive = xi[1:] @ Sq.T
-    for k in range(1, count):
-        X[k] = Phi @ X[k - 1] + drive[k - 1]
-    return X @ C.T
+    out = np.empty((count, C.shape[0]))
+    _propagate(np.ascontiguousarray(Phi), np.ascontiguousarray(Sq), np.ascontiguousarray(C), S0 @ xi[0], xi, out)
+    return out
+
+
+@njit(cache=True)
+def _propagate(Phi, Sq, C, x, xi, out):
+    """``out[k] = C x_k`` with ``x_0 = x`` and ``x_k = Phi x_{k-1} + Sq xi[k]`` (compiled, one pass)."""
+    d = Phi.shape[0]
+    nxt = np.empty(d)
+    for k in range(xi.shape[0]):
+        if k > 0:
+            for a in range(d):
+                acc = 0.0
+                for b in range(d):
+                    acc += Phi[a, b] * x[b] + Sq[a, b] * xi[k, b]
+                nxt[a] = acc
+            x[:] = nxt
+        for a in range(C.shape[0]):
+            acc = 0.0
+            for b in range(d):
+                acc += C[a, b] * x[b]
+            out[k, a] = acc
 
 
 def drag_forces(R, velocities, wind, vehicle_drag, cable_drag):

@@ -19,9 +19,10 @@ The step also integrates the work ``W`` done on the system by the inputs, distur
 
 Wind: with drag, each stage writes the wind at its time ``t + c_s h`` into the packed model
 (:func:`~cablequad.model.dynamics.fast.set_wind`) and adds the drag's share to the drag-free accelerations
-(:func:`~cablequad.model.dynamics.fast.add_drag`, which also gives the drag's power). The loops build the wind table on the grid of the stage times
-(spacing ``h / 2``: stages 2 and 3 share ``t + h / 2``, stage 4 is the next step's stage 1), so every stage reads
-a node of the sampled realization itself and no interpolated value (``docs/wind-and-drag.md``).
+(:func:`~cablequad.model.dynamics.fast.add_drag`, which also gives the drag's power). The loops build the wind
+table on the grid of the stage times (spacing ``h / 2``: stages 2 and 3 share ``t + h / 2``, stage 4 is the next
+step's stage 1), so every stage reads a node of the sampled realization itself and no interpolated value
+(``docs/wind-and-drag.md``).
 
 Flat layouts: the state ``y`` as in :mod:`cablequad.model.state`; the algebra vector (increments and stage slopes)
 ``[x (3) | v (3) | theta (3) | Omega (3) | phi (3n) | omega (3n) | z (nz) | W (1)]``.

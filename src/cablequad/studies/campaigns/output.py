@@ -97,7 +97,7 @@ def _plots(result: CampaignResult, spec: MonteCarloSpec, out: Path) -> list:
         log.info("matplotlib is not installed: plots skipped (pip install 'cablequad[viz]')")
         return []
     files = []
-    numeric = [c for p in spec.parameters if p.kind == "float64" for c in p.columns]
+    numeric = [c for p in spec.parameters if p.kind in ("float64", "int64") for c in p.columns]
     ok = result.column("converged").astype(bool)
     if numeric:
         cols = min(3, len(numeric))

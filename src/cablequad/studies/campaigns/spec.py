@@ -63,7 +63,7 @@ class ParameterSpec:
     size : int or None
         None for a scalar key, else the number of entries of the list-valued key (one column each).
     kind : str
-        The column type: ``"float64"``, ``"bool"`` or ``"string"``.
+        The column type: ``"float64"``, ``"int64"`` (a choice among integers), ``"bool"`` or ``"string"``.
     whole : bool, default False
         Whether a choice is among whole lists for a list-valued key.
     """
@@ -72,7 +72,7 @@ class ParameterSpec:
     dist: str
     args: dict
     size: int | None
-    kind: str  # column type: "float64", "bool" or "string"
+    kind: str  # column type: "float64", "int64", "bool" or "string"
     whole: bool = False  # choice among whole lists for a list-valued key
 
     @property
@@ -258,6 +258,8 @@ def _parameter(key: str, p: Uniform | Normal | Choice, data: dict) -> ParameterS
             raise fail(f"each array must have {size} entries", at=(*at, "values"))
         if all(isinstance(v, bool) for v in flat):
             kind = "bool"
+        elif all(isinstance(v, int) and not isinstance(v, bool) for v in flat):
+            kind = "int64"  # integers stay integers (a seed such as environment.turbulence.seed)
         elif all(_is_number(v) for v in flat):
             kind = "float64"
         elif all(isinstance(v, str) for v in flat):
