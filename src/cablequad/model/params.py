@@ -145,8 +145,8 @@ class Params:
         Parameters
         ----------
         **changes
-            New values of fields, by name (units as in :class:`Params`). A copy with another number of links and
-        no ``cable_drag`` given has zero cable drag, if the original had no drag.
+            New values of fields, by name (units as in :class:`Params`). A copy with another number of links
+            and no ``cable_drag`` given has zero cable drag, if the original had no drag.
 
         Returns
         -------
