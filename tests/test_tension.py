@@ -128,21 +128,33 @@ def test_payload_needs_the_model_and_tension_without_record_or_model_is_nan(rng)
 
 # ---- the tensions a run records ----------------------------------------------------------------------------------
 def _solved_along(traj) -> np.ndarray:
-    """``tensions_into`` (the same solve, run afterwards) at the samples' states and inputs."""
+    """``tensions_into`` (the same solve, run afterwards) at the samples' states and inputs (and, with drag, in the
+    recorded wind of each sample)."""
     N, n = len(traj), traj.n
     Y = np.concatenate([traj.x, traj.v, traj.R.reshape(N, 9), traj.Omega, traj.q.reshape(N, -1),
                         traj.omega.reshape(N, -1)], axis=1)
     out = np.empty((N, n))
-    tensions_into(np.ascontiguousarray(Y), np.ascontiguousarray(traj.u), pack_params(traj.params), n, out)
+    W = traj.extra.get("wind")
+    tensions_into(np.ascontiguousarray(Y), np.ascontiguousarray(traj.u), pack_params(traj.params), n, out,
+                  *(() if W is None else (np.ascontiguousarray(W),)))
     return out
 
 
-def _recorded_runs(rng):
+def _gusty(p: Params) -> Params:
+    """``p`` in a 4 m/s wind with Dryden gusts, with drag on the quadrotor and on every mass."""
+    from cablequad.model.wind import Turbulence, Wind
+
+    gusts = Turbulence(sigma=np.array([1.0, 0.8, 0.5]), length_scale=np.array([20.0, 20.0, 5.0]), seed=3)
+    return p.with_(vehicle_drag=np.array([0.1, 0.1, 0.2]), cable_drag=np.full(p.n, 0.05),
+                   wind=Wind(mean=np.array([4.0, 0.0, 0.0]), turbulence=gusts))
+
+
+def _recorded_runs(rng, air=lambda p: p):
     from cablequad import Simulator
     from cablequad.control import Geometric
     from cablequad.studies.experiment import ExperimentConfig, run_experiment
 
-    p = random_params(3, rng)
+    p = air(random_params(3, rng))
     s0 = random_state(3, rng, spin=0.5)  # some rods may push: the rigid-rod model goes on
     kw = dict(duration=0.05, step=1e-3, output_interval=1e-2, on_slack="continue")
     yield "rkmk4", run(p, s0, OpenLoop(), **kw)
@@ -152,12 +164,15 @@ def _recorded_runs(rng):
     for _ in range(5):
         sim.step(p.hover_thrust * 1.1, np.zeros(3), 0.01)
     yield "simulator", sim.trajectory()
-    cfg = ExperimentConfig(timing={"duration": 0.1})
-    yield "experiment", run_experiment(cfg, cfg.case_II).trajectory
+    if air(p) is p:  # the experiment's own plant is calm
+        cfg = ExperimentConfig(timing={"duration": 0.1})
+        yield "experiment", run_experiment(cfg, cfg.case_II).trajectory
 
 
-def test_every_path_records_the_solve_at_each_sample_state_under_its_inputs(rng):
-    for name, traj in _recorded_runs(rng):
+@pytest.mark.parametrize("air", [lambda p: p, _gusty], ids=["calm", "gusts and drag"])
+def test_every_path_records_the_solve_at_each_sample_state_under_its_inputs(rng, air):
+    for name, traj in _recorded_runs(rng, air):
+        assert ("wind" in traj.extra) == (air is _gusty), name  # the gusty runs record their wind
         assert traj.tension.shape == (len(traj), traj.n), name
         # the same compiled solve on the same numbers: identical, NaN only where no input was applied yet
         np.testing.assert_array_equal(traj.tension, _solved_along(traj), err_msg=name)

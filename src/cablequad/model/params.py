@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .arrays import readonly
+from .wind import Wind
 
 
 @dataclass(frozen=True)
@@ -35,11 +36,20 @@ class Params:
         ``Delta_x``, N, inertial frame, acting on the quadrotor (``eqn:xddot``). Default zero.
     moment_disturbance : array_like, shape (3,), optional
         ``Delta_R``, N m, body frame (``eqn:Wdot``). Default zero.
+    vehicle_drag : array_like, shape (3,), optional
+        ``D``, N s/m, the quadrotor's linear drag coefficients along the body axes:
+        ``F_0 = -R diag(D) R^T (v - w)`` (``docs/wind-and-drag.md``). Default zero.
+    cable_drag : array_like, shape (n,), optional
+        ``c_i``, kg/m, the quadratic drag of each point mass: ``F_i = -c_i |v_i - w| (v_i - w)``. Default (or
+        empty): zero.
+    wind : Wind, optional
+        The wind ``w(t)``, uniform in space (:class:`cablequad.model.wind.Wind`). Default calm.
 
     Raises
     ------
     ValueError
-        If ``link_masses`` and ``link_lengths`` are empty or of different lengths.
+        If ``link_masses`` and ``link_lengths`` are empty or of different lengths, ``cable_drag`` has another
+        length, or a drag coefficient is negative.
     """
 
     mass: float
@@ -49,6 +59,9 @@ class Params:
     gravity: float = 9.81
     force_disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
     moment_disturbance: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    vehicle_drag: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    cable_drag: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    wind: Wind = field(default_factory=Wind)
 
     def __post_init__(self):
         J = np.asarray(self.inertia, dtype=float)
@@ -63,6 +76,13 @@ class Params:
         object.__setattr__(self, "moment_disturbance", readonly(self.moment_disturbance, (3,)))
         if self.link_masses.shape != self.link_lengths.shape or self.link_masses.size < 1:
             raise ValueError("link_masses and link_lengths must be non-empty and of equal length")
+        object.__setattr__(self, "vehicle_drag", readonly(self.vehicle_drag, (3,)))
+        c = readonly(self.cable_drag).ravel()
+        object.__setattr__(self, "cable_drag", readonly(np.zeros(self.n)) if c.size == 0 else c)
+        if self.cable_drag.shape != self.link_masses.shape:
+            raise ValueError("cable_drag must have one entry per link")
+        if np.any(self.vehicle_drag < 0) or np.any(self.cable_drag < 0):
+            raise ValueError("drag coefficients must be >= 0")
 
     # ---- derived quantities (eqn:Mij) -------------------------------------------------------------
     @property
@@ -94,6 +114,27 @@ class Params:
         return big * np.outer(self.link_lengths, self.link_lengths)
 
     @property
+    def has_drag(self) -> bool:
+        """Whether any drag coefficient is non-zero (the wind then acts on the chain).
+
+        Returns
+        -------
+        bool
+            ``any(vehicle_drag) or any(cable_drag)``.
+        """
+        return bool(np.any(self.vehicle_drag)) or bool(np.any(self.cable_drag))
+
+    def without_drag(self) -> "Params":
+        """The same model in still air with no drag: the model of a controller blind to the wind.
+
+        Returns
+        -------
+        Params
+            Zero ``vehicle_drag`` and ``cable_drag``, calm ``wind``.
+        """
+        return self.with_(vehicle_drag=np.zeros(3), cable_drag=np.zeros(self.n), wind=Wind())
+
+    @property
     def hover_thrust(self) -> float:
         """Thrust ``M00 g`` (N) that holds the hanging equilibrium at rest."""
         return self.M00 * self.gravity
@@ -104,7 +145,8 @@ class Params:
         Parameters
         ----------
         **changes
-            New values of fields, by name (units as in :class:`Params`).
+            New values of fields, by name (units as in :class:`Params`). A copy with another number of links
+            and no ``cable_drag`` given has zero cable drag, if the original had no drag.
 
         Returns
         -------
@@ -113,4 +155,6 @@ class Params:
         """
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         d.update(changes)
+        if "cable_drag" not in changes and not self.has_drag and np.size(d["link_masses"]) != self.n:
+            d["cable_drag"] = np.zeros(0)  # another number of links, still no drag
         return Params(**d)

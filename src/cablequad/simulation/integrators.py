@@ -13,9 +13,16 @@ ends with the orthogonal projection ``omega_i <- omega_i - (q_i . omega_i) q_i``
 no more than the local error and keeps the order 4 (Hairer, Lubich & Wanner, GNI IV.4). ``q_i`` is then
 renormalised and ``R`` given one polar Newton step: both only remove round-off.
 
-The step also integrates the work ``W`` done on the system by the inputs and disturbances,
-``dW/dt = (Fth + Delta_x) . v + (M + Delta_R) . Omega``, with the same tableau; ``E(t) - E(0) - W(t)`` then measures
-the integrator's energy error whatever the inputs (``eqn:estef``).
+The step also integrates the work ``W`` done on the system by the inputs, disturbances and drag,
+``dW/dt = (Fth + Delta_x) . v + (M + Delta_R) . Omega + F_0 . v + sum_i F_i . v_i``, with the same tableau;
+``E(t) - E(0) - W(t)`` then measures the integrator's energy error whatever the inputs (``eqn:estef``).
+
+Wind: with drag, each stage writes the wind at its time ``t + c_s h`` into the packed model
+(:func:`~cablequad.model.dynamics.fast.set_wind`) and adds the drag's share to the drag-free accelerations
+(:func:`~cablequad.model.dynamics.fast.add_drag`, which also gives the drag's power). The loops build the wind
+table on the grid of the stage times (spacing ``h / 2``: stages 2 and 3 share ``t + h / 2``, stage 4 is the next
+step's stage 1), so every stage reads a node of the sampled realization itself and no interpolated value
+(``docs/wind-and-drag.md``).
 
 Flat layouts: the state ``y`` as in :mod:`cablequad.model.state`; the algebra vector (increments and stage slopes)
 ``[x (3) | v (3) | theta (3) | Omega (3) | phi (3n) | omega (3n) | z (nz) | W (1)]``.
@@ -35,7 +42,15 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..model.dynamics.fast import P_DR, P_DX, accelerations_ws, slack_tolerance
+from ..model.dynamics.fast import (
+    P_DR,
+    P_DX,
+    accelerations_ws,
+    add_drag,
+    has_drag,
+    set_wind,
+    slack_tolerance,
+)
 from ..model.geometry import _rodrigues_coefficients, dexpinv3, reorthonormalize_flat, rotate3
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, vec3
 from .kinds import DIAG_SIZE, control_law
@@ -113,7 +128,8 @@ def algebra_field(th, ys, acc, n, nz, zdot, K):
 
 @njit(cache=True)
 def input_power(y, Fth, M, P):
-    """Power (W) of the control force, the moment and the disturbances at state ``y``."""
+    """Power (W) of the control force, the moment and the disturbances at state ``y`` (the drag's:
+    :func:`~cablequad.model.dynamics.fast.drag_power`)."""
     p = 0.0
     for k in range(3):
         p += (Fth[k] + P[P_DX + k]) * y[V_AT + k] + (M[k] + P[P_DR + k]) * y[OMEGA_AT + k]
@@ -146,7 +162,7 @@ class Workspace(NamedTuple):
     K: np.ndarray  # (4, na) the stage slopes
     acc: np.ndarray  # (6 + 3n,) accelerations at the stage point
     zdot: np.ndarray  # (max(nz, 1),) dz/dt at the stage point
-    tension: np.ndarray  # (3n,) workspace of accelerations_ws
+    tension: np.ndarray  # (8n,) workspace of accelerations_ws and add_drag (the tensions in [2n:3n])
     tension0: np.ndarray  # (n,) the tensions of the step's first stage: at its start state and inputs, N
     Fth: np.ndarray  # (3,) control force at the stage point, N
     M: np.ndarray  # (3,) body moment at the stage point, N m
@@ -168,7 +184,7 @@ def make_workspace(n, nz, n_law, on_slack: str = "stop") -> Workspace:
     slack = np.full(SL_TIMES + 2 * n, np.nan)
     slack[:SL_TIMES] = (1.0 if on_slack == "stop" else 0.0, 0.0, 0.0, 0.0)
     return Workspace(ys=np.empty(ny), zs=np.empty(max(nz, 1)), th=np.empty(na), K=np.empty((4, na)),
-                     acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(3 * n),
+                     acc=np.empty(6 + 3 * n), zdot=np.empty(max(nz, 1)), tension=np.empty(8 * n),
                      tension0=np.empty(n), Fth=np.empty(3), M=np.empty(3), diag=np.empty(DIAG_SIZE),
                      law=np.empty(max(n_law, 1)), slack=slack, intervals=np.empty((1, 3)))
 
@@ -303,6 +319,10 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
             if status != 0:
                 return status
         accelerations_ws(ys, Fth, M, P, n, acc, tension)
+        p_drag = 0.0
+        if has_drag(P, n):  # the wind at the stage's time, then the drag's share (superposition) and its power
+            set_wind(P, n, t + c_stage[s] * h)
+            p_drag = add_drag(ys, P, n, acc, tension)
         if s == 0:  # stage 1's tensions are kept: those of a sample taken at t
             for i in range(n):
                 tension0[i] = tension[2 * n + i]
@@ -312,7 +332,7 @@ def rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, hold, Fh, Mh, ws):
                     return CABLE_SLACK
                 break
         algebra_field(th, ys, acc, n, nz, zdot, K[s])
-        K[s, na - 1] = input_power(ys, Fth, M, P)
+        K[s, na - 1] = input_power(ys, Fth, M, P) + p_drag
     for k in range(na):
         th[k] = h / 6.0 * (K[0, k] + 2.0 * K[1, k] + 2.0 * K[2, k] + K[3, k])
     retract(y, z, th, n, nz, ys, zs)

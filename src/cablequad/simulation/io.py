@@ -37,11 +37,11 @@ ARRAY_FIELDS = ("t", "x", "v", "R", "Omega", "q", "omega", "f", "M", "u")
 # What the model gives from those (saved for readers of the file; a Trajectory recomputes them from its params).
 DERIVED_FIELDS = ("payload",)
 # The entries of ``Trajectory.extra`` that are saved and read back: x_d ((3,) or (N, 3), m), the payload reference
-# y_d (N, 3) (m), the time after which tracking is judged (s) and the slack intervals (K, 3) of on_slack = "continue"
-# (t_start s, t_end s, link 1-based).
-EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time", "slack_intervals")
+# y_d (N, 3) (m), the time after which tracking is judged (s), the wind at the vehicle (N, 3) (m/s, inertial) and the
+# slack intervals (K, 3) of on_slack = "continue" (t_start s, t_end s, link 1-based).
+EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time", "wind", "slack_intervals")
 _PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
-                 "moment_disturbance")
+                 "moment_disturbance", "vehicle_drag", "cable_drag")  # drag: absent from older files (zero)
 
 
 @contextmanager
@@ -265,7 +265,7 @@ def params_arrays(params: Params) -> dict:
 
 def params_from_arrays(d) -> Params:
     fields: dict[str, Any] = {k: (float(d[f"param_{k}"]) if np.ndim(d[f"param_{k}"]) == 0
-                                  else np.array(d[f"param_{k}"])) for k in _PARAM_FIELDS}
+                                  else np.array(d[f"param_{k}"])) for k in _PARAM_FIELDS if f"param_{k}" in d}
     return Params(**fields)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import ScenarioError
-from ..model.dynamics.fast import accelerations_into, pack_params
+from ..model.dynamics.fast import accelerations_into, drag_power, has_drag, pack_for_run, set_wind
 from ..model.flatness import as_reference
 from ..model.geometry import hat
 from ..model.params import Params
@@ -37,7 +37,7 @@ from .integrators import (
 from .kinds import DIAG_SIZE, Horizon, compile_controller, config_classes, control_law, kind_by_code
 from .samples import Samples, record, record_tension
 from .stepper import run_sampled
-from .trajectory import TerminationReason, Trajectory
+from .trajectory import TerminationReason, Trajectory, wind_record
 
 NONFINITE = 1  # status code of the compiled loop: NaN/inf in the state
 INTERRUPTED = -2  # status of a run stopped by Ctrl-C between chunks
@@ -92,7 +92,7 @@ def _steps_entry(kind: int):
                 pending = k // spo
             if k == k1 or k == k_final:
                 if pending >= 0:  # no step follows in this call: solve them here
-                    record_tension(pending, y, Fh if ctrl_every > 0 else Fth, P, n, tws, outs)
+                    record_tension(pending, t, y, Fh if ctrl_every > 0 else Fth, P, n, tws, outs)
                 break
             status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
             if pending >= 0:  # the first stage solved them at (t, y) under the same inputs (stale only if the law
@@ -247,7 +247,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     outs = Samples.empty(N, n, ctrl.nz)
     y = initial.pack()
     z = np.array(ctrl.z0, dtype=float)
-    P = pack_params(params)
+    P = pack_for_run(params, step, n_steps)
     ws = make_workspace(n, ctrl.nz, ctrl.workspace, on_slack)
     log = SlackIntervals()
     t0 = time.perf_counter()
@@ -276,7 +276,8 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         else:
             reason = TerminationReason.CONTROLLER_DOMAIN
             msg = f"{ctrl.record.message(status)} at t = {t_stop:.6g} s"
-    extra = _extra(controller, ctrl, np.arange(count) * output_interval)
+    t_samples = np.arange(count) * output_interval
+    extra = {**_extra(controller, ctrl, t_samples), **wind_record(params, P, t_samples)}
     if on_slack == "continue":
         extra["slack_intervals"] = log.close(ws, t_stop if status else duration)
     return outs.trajectory(count, output_interval, n, termination=reason, message=msg,
@@ -339,12 +340,15 @@ def _embedded_field(P, n, ctrl):
     cws = ctrl.scratch()
     wb = LINKS_START + 3 * n
     ny = LINKS_START + 6 * n
+    drag = has_drag(P, n)
 
     def field(t, yz):
         y, z = yz[:ny], yz[ny:-1]
         status, _ = control_law(ctrl.kind, ctrl.cp, t, y, z, P, n, zdot, Fth, M, diag, cws)
         if status != 0:
             raise _ControlStop(status, t)
+        if drag:
+            set_wind(P, n, t)
         accelerations_into(y, Fth, M, P, n, acc)
         R = y[R_AT:OMEGA_AT].reshape(3, 3)
         Om = y[OMEGA_AT:LINKS_START]
@@ -352,7 +356,7 @@ def _embedded_field(P, n, ctrl):
         w = y[wb:].reshape(n, 3)
         Rdot = R @ hat(Om)  # eqn:Rdot
         return np.concatenate([y[V_AT:R_AT], acc[0:3], Rdot.ravel(), acc[3:6], np.cross(w, q).ravel(), acc[6:],
-                               zdot[:nz], [input_power(y, Fth, M, P)]])
+                               zdot[:nz], [input_power(y, Fth, M, P) + (drag_power(y, P, n) if drag else 0.0)]])
     return field
 
 
@@ -386,7 +390,7 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs, ws, log):
         yi, zi = row[:ny], row[ny:-1]
         _, f = control_law(ctrl.kind, ctrl.cp, t_eval[i], yi, zi, P, n, zdot, Fth, M, diag, cws)
         record(i, yi, zi, row[-1], f, Fth, M, diag, outs)
-        record_tension(i, yi, Fth, P, n, ws.tension, outs)  # leaves them in ws.tension for flag_slack
+        record_tension(i, t_eval[i], yi, Fth, P, n, ws.tension, outs)  # leaves them in ws.tension for flag_slack
         clear_flags(ws.slack, n)
         if outs.tension[i].min() < 0.0 and flag_slack(t_eval[i], yi, Fth, P, n, ws.tension, ws.slack):
             return CABLE_SLACK, i * spo

@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..model.dynamics.fast import _solve_tensions
+from ..model.dynamics.fast import _drag_tensions, _solve_tensions, has_drag, set_wind
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT
 from .kinds import DIAG_SIZE
 from .trajectory import Trajectory
@@ -51,12 +51,16 @@ class Samples(NamedTuple):
 
 
 @njit(cache=True)
-def record_tension(i, y, Fth, P, n, tws, out):
-    """Write the rod tensions (N) of sample ``i`` of ``out``: state ``y`` under the force ``Fth`` (N, inertial), by
-    the dynamics' own solve (Prop. 1; packed model ``P``, ``n`` links, ``3 n`` floats of scratch ``tws``, which
-    keeps them in ``tws[2 n:3 n]``). The RKMK4 loop copies them from its first stage instead
-    (``Workspace.tension0``), where the step after the sample has solved them already."""
+def record_tension(i, t, y, Fth, P, n, tws, out):
+    """Write the rod tensions (N) of sample ``i`` of ``out``: state ``y`` at time ``t`` (s) under the force ``Fth``
+    (N, inertial), by the dynamics' own solve (Prop. 1, with the drag's share in the wind at ``t`` when the packed
+    model ``P`` has drag; ``n`` links, ``8 n`` floats of scratch ``tws``, which keeps them in ``tws[2 n:3 n]``).
+    The RKMK4 loop copies them from its first stage instead (``Workspace.tension0``), where the step after the
+    sample has solved them already."""
     _, T = _solve_tensions(y, Fth, P, n, tws)
+    if has_drag(P, n):
+        set_wind(P, n, t)
+        _drag_tensions(y, P, n, tws)
     for k in range(n):
         out.tension[i, k] = T[k]
 

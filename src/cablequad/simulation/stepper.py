@@ -24,7 +24,7 @@ import time
 import numpy as np
 from numba import njit
 
-from ..model.dynamics.fast import pack_params, tensions_into
+from ..model.dynamics.fast import pack_for_run, tensions_into
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, State
 from .integrators import (
@@ -39,7 +39,7 @@ from .integrators import (
 )
 from .kinds import DIAG_SIZE, kind_by_name
 from .samples import Samples
-from .trajectory import TerminationReason, Trajectory
+from .trajectory import TerminationReason, Trajectory, wind_record
 
 #: The kind whose law applies the held inputs ``cp = [f, M (3)]``: thrust ``f`` along ``-R e3`` at every stage.
 HELD_KIND = "open_loop"
@@ -48,6 +48,9 @@ NONFINITE = 1
 
 # Columns of a recorded row: the flat state, then the work (J), f (N), the control force (N) and M (N m).
 _EXTRA = 1 + 1 + 3 + 3
+# Steps the first wind table of a turbulent run covers; it is rebuilt twice as long (the same gusts, a longer
+# table: model.wind) whenever the run goes past it.
+_WIND_STEPS = 4096
 
 
 class CableSlackError(FloatingPointError):
@@ -181,7 +184,8 @@ class Simulator:
             raise ValueError(f"the step must be > 0 s, got {step!r}")
         self.params, self.initial, self.h = params, initial, float(step)
         self._n = params.n
-        self._P = pack_params(params)
+        self._wind_steps = _WIND_STEPS
+        self._P = pack_for_run(params, self.h, self._wind_steps)
         self._on_slack = on_slack
         self._ws = make_workspace(params.n, 0, 0, on_slack)
         self._z = np.zeros(0)
@@ -311,6 +315,9 @@ class Simulator:
 
     def _advance_by(self, k: int) -> State:
         """``k`` steps under the held inputs, then record the new state."""
+        if self.params.wind.turbulence is not None and self._k + k > self._wind_steps:
+            self._wind_steps = max(2 * self._wind_steps, self._k + k)
+            self._P = pack_for_run(self.params, self.h, self._wind_steps)
         self._ws = self._slack.room(self._ws, k)
         status, done = self._advance(k, self._k * self.h, self.h, self._y, self._work, self._P, self._n, self._cp,
                                      self._z, self._backup, self._ws)
@@ -359,13 +366,14 @@ class Simulator:
         N, ny = self._count, self._y.size
         rows = self._rows[:N]
         Y, U = rows[:, :ny].copy(), rows[:, ny + 2:ny + 5].copy()
+        t = self._steps_at[:N] * self.h
+        extra = wind_record(self.params, self._P, t)
         tension = np.empty((N, self._n))
-        tensions_into(Y, U, self._P, self._n, tension)
+        W = extra.get("wind")
+        tensions_into(Y, U, self._P, self._n, tension, *(() if W is None else (W,)))  # with the drag in that wind
         out = Samples(y=Y, z=np.zeros((N, 0)), work=rows[:, ny].copy(), f=rows[:, ny + 1].copy(), u=U,
                       M=rows[:, ny + 5:].copy(), diag=np.full((N, DIAG_SIZE), np.nan), tension=tension)
-        t = self._steps_at[:N] * self.h
         reason = self._reason if self._stopped else TerminationReason.COMPLETED
-        extra = {}
         if self._on_slack == "continue":
             extra["slack_intervals"] = self._slack.close(self._ws, self.t)  # leaves the log as it was
         traj = out.trajectory(N, self.h, self._n, termination=reason, message=self._stopped, t_end=self.t,
@@ -454,4 +462,6 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
     t_end = sim.t + (step if reason is TerminationReason.NONFINITE_STATE else 0.0)
     if reason is TerminationReason.CABLE_SLACK:
         t_end = sim._t_slack
-    return dataclasses.replace(traj, **pick, termination=reason, message=msg, t_end=t_end, wall_time=wall)
+    extra = {k: v if k == "slack_intervals" else v[keep] for k, v in traj.extra.items()}  # per sample: the wind
+    return dataclasses.replace(traj, **pick, termination=reason, message=msg, t_end=t_end, wall_time=wall,
+                               extra=extra)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.dynamics.energy import mass_positions
-from ..model.dynamics.fast import pack_params, tensions_into
+from ..model.dynamics.fast import pack_params, tensions_into, winds
 from ..model.params import Params
 from ..model.state import State
 from .io import read_npz, write_trajectory
@@ -89,7 +89,9 @@ class Trajectory:
         The model that was simulated (saved with the arrays).
     extra : dict, optional
         Further fields saved with the run: ``x_desired`` (m, inertial; shape (3,) or (N, 3)), for a run that
-        follows a payload reference ``payload_desired`` (N, 3) (m, inertial) and ``settle_time`` (s), and for a run
+        follows a payload reference ``payload_desired`` (N, 3) (m, inertial) and ``settle_time`` (s), for a run in
+        wind (``params.wind`` not calm) ``wind`` (N, 3), the wind at the vehicle (m/s, inertial; the field is
+        uniform, so the same at every body), and for a run
         under ``on_slack = "continue"`` ``slack_intervals`` (K, 3): ``(t_start, t_end, link)`` (s, s, 1-based) of
         each time a rod was in compression (``docs/tension-and-slack.md``).
     tension : ndarray, shape (N, n), optional
@@ -132,8 +134,11 @@ class Trajectory:
             if self.params is not None:
                 Y = np.concatenate([self.x, self.v, self.R.reshape(N, 9), self.Omega, self.q.reshape(N, -1),
                                     self.omega.reshape(N, -1)], axis=1)  # the flat layout of cablequad.model.state
+                W = self.extra.get("wind") if isinstance(self.extra, dict) else None
+                args = () if W is None or not self.params.has_drag else (
+                    np.ascontiguousarray(np.broadcast_to(W, (N, 3)), dtype=float),)
                 tensions_into(np.ascontiguousarray(Y, dtype=float), np.ascontiguousarray(self.u, dtype=float),
-                              pack_params(self.params), n, tension)
+                              pack_params(self.params), n, tension, *args)
             object.__setattr__(self, "tension", tension)
         elif np.shape(self.tension) != (N, n):
             raise ValueError(f"tension has shape {np.shape(self.tension)}, the trajectory ({N}, {n})")
@@ -231,3 +236,24 @@ class Trajectory:
         fields = read_npz(Path(path))
         fields["termination"] = TerminationReason(fields["termination"])
         return cls(**fields)
+
+
+def wind_record(params: Params, P: np.ndarray, t) -> dict:
+    """What a trajectory records of the wind: ``{"wind": (N, 3)}``, the wind at the vehicle (m/s, inertial) at the
+    sample times ``t`` from the run's packed model ``P``, when ``params`` has wind; else nothing.
+
+    Parameters
+    ----------
+    params : Params
+        The run's model.
+    P : ndarray
+        Its packed model with the run's wind table (:func:`~cablequad.model.dynamics.fast.pack_for_run`).
+    t : array_like, shape (N,)
+        The sample times, s.
+
+    Returns
+    -------
+    dict
+        The ``extra`` entry of the :class:`Trajectory`.
+    """
+    return {"wind": winds(P.copy(), params.n, t)} if params.wind.active else {}

@@ -8,13 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...control.tracking import desired_outputs
-from ...model.dynamics.fast import pack_params
+from ...model.dynamics.fast import pack_for_run, pack_params
 from ...model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, omega_slice, q_slice
 from ...simulation.integrators import CABLE_SLACK, SlackIntervals, make_workspace, slack_stop
 from ...simulation.kinds import DIAG_SIZE, compile_controller, control_law, kind_of_config
 from ...simulation.loop import HOLD_SIZE, steps_for
 from ...simulation.samples import Samples
-from ...simulation.trajectory import TerminationReason, Trajectory
+from ...simulation.trajectory import TerminationReason, Trajectory, wind_record
 from ...vehicle.estimators import MocapEstimator
 from ...vehicle.rotors import ROTOR_INPUT, set_command
 from ...vehicle.sensors import IMU, MotionCapture
@@ -173,7 +173,7 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
         start = config.flat_start(reference)
         y, thrusts = start.state.pack(), rotors.allocate(start.thrust, start.moment)
     rcp = rotors.make_cp(thrusts, t_0=0.0)
-    P = pack_params(plant)
+    P = pack_for_run(plant, h, K)  # the plant's wind on the grid of its RKMK4 stages
     P_design = pack_params(params)
     n = plant.n
     lengths = plant.link_lengths
@@ -247,7 +247,8 @@ def run_experiment(config: ExperimentConfig, controller, name: str = "run", seed
             reason, message = TerminationReason.NONFINITE_STATE, f"non-finite state at t = {k_stop * h:.6g} s"
             count, t_end = tick + 1, k_stop * h
             break
-    extra = {k: v if k == "settle_time" else v[:count].copy() for k, v in desired.items()}
+    extra = {**{k: v if k == "settle_time" else v[:count].copy() for k, v in desired.items()},
+             **wind_record(plant, P, np.arange(count) * dt)}
     if config.on_slack == "continue":
         extra["slack_intervals"] = slack.close(ws, t_end)
     traj = outs.trajectory(count, dt, n, termination=reason, message=message, t_end=t_end, params=plant,
