@@ -156,3 +156,30 @@ def test_montecarlo_samples_the_wind_and_drag_keys():
     one = sc.with_overrides(**{"environment.wind": [6.0, 0.5, 0.0], "cable.drag": [0.0, 0.02, 0.1]})
     assert np.array_equal(one.params.wind.mean, [6.0, 0.5, 0.0])
     assert np.array_equal(one.params.cable_drag, [0.0, 0.02, 0.1])
+
+
+# ------------------------------------------------------------------------------------------ the experiment
+def test_the_experiment_flies_its_plant_in_the_wind_of_its_environment_table(tmp_path):
+    from cablequad.errors import ScenarioError
+    from cablequad.studies.experiment import ExperimentConfig, run_experiment
+
+    air = dict(environment={"wind": (3.0, 0.0, 0.0), "turbulence": {"sigma": (0.5, 0.5, 0.2),
+                                                                     "length_scale": (50.0, 50.0, 10.0), "seed": 2}},
+               vehicle={"drag": (0.1, 0.1, 0.2)}, cable={"links": 2, "cable_mass": 0.01, "drag": (0.0, 0.02)})
+    cfg = ExperimentConfig(timing={"duration": 0.5}, **air)
+    plant = cfg.plant_params()
+    np.testing.assert_array_equal(plant.vehicle_drag, [0.1, 0.1, 0.2])
+    np.testing.assert_array_equal(plant.cable_drag, [0.0, 0.02])
+    np.testing.assert_array_equal(plant.wind.mean, [3.0, 0.0, 0.0])
+    assert plant.wind.turbulence is not None and not cfg.params.has_drag  # the design model is in still air
+    traj = run_experiment(cfg, cfg.case_II).trajectory
+    wind = traj.extra["wind"]
+    assert wind.shape == (len(traj), 3) and np.ptp(wind[:, 0]) > 0.0  # gusts on the 3 m/s mean
+    # the same vehicle in still air records no wind and flies another path
+    calm = run_experiment(ExperimentConfig(timing={"duration": 0.5}, cable={"links": 2, "cable_mass": 0.01}),
+                          cfg.case_II).trajectory
+    assert "wind" not in calm.extra and not np.allclose(calm.x, traj.x)
+    with pytest.raises(ScenarioError, match=r"cable\.drag: must have one entry per simulated mass \(links = 2\)"):
+        ExperimentConfig(cable={"links": 2, "cable_mass": 0.01, "drag": (0.1,)})
+    with pytest.raises(ScenarioError, match=r"environment\.turbulence: needs a non-zero environment\.wind"):
+        ExperimentConfig(environment={"turbulence": {"sigma": (1.0, 1.0, 1.0), "length_scale": (1.0, 1.0, 1.0)}})

@@ -205,7 +205,7 @@ def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
         mass=vehicle.mass, inertia=vehicle.inertia_matrix(), link_masses=np.asarray(cable.link_masses),
         link_lengths=np.asarray(cable.link_lengths), gravity=env.gravity,
         force_disturbance=np.asarray(env.force_disturbance), moment_disturbance=np.asarray(env.moment_disturbance),
-        vehicle_drag=np.asarray(vehicle.drag, dtype=float), cable_drag=cable.drag_coefficients(),
+        vehicle_drag=np.asarray(vehicle.drag, dtype=float), cable_drag=cable.drag_coefficients(len(cable.link_masses)),
         wind=env.wind_model(),
     )
     assert sim.output_interval is not None  # SimulationTable fills it in when it validates

@@ -58,27 +58,42 @@ def per_link(n: int, got: int) -> str:
     return f"must have one entry per link (n = {n}, the length of scenario.cable.link_masses), got {got}"
 
 
-class VehicleTable(Table):
-    """``[vehicle]``: the quadrotor, mass m and inertia J (body frame) of ``eqn:TQ``."""
+class VehicleDrag(Table):
+    """The quadrotor's drag key, shared by the ``[vehicle]`` tables of a scenario and of the experiment."""
+
+    drag: NonNegativeVec3 = setting(ZERO3, unit="N s/m", doc="D, linear drag along the body axes: "
+                                    "F = -R diag(D) R^T (v - wind)")
+
+
+class MassDrag(Table):
+    """The point masses' drag key, shared by the ``[cable]`` tables of a scenario and of the experiment (each checks
+    its length against its own number of masses)."""
+
+    drag: Gains | None = setting(None, unit="kg/m", doc="c_i, quadratic drag of each mass: F_i = -c_i |v_i - "
+                                 "wind| (v_i - wind); none: all 0")
+
+    def drag_coefficients(self, n: int) -> np.ndarray:
+        """c_i (kg/m) of ``n`` masses, zeros when not given."""
+        return np.zeros(n) if self.drag is None else np.asarray(self.drag, dtype=float)
+
+
+class VehicleTable(VehicleDrag):
+    """``[vehicle]``: the quadrotor, mass m and inertia J (body frame) of ``eqn:TQ``, and its drag."""
 
     mass: Positive = setting(unit="kg", doc="quadrotor mass m")
     inertia: Inertia = setting(unit="kg m^2", doc="inertia J, body frame: the diagonal or the whole matrix")
-    drag: NonNegativeVec3 = setting(ZERO3, unit="N s/m", doc="D, linear drag along the body axes: "
-                                    "F = -R diag(D) R^T (v - wind)")
 
     def inertia_matrix(self) -> np.ndarray:
         J = np.array(self.inertia, dtype=float)
         return np.diag(J) if J.ndim == 1 else J
 
 
-class CableTable(Table):
+class CableTable(MassDrag):
     """``[cable]``: the n links, point masses m_i at their outboard ends (``link_masses[-1]`` is the payload) and
-    lengths l_i."""
+    lengths l_i, and the masses' drag."""
 
     link_masses: LinkValues = setting(unit="kg", doc="m_i, one per link, n >= 1")
     link_lengths: LinkValues = setting(unit="m", doc="l_i, one per link")
-    drag: Gains | None = setting(None, unit="kg/m", doc="c_i, quadratic drag of each mass: F_i = -c_i |v_i - "
-                                 "wind| (v_i - wind); none: all 0")
 
     @model_validator(mode="after")
     def _one_length_per_mass(self) -> CableTable:
@@ -87,10 +102,6 @@ class CableTable(Table):
             if given is not None and len(given) != len(self.link_masses):
                 raise fail(per_link(len(self.link_masses), len(given)), at=(name,))
         return self
-
-    def drag_coefficients(self) -> np.ndarray:
-        """c_i (kg/m), zeros when not given."""
-        return np.zeros(len(self.link_masses)) if self.drag is None else np.asarray(self.drag, dtype=float)
 
 
 class TurbulenceTable(Table):
@@ -110,18 +121,15 @@ class TurbulenceTable(Table):
                                           seed=self.seed, model=self.model))
 
 
-class EnvironmentTable(Table):
-    """``[environment]``: gravity, the fixed disturbances of ``eqn:xddot`` and ``eqn:Wdot``, and the wind."""
+class WindKeys(Table):
+    """The wind keys, shared by the ``[environment]`` tables of a scenario and of the experiment."""
 
-    gravity: NonNegative = setting(9.81, unit="m/s^2", doc="g, along +e3")
-    force_disturbance: Vec3 = setting(ZERO3, unit="N", doc="Delta_x, inertial frame (eqn:xddot)")
-    moment_disturbance: Vec3 = setting(ZERO3, unit="N m", doc="Delta_R, body frame (eqn:Wdot)")
     wind: Vec3 = setting(ZERO3, unit="m/s", doc="the mean wind, inertial frame, the same at every body")
     turbulence: TurbulenceTable | None = Field(default=None, description="gusts on top of the mean wind; none: "
                                                "a steady wind")
 
     @model_validator(mode="after")
-    def _turbulence_needs_wind(self) -> EnvironmentTable:
+    def _turbulence_needs_wind(self) -> WindKeys:
         if self.turbulence is not None and not any(self.wind):
             raise fail("needs a non-zero environment.wind (the Dryden filters' airspeed is |wind|, Taylor's "
                        "frozen turbulence)", at=("turbulence",))
@@ -132,6 +140,14 @@ class EnvironmentTable(Table):
         if self.turbulence is None:
             return Wind(mean=np.asarray(self.wind, dtype=float))
         return self.turbulence.build(self.wind)
+
+
+class EnvironmentTable(WindKeys):
+    """``[environment]``: gravity, the fixed disturbances of ``eqn:xddot`` and ``eqn:Wdot``, and the wind."""
+
+    gravity: NonNegative = setting(9.81, unit="m/s^2", doc="g, along +e3")
+    force_disturbance: Vec3 = setting(ZERO3, unit="N", doc="Delta_x, inertial frame (eqn:xddot)")
+    moment_disturbance: Vec3 = setting(ZERO3, unit="N m", doc="Delta_R, body frame (eqn:Wdot)")
 
 
 class InitialTable(Table):

@@ -8,6 +8,10 @@ Third components of u, x and v are drawn negated (positive up; the model's e3 po
 A run that follows a payload reference (``traj.extra["payload_desired"]``) gets a fourth row: (g) the payload
 tracking error ``|x_n - y_d|`` in mm (log axis, the settling time marked) and (h) the payload's path against the
 reference (dashed) in the horizontal plane, seen from above (``x_1`` right, ``-x_2`` up, as the 3-D views draw it).
+
+A run in wind (``traj.extra["wind"]``), one stopped by a slack cable, or one that logged slack intervals
+(``on_slack = "continue"``) gets a row of loads: (i) the wind at the vehicle ``w`` (m/s, inertial, third component
+up) and (j) every rod's tension ``t_i`` (N, positive when taut) with the slack intervals shaded.
 """
 
 from __future__ import annotations
@@ -138,7 +142,9 @@ def paper_figure(traj, path_stem, title=None, x_desired=None) -> list[Path]:
     up = np.array([1.0, 1.0, -1.0])  # display the third component positive up
     extra = traj.extra if isinstance(traj.extra, dict) else {}
     tracking = "payload_desired" in extra and traj.params is not None
-    rows = 4 if tracking else 3
+    stopped_slack = getattr(getattr(traj, "termination", None), "value", None) == "cable_slack"
+    loads = "wind" in extra or "slack_intervals" in extra or stopped_slack
+    rows = 3 + int(tracking) + int(loads)
 
     with matplotlib.rc_context(RC):
         fig = Figure(figsize=(7.0, 2.85 * rows + 0.05),
@@ -207,6 +213,8 @@ def paper_figure(traj, path_stem, title=None, x_desired=None) -> list[Path]:
 
         if tracking:
             _tracking_row(sf[3, 0], sf[3, 1], traj, t, caption)
+        if loads:
+            _loads_row(sf[rows - 1, 0], sf[rows - 1, 1], traj, t, caption)
 
         head = title or ""
         term = getattr(traj, "termination", None)
@@ -215,6 +223,33 @@ def paper_figure(traj, path_stem, title=None, x_desired=None) -> list[Path]:
         if head:
             fig.suptitle(head)
         return save_png_pdf(fig, path_stem)
+
+
+def _loads_row(left, right, traj, t, caption):
+    """Panels (i) the wind at the vehicle and (j) the rod tensions, slack intervals shaded."""
+    wind = traj.extra.get("wind")
+    caption(left, r"(i) Wind at the vehicle $w$ (inertial)" if wind is not None else r"(i) Wind: none (still air)")
+    if wind is None:
+        _no_data(left.subplots(), "no wind in this run")
+    else:
+        w = np.broadcast_to(np.asarray(wind, dtype=float), traj.x.shape) * np.array([1.0, 1.0, -1.0])
+        _vector_panel(left, t, [(w, dict(color=BLUE))], [r"$w_1$ (m/s)", r"$w_2$ (m/s)", r"$-w_3$ (m/s, up)"])
+    caption(right, r"(j) Rod tensions $t_i$ (positive when taut)")
+    ax = right.subplots()
+    _time_axis(ax, t)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("tension (N)")
+    T = np.asarray(traj.tension, dtype=float)
+    import matplotlib
+
+    colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, max(T.shape[1], 1)))
+    for i in range(T.shape[1]):
+        ax.plot(t, T[:, i], color=colors[i], label=f"$t_{{{i + 1}}}$" if T.shape[1] <= 8 else None)
+    ax.axhline(0.0, color="0.3", lw=0.6)
+    for k, (t0, t1, _) in enumerate(np.asarray(traj.extra.get("slack_intervals", np.zeros((0, 3)))).reshape(-1, 3)):
+        ax.axvspan(t0, t1, color=RED, alpha=0.15, lw=0, label="slack" if k == 0 else None)
+    if T.shape[1] <= 8 or "slack_intervals" in traj.extra:
+        ax.legend(loc="best", ncol=2)
 
 
 def _tracking_row(left, right, traj, t, caption):

@@ -25,7 +25,7 @@ from ...model.flatness import FlatState, Reference, flat_state
 from ...model.params import Params
 from ...model.state import State
 from ...scenario.model import ReferenceTable
-from ...scenario.tables import ON_SLACK_DOC, OnSlack
+from ...scenario.tables import ON_SLACK_DOC, MassDrag, OnSlack, VehicleDrag, WindKeys
 from ...schema import (
     Config,
     Flag,
@@ -49,16 +49,17 @@ DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "data" / "experiment.to
 RATE_TOL = 1e-9
 
 
-class VehicleTable(Config):
-    """``[vehicle]``: the quadrotor of Sec. 6 (mass with one battery, body-frame inertia diagonal)."""
+class VehicleTable(Config, VehicleDrag):
+    """``[vehicle]``: the quadrotor of Sec. 6 (mass with one battery, body-frame inertia diagonal) and its drag."""
 
     mass: Positive = setting(0.791, unit="kg", doc="quadrotor mass m")
     inertia: Annotated[tuple[Positive, ...], exactly(3)] = setting((0.56e-2, 0.56e-2, 1.05e-2), unit="kg m^2",
                                                                     doc="inertia J, body-frame diagonal")
 
 
-class CableTable(Config):
-    """``[cable]``: the payload on its cable; the controllers' design model is one link of ``length``."""
+class CableTable(Config, MassDrag):
+    """``[cable]``: the payload on its cable; the controllers' design model is one link of ``length``. ``drag`` has
+    one entry per simulated mass (``links``; the last is the payload's)."""
 
     payload_mass: Positive = setting(0.036, unit="kg", doc="m_1, the payload")
     length: Positive = setting(0.7, unit="m", doc="l_1, quadrotor to payload")
@@ -70,11 +71,15 @@ class CableTable(Config):
     def _inner_masses(self) -> CableTable:
         if self.links > 1 and not self.cable_mass > 0:
             raise fail(f"must be > 0 with links = {self.links} (the inner mass points)", at=("cable_mass",))
+        if self.drag is not None and len(self.drag) != self.links:
+            raise fail(f"must have one entry per simulated mass (links = {self.links}), got {len(self.drag)}",
+                       at=("drag",))
         return self
 
 
-class EnvironmentTable(Config):
-    """``[environment]``: gravity along +e3."""
+class EnvironmentTable(Config, WindKeys):
+    """``[environment]``: gravity along +e3, and the wind (mean and Dryden gusts) the simulated vehicle flies in;
+    the controllers' design model is in still air."""
 
     gravity: Positive = setting(9.81, unit="m/s^2", doc="g")
 
@@ -219,7 +224,7 @@ class ExperimentConfig(Config):
 
     vehicle: VehicleTable = setting(VehicleTable(), doc="the quadrotor")
     cable: CableTable = setting(CableTable(), doc="the payload and cable")
-    environment: EnvironmentTable = setting(EnvironmentTable(), doc="gravity")
+    environment: EnvironmentTable = setting(EnvironmentTable(), doc="gravity and the wind")
     rotors: RotorsTable = setting(RotorsTable(), doc="the rotor set")
     timing: TimingTable = setting(TimingTable(), doc="time and rates")
     mocap: MocapConfig = setting(MocapConfig(), doc="motion capture")
@@ -309,10 +314,11 @@ class ExperimentConfig(Config):
     cable_links: ClassVar[property] = _read("cable", "links")
 
     def plant_params(self) -> Params:
-        """The simulated vehicle: ``params`` with its cable cut into ``cable.links`` equal links.
+        """The simulated vehicle: ``params`` with its cable cut into ``cable.links`` equal links, its drag and the
+        wind of ``[environment]``.
 
         The payload is at the end of the last link and ``cable.cable_mass`` is shared by the inner points; with one
-        link this is ``params`` itself.
+        link, no drag and no wind it equals ``params``.
 
         Returns
         -------
@@ -320,11 +326,12 @@ class ExperimentConfig(Config):
             Masses in kg, lengths in m (each ``cable.length / links``), inertia in kg m^2.
         """
         n, params = self.cable.links, self.params
-        if n == 1:
-            return params
-        L, payload = self.cable.length, self.cable.payload_mass
-        return params.with_(link_lengths=np.full(n, L / n),
-                            link_masses=np.concatenate([np.full(n - 1, self.cable.cable_mass / (n - 1)), [payload]]))
+        if n > 1:
+            L, payload = self.cable.length, self.cable.payload_mass
+            params = params.with_(link_lengths=np.full(n, L / n), link_masses=np.concatenate(
+                [np.full(n - 1, self.cable.cable_mass / (n - 1)), [payload]]))
+        return params.with_(vehicle_drag=np.asarray(self.vehicle.drag, dtype=float),
+                            cable_drag=self.cable.drag_coefficients(n), wind=self.environment.wind_model())
 
     def bound_reference(self) -> Reference | None:
         """The ``[reference]`` bound to the plant's ``cable.links`` links.
