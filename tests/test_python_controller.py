@@ -152,14 +152,12 @@ def test_rate_is_required_and_a_whole_number_of_steps(tmp_path):
         path = _write(tmp_path)
 
 
-def test_the_python_kind_refuses_a_compiled_use_and_a_reference():
+def test_the_python_kind_refuses_a_compiled_use_and_another_integrator():
+    """(A reference it takes: tests/test_python_tracking.py.)"""
     config = PythonController(object="x.py:C", rate=100.0)
     with pytest.raises(ScenarioError, match="^controller.kind: 'python' runs in the Python loop"):
         from cablequad.control import compile_controller
         compile_controller(config, paper_params())
-    with pytest.raises(ScenarioError, match="^reference: controller kind 'python' does not follow a reference"):
-        run(paper_params(), random_state(5, np.random.default_rng(0)), config, duration=0.01,
-            reference=object())
     with pytest.raises(ScenarioError, match="^simulation.integrator: .*kind .python. runs on .rkmk4. .*dop853"):
         run(paper_params(), random_state(5, np.random.default_rng(0)), config, duration=0.01, integrator="dop853")
 

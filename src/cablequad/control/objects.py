@@ -11,6 +11,12 @@ object between calls, by forward Euler over the time since the last call, as the
 hold does (:func:`cablequad.simulation.loop.steps_for`): a call at ``t_k`` first sets
 ``z += (t_k - t_{k-1}) zdot_{k-1}``, then evaluates the law on ``z``.
 
+A reference: ``reference=`` (a bound :class:`cablequad.flatness.Reference`, as the python kind passes it to a
+scenario's controller object) makes a tracking kind follow it, with the feed-forward table of
+:mod:`cablequad.control.tracking` at the configuration's sample times ``k / rate`` (a ``rate`` is then required:
+the times the object will be called at, so that it reads the table's nodes as the compiled kind does). The table
+covers ``[0, 10 s]`` first and is rebuilt twice as long whenever a call goes past its end.
+
 One difference from a compiled kind with a ``rate``: the compiled loop holds the inertial force vector
 ``-f R e3`` between samples, while the python kind and the simulator hold the magnitude ``f`` along the current
 ``-R e3`` (a rotor's thrust turns with the body). The inputs at each sample are the same; the trajectories
@@ -23,6 +29,9 @@ import numpy as np
 
 from ..model.dynamics.fast import pack_params
 from ..simulation.kinds import DIAG_SIZE, Horizon, compile_controller, config_classes, control_law
+
+#: The span (s) of a reference's first feed-forward table (module docstring).
+REFERENCE_WINDOW = 10.0
 
 
 class CompiledPolicy:
@@ -37,6 +46,8 @@ class CompiledPolicy:
         ``[controller]`` table in ``table``.
     horizon : cablequad.simulation.kinds.Horizon, optional
         The run's times and reference, for a law that follows a reference; default none.
+    reference : cablequad.flatness.Reference, optional
+        A payload reference to follow over any time span (module docstring); not with ``horizon``.
     **table
         The keys of a ``[controller]`` table (``kind`` default ``"geometric"``) when ``config`` is not given: so
         that ``object = "cablequad.control.objects:CompiledPolicy"`` with ``[controller.options]`` flies a
@@ -45,8 +56,9 @@ class CompiledPolicy:
     Raises
     ------
     ValueError
-        If ``config`` and ``table`` are both given, or the law drives the simplified model (its force ``u``,
-        ``eqn:xddot_sim``, is not a thrust along the body axis).
+        If ``config`` and ``table`` are both given, or ``horizon`` and ``reference``; if the law drives the
+        simplified model (its force ``u``, ``eqn:xddot_sim``, is not a thrust along the body axis); or if a
+        ``reference`` is given to a configuration without a ``rate``.
 
     Notes
     -----
@@ -65,13 +77,21 @@ class CompiledPolicy:
     (3,)
     """
 
-    def __init__(self, params, config=None, horizon: Horizon | None = None, **table):
+    def __init__(self, params, config=None, horizon: Horizon | None = None, reference=None, **table):
         if config is not None and table:
             raise ValueError("give a configuration or the keys of a [controller] table, not both")
+        if horizon is not None and reference is not None:
+            raise ValueError("give a horizon or a reference, not both")
         if config is None:
             kind = table.pop("kind", "geometric")
             config = config_classes()[kind](**table)
-        self.config = config
+        if reference is not None and getattr(config, "rate", None) is None:
+            raise ValueError(f"following a reference, controller kind {config.kind!r} needs the rate it is called "
+                             "at (set its 'rate', Hz)")
+        self.config, self._params, self._reference = config, params, reference
+        self._until = 0.0  # the end of the reference's table (s)
+        if reference is not None:
+            horizon = self._window(REFERENCE_WINDOW)
         self.compiled = compile_controller(config, params, horizon)
         if self.compiled.simplified:
             raise ValueError(f"controller kind {config.kind!r} drives the simplified model (a force u, not a thrust "
@@ -85,6 +105,11 @@ class CompiledPolicy:
         self.diag = np.full(DIAG_SIZE, np.nan)
         self.z = np.array(self.compiled.z0, dtype=float)
         self._t_last: float | None = None
+
+    def _window(self, until: float) -> Horizon:
+        """The horizon of a table of the reference over ``[0, until]`` (s)."""
+        self._until = until
+        return Horizon(duration=until, step=1.0 / self.config.rate, reference=self._reference)
 
     def reset(self, state=None) -> None:
         """Start again: the internal states back to their initial values, no call yet.
@@ -126,6 +151,8 @@ class CompiledPolicy:
             if dt < 0:
                 raise ValueError(f"t = {t!r} s is before the last call's {self._t_last!r} s")
             self.z += dt * self._zdot[:self.z.size]
+        if self._reference is not None and t > self._until:
+            self.compiled = compile_controller(self.config, self._params, self._window(max(2.0 * self._until, t)))
         ctrl = self.compiled
         status, f = control_law(ctrl.kind, ctrl.cp, float(t), state.pack(), self.z, self._P, self._n, self._zdot,
                                 self._Fth, self._M, self.diag, self._ws)

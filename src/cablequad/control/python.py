@@ -25,11 +25,25 @@ constructor or the call raising, a return that is not ``(f, M)``, NaN or inf) is
 that raises, or returns a bad or non-finite input, stops the run: reason ``controller_error``, the message
 ``<exception> at t = <t> s``, and every sample computed so far kept (exit 1).
 
-Not yet: the four rotor thrusts as a return form, and a ``[reference]`` (this kind refuses one).
+A reference. When the scenario has a ``[reference]`` (or :func:`~cablequad.simulation.loop.run` is given one), the
+constructor is also passed the keyword ``reference``: the path bound to the chain, a
+:class:`cablequad.flatness.Reference`, whose :meth:`~cablequad.flatness.Reference.at` gives at one time ``t`` the
+whole flat state ``x_d, v_d, R_d, Omega_d, q_d, omega_d`` and inputs ``f_d, M_d`` (``eqn:xddot``, ``eqn:Wdot``)
+and :meth:`~cablequad.flatness.Reference.payload_at` the payload's position, velocity and acceleration. A
+constructor that takes neither ``reference`` nor ``**kwargs`` is refused (``controller.object``), and so is an
+option named ``reference`` (``controller.options``). The path is checked feasible over the run on the
+disturbance-free model, as for the compiled tracking kinds (no slack link, a positive thrust:
+:func:`~cablequad.control.tracking.feedforward_table`, a one-line ``reference`` error), and the trajectory records
+``payload_desired``, ``x_desired`` (the flat quadrotor position) and ``settle_time`` as theirs do
+(:func:`~cablequad.control.tracking.desired_outputs`), so that ``summary.json``'s ``tracking`` block and the plots
+have them.
+
+Not yet: the four rotor thrusts as a return form.
 """
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 from typing import Any, Literal
 
@@ -39,9 +53,10 @@ from pydantic import Field
 
 from ..errors import ScenarioError
 from ..schema import Positive, setting
-from ..simulation.kinds import FIRST_LAW_STATUS, KindRecord, register_kind
+from ..simulation.kinds import FIRST_LAW_STATUS, Horizon, KindRecord, register_kind
 from ..userobjects import load_object
 from .base import ControllerConfig
+from .tracking import desired_outputs, feedforward_table, nominal
 
 FIELD = "controller.object"  # the key every problem with the user's object is reported under
 NOT_COMPILED = FIRST_LAW_STATUS  # the status of the placeholder law (a Python law has no compiled form)
@@ -60,7 +75,7 @@ class PythonController(ControllerConfig):
     rate: Positive = setting(unit="Hz", doc="sample rate: its output is held (zero-order hold) for 1/rate")
     options: dict[str, Any] = Field(default_factory=dict, description="keyword arguments of the constructor")
 
-    def python_law(self, params, base_dir: Path | None = None) -> PythonLaw:
+    def python_law(self, params, base_dir: Path | None = None, horizon: Horizon | None = None) -> PythonLaw:
         """The user's controller, loaded and constructed for one run.
 
         Parameters
@@ -69,6 +84,8 @@ class PythonController(ControllerConfig):
             The model, passed to the constructor.
         base_dir : pathlib.Path or None, optional
             The folder of the scenario file, against which a relative ``object`` file is found.
+        horizon : cablequad.simulation.kinds.Horizon or None, optional
+            The run's duration and its bound reference (passed to the constructor as ``reference``), if any.
 
         Returns
         -------
@@ -78,9 +95,10 @@ class PythonController(ControllerConfig):
         Raises
         ------
         ScenarioError
-            ``controller.object: ...`` when the object cannot be loaded or constructed.
+            ``controller.object: ...`` when the object cannot be loaded or constructed; ``reference: ...`` when the
+            reference is infeasible (module docstring).
         """
-        return PythonLaw(self, params, base_dir)
+        return PythonLaw(self, params, base_dir, horizon)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -103,6 +121,16 @@ def _inputs(out) -> tuple[float, np.ndarray]:
     return f, M
 
 
+def _takes(factory, name: str) -> bool:
+    """Whether ``factory`` accepts the keyword ``name`` (a named parameter or ``**kwargs``); True when its
+    signature cannot be read (the call then tells)."""
+    try:
+        parameters = inspect.signature(factory).parameters.values()
+    except (TypeError, ValueError):
+        return True
+    return any(p.kind is p.VAR_KEYWORD or (p.name == name and p.kind is not p.POSITIONAL_ONLY) for p in parameters)
+
+
 def _short(value) -> str:
     text = " ".join(repr(value).split())
     return text if len(text) <= 80 else text[:77] + "..."
@@ -119,26 +147,62 @@ class PythonLaw:
         The model, passed to the constructor.
     base_dir : pathlib.Path or None
         The folder a relative ``object`` file is found in (None: the working directory).
+    horizon : cablequad.simulation.kinds.Horizon or None, optional
+        The run's duration and reference; with a reference the constructor gets ``reference=``.
 
     Raises
     ------
     ScenarioError
-        ``controller.object: ...`` when the object is missing, not callable, or its construction fails.
+        ``controller.object: ...`` when the object is missing, not callable, or its construction fails (also when
+        a reference is given and the constructor does not take it); ``controller.options: ...`` for an option
+        named ``reference`` next to a reference; ``reference: ...`` for an infeasible reference.
     """
 
-    def __init__(self, config: PythonController, params, base_dir: Path | None):
+    def __init__(self, config: PythonController, params, base_dir: Path | None, horizon: Horizon | None = None):
         factory = load_object(config.object, base_dir, FIELD)
         if not callable(factory):
             raise ScenarioError(FIELD, f"{config.object!r} is not callable (expected a class or a factory called "
                                 "(params, **options))")
+        self.reference = None if horizon is None else horizon.reference
+        self._design = nominal(params)
+        options = dict(config.options)
+        if horizon is not None and self.reference is not None:
+            if "reference" in options:
+                raise ScenarioError("controller.options", "'reference' is the scenario's [reference], passed by "
+                                    "cablequad: rename this option")
+            if not _takes(factory, "reference"):
+                raise ScenarioError(FIELD, f"{config.object}(params, **options) does not take the keyword "
+                                    "'reference', which a scenario with a [reference] passes (the bound path, "
+                                    "cablequad.flatness.Reference)")
+            # The feasibility of the path on the law's sample times (a slack link, no thrust), as the compiled
+            # tracking kinds check theirs; feedforward=False: no table of the flat state is kept.
+            feedforward_table(self._design, self.reference, horizon.duration, 1.0 / config.rate,
+                              feedforward=False)
+            options["reference"] = self.reference
         try:
-            self.controller = factory(params, **config.options)
+            self.controller = factory(params, **options)
         except Exception as exc:  # noqa: BLE001  (the user's code may raise anything; reported in one line)
             raise ScenarioError(FIELD, f"{config.object}(params, **options) raised {_one_line(exc)}") from None
         if not callable(self.controller):
             raise ScenarioError(FIELD, f"{config.object}(params, **options) made a {type(self.controller).__name__}, "
                                 "which is not callable as (t, state)")
         self.spec = config.object
+
+    def outputs(self, t) -> dict:
+        """What the run records of the reference at the sample times ``t`` (empty without one).
+
+        Parameters
+        ----------
+        t : ndarray, shape (N,)
+            Sample times (s).
+
+        Returns
+        -------
+        dict
+            ``payload_desired`` (N, 3), ``x_desired`` (N, 3) (m, inertial) and ``settle_time`` (s) of
+            :func:`~cablequad.control.tracking.desired_outputs` on the disturbance-free model, or ``{}``.
+        """
+        return {} if self.reference is None else desired_outputs(self._design, self.reference, t)
 
     def start(self, state) -> tuple[float, np.ndarray]:
         """Reset the object (if it has ``reset``) and make the first call, at ``t = 0`` on ``state``.

@@ -589,6 +589,54 @@ class Reference:
         """
         return self.curve(np.asarray(t, dtype=float), 0)[0]
 
+    def payload_at(self, t: float, order: int = 2) -> np.ndarray:
+        """The payload's reference position and its derivatives at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        order : int, optional
+            Highest derivative order, at most ``2 n + 4`` (the curve's exact orders); default 2.
+
+        Returns
+        -------
+        ndarray, shape (order + 1, 3)
+            ``y(t), y'(t), ..., y^(order)(t)`` (m, m/s, m/s^2, ..., inertial, e3 down).
+        """
+        return self.curve(np.array([float(t)]), order)[:, 0]
+
+    def at(self, t: float, params: Params) -> FlatState:
+        """The whole flat state and inputs of the reference at one time: what a tracking controller follows.
+
+        :func:`flat_state` of the payload's derivatives of orders ``0 .. 2 n + 4`` at ``t`` with the path's heading:
+        ``state`` holds ``x_d, v_d, R_d, Omega_d, q_d, omega_d``, ``thrust`` and ``moment`` the flat ``f_d`` and
+        ``M_d`` (``eqn:xddot``, ``eqn:Wdot``), ``tensions`` the links' (Prop. 1). One instant costs about a
+        millisecond (a few hundred small array operations); a whole path at once: :func:`flat_series`.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        params : Params
+            The model the inputs realize the motion on; the built-in tracking laws use the disturbance-free one
+            (``params.with_(force_disturbance=(0, 0, 0), moment_disturbance=(0, 0, 0))``).
+
+        Returns
+        -------
+        FlatState
+            The flat state, inputs and tensions at ``t``.
+
+        Raises
+        ------
+        ValueError
+            If ``params`` has another number of links than the reference was bound for, or the flat map is
+            undefined at ``t`` (a slack link, no thrust, the heading along ``b3``: :func:`flat_state`).
+        """
+        if params.n != self.n:
+            raise ValueError(f"the reference was bound for {self.n} links, the model has {params.n}")
+        return flat_state(params, self.payload_at(t, 2 * self.n + 4), b1d=self.heading)
+
 
 def as_reference(reference, n: int) -> Reference | None:
     """``reference`` as a :class:`Reference` for ``n`` links (a path configuration is bound; None stays None).

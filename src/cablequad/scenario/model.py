@@ -210,7 +210,9 @@ def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
         reference = None
         if model.reference is not None:
             reference = Reference.bind(model.reference, params.n, None if source is None else source.parent)
-        if reference is not None or kind_of_config(controller).needs_reference:
+        # (a controller written in Python has no compiled law: its reference is checked as its run starts)
+        compiled = not hasattr(controller, "python_law")
+        if compiled and (reference is not None or kind_of_config(controller).needs_reference):
             # Compiled here for what only the model and the law decide: whether the kind and the reference go
             # together, and the reference's feasibility on the law's time grid (control.tracking; the table is
             # kept for the run).

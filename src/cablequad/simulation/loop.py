@@ -7,6 +7,7 @@ Python only slices it into chunks for the progress bar and for a clean stop on C
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -179,8 +180,9 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         multiple of ``step``, or the integrator is unknown or cannot run a sampled controller.
     ScenarioError
         ``controller.object: ...`` when a controller written in Python cannot be loaded, constructed or called
-        at ``t = 0`` (:mod:`cablequad.control.python`); ``reference: ...`` or ``simulation.integrator: ...`` when
-        it is given a reference or an integrator other than ``rkmk4``.
+        at ``t = 0`` (:mod:`cablequad.control.python`, which passes it the reference as ``reference=``);
+        ``reference: ...`` when that reference is infeasible; ``simulation.integrator: ...`` when it is given an
+        integrator other than ``rkmk4``.
     """
     if initial.n != params.n:
         raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
@@ -193,10 +195,11 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         if integrator != "rkmk4":
             raise ScenarioError("simulation.integrator", f"controller kind {controller.kind!r} runs on 'rkmk4' only "
                                 f"(it is sampled), got {integrator!r}")
-        if reference is not None:
-            raise ScenarioError("reference", f"controller kind {controller.kind!r} does not follow a reference")
-        return run_sampled(params, initial, python_law(params, base_dir), rate=controller.rate, n_steps=n_steps,
-                           step=step, steps_per_output=spo)
+        law = python_law(params, base_dir, Horizon(duration=duration, step=step, integrator=integrator,
+                                                   reference=as_reference(reference, params.n)))
+        traj = run_sampled(params, initial, law, rate=controller.rate, n_steps=n_steps, step=step,
+                           steps_per_output=spo)
+        return dataclasses.replace(traj, extra=law.outputs(traj.t))
     ctrl = compile_controller(controller, params, Horizon(duration=duration, step=step, integrator=integrator,
                                                           reference=as_reference(reference, params.n)))
     if ctrl.rate_hz is not None:
