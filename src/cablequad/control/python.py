@@ -38,7 +38,14 @@ disturbance-free model, as for the compiled tracking kinds (no slack link, a pos
 (:func:`~cablequad.control.tracking.desired_outputs`), so that ``summary.json``'s ``tracking`` block and the plots
 have them.
 
-Not yet: the four rotor thrusts as a return form.
+Rotor thrusts, the second return form. With ``output = "rotors"`` ``__call__`` (and the first call) returns the four
+rotor thrusts ``T`` (N, rotors 1..4 of :mod:`cablequad.simulation.rotors`: on +b1, +b2, -b1, -b2), commanded to the
+rotor set of ``[controller.rotors]`` (the experiment's ``[rotors]`` keys ``arm, c_tf, thrust_min, thrust_max, tau``,
+the paper's values by default): each command is clipped to ``[thrust_min, thrust_max]`` and held, the produced
+thrusts follow it through the first-order motor lag evaluated exactly at every RKMK4 stage (the ``rotor_input``
+kind's law), and the wrench ``[f; M] = B T`` they produce drives the plant
+(:meth:`~cablequad.simulation.stepper.Simulator.step_rotors`). The rotors start at the first command (no spin-up).
+The trajectory records the produced ``f`` and ``M``. A return that is not 4 finite numbers is refused as above.
 """
 
 from __future__ import annotations
@@ -49,11 +56,12 @@ from typing import Any, Literal
 
 import numpy as np
 from numba import njit
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..errors import ScenarioError
-from ..schema import Positive, setting
+from ..schema import Positive, fail, setting
 from ..simulation.kinds import FIRST_LAW_STATUS, Horizon, KindRecord, register_kind
+from ..simulation.rotors import RotorsTable
 from ..userobjects import load_object
 from .base import ControllerConfig
 from .tracking import desired_outputs, feedforward_table, nominal
@@ -74,6 +82,16 @@ class PythonController(ControllerConfig):
                           "(relative to the scenario file) or 'package.module:Name'")
     rate: Positive = setting(unit="Hz", doc="sample rate: its output is held (zero-order hold) for 1/rate")
     options: dict[str, Any] = Field(default_factory=dict, description="keyword arguments of the constructor")
+    output: Literal["wrench", "rotors"] = setting("wrench", doc="what the object returns: 'wrench' (f, M), or "
+                                                  "'rotors' the four rotor thrusts (N) through [controller.rotors]")
+    rotors: RotorsTable = setting(RotorsTable(), doc="the rotor set of output = 'rotors' (allocation, limits, motor "
+                                  "lag; the paper's by default)")
+
+    @model_validator(mode="after")
+    def _rotors_need_rotor_output(self) -> PythonController:
+        if "rotors" in self.model_fields_set and self.output != "rotors":
+            raise fail("is the rotor set of output = 'rotors' (output is 'wrench')", at=("rotors",))
+        return self
 
     def python_law(self, params, base_dir: Path | None = None, horizon: Horizon | None = None) -> PythonLaw:
         """The user's controller, loaded and constructed for one run.
@@ -119,6 +137,20 @@ def _inputs(out) -> tuple[float, np.ndarray]:
     if not (np.isfinite(f) and np.all(np.isfinite(M))):
         raise ValueError(f"returned a non-finite input: f = {f!r}, M = {M.tolist()}")
     return f, M
+
+
+def _thrusts(out) -> np.ndarray:
+    """The four rotor thrusts checked finite; ValueError with the reason otherwise."""
+    try:
+        T = np.array(out, dtype=float)
+    except (TypeError, ValueError):
+        T = np.zeros(0)
+    if T.shape != (4,):
+        raise ValueError(f"must return the four rotor thrusts (N), output = 'rotors'; got {type(out).__name__} "
+                         f"{_short(out)}")
+    if not np.all(np.isfinite(T)):
+        raise ValueError(f"returned a non-finite rotor thrust: {T.tolist()}")
+    return T
 
 
 def _takes(factory, name: str) -> bool:
@@ -187,6 +219,9 @@ class PythonLaw:
             raise ScenarioError(FIELD, f"{config.object}(params, **options) made a {type(self.controller).__name__}, "
                                 "which is not callable as (t, state)")
         self.spec = config.object
+        #: The rotor set of ``output = "rotors"`` (:class:`~cablequad.simulation.rotors.Rotors`), else None.
+        self.rotors = config.rotors.build() if config.output == "rotors" else None
+        self._check = _inputs if self.rotors is None else _thrusts
 
     def outputs(self, t) -> dict:
         """What the run records of the reference at the sample times ``t`` (empty without one).
@@ -204,7 +239,7 @@ class PythonLaw:
         """
         return {} if self.reference is None else desired_outputs(self._design, self.reference, t)
 
-    def start(self, state) -> tuple[float, np.ndarray]:
+    def start(self, state):
         """Reset the object (if it has ``reset``) and make the first call, at ``t = 0`` on ``state``.
 
         Parameters
@@ -214,8 +249,9 @@ class PythonLaw:
 
         Returns
         -------
-        tuple of (float, ndarray)
-            ``f`` (N) and ``M`` (N m, body frame) for the first sample.
+        tuple of (float, ndarray) or ndarray
+            ``f`` (N) and ``M`` (N m, body frame) for the first sample; with ``output = "rotors"`` the four rotor
+            thrusts (N, shape (4,)).
 
         Raises
         ------
@@ -231,11 +267,11 @@ class PythonLaw:
         except Exception as exc:  # noqa: BLE001  (the user's code may raise anything; reported in one line)
             raise ScenarioError(FIELD, f"{where} raised {_one_line(exc)}") from None
         try:
-            return _inputs(out)
+            return self._check(out)
         except ValueError as exc:
             raise ScenarioError(FIELD, f"{where}: {exc}") from None
 
-    def __call__(self, t: float, state) -> tuple[float, np.ndarray]:
+    def __call__(self, t: float, state):
         """The object's inputs at ``t``, checked.
 
         Parameters
@@ -247,16 +283,16 @@ class PythonLaw:
 
         Returns
         -------
-        tuple of (float, ndarray)
-            ``f`` (N) and ``M`` (N m, body frame).
+        tuple of (float, ndarray) or ndarray
+            ``f`` (N) and ``M`` (N m, body frame), or with ``output = "rotors"`` the four rotor thrusts (N).
 
         Raises
         ------
         ValueError
-            If the object returns something other than ``(f, M)`` or a non-finite value; whatever the object
+            If the object returns something other than its output form or a non-finite value; whatever the object
             raises passes through.
         """
-        return _inputs(self.controller(t, state))
+        return self._check(self.controller(t, state))
 
 
 @njit(cache=True)

@@ -1,7 +1,7 @@
 """The registry of input laws ("kinds"): one record per kind, from which the simulator derives everything else.
 
 A kind is a law that gives the plant its inputs at every integrator stage or sample: a controller
-(:mod:`cablequad.control`) or an actuator model (:mod:`cablequad.vehicle.rotors`). Each kind's module defines its
+(:mod:`cablequad.control`) or an actuator model (:mod:`cablequad.simulation.rotors`). Each kind's module defines its
 law and registers one :class:`KindRecord` next to it (:func:`register_kind`): its name, its fixed integer code, the
 compiled law, its configuration class and compile function, the text of its status codes and where it keeps its
 position set point. The simulation loop (one compiled loop per kind, :func:`cablequad.simulation.loop.steps_for`),

@@ -198,7 +198,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         law = python_law(params, base_dir, Horizon(duration=duration, step=step, integrator=integrator,
                                                    reference=as_reference(reference, params.n)))
         traj = run_sampled(params, initial, law, rate=controller.rate, n_steps=n_steps, step=step,
-                           steps_per_output=spo)
+                           steps_per_output=spo, rotors=law.rotors)
         return dataclasses.replace(traj, extra=law.outputs(traj.t))
     ctrl = compile_controller(controller, params, Horizon(duration=duration, step=step, integrator=integrator,
                                                           reference=as_reference(reference, params.n)))

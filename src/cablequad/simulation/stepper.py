@@ -6,6 +6,9 @@ body moment ``M`` (N m, ``eqn:Wdot``) over ``dt`` and integrates the plant with 
 (:func:`~cablequad.simulation.integrators.rkmk4_step`) at the scenario's ``simulation.step``. Those are the
 inputs of the open-loop kind, whose law is evaluated at every RKMK4 stage: ``step`` with constant inputs is the
 batch :func:`~cablequad.simulation.loop.run` with ``OpenLoop(thrust=f, moment=M)``, to round-off.
+``step_rotors(T, dt)`` holds four rotor thrust commands instead, through the rotor model of
+:mod:`cablequad.simulation.rotors` (per-rotor saturation, the first-order motor lag evaluated exactly at every
+stage by the ``rotor_input`` kind's law, the wrench ``B T`` of the produced thrusts).
 
 :func:`run_sampled` is the batch run of a controller written in Python (``[controller] kind = "python"``,
 :mod:`cablequad.control.python`): a Python loop that calls the controller every sample and advances the plant
@@ -29,6 +32,7 @@ from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, State
 from .integrators import make_workspace, rkmk4_step
 from .kinds import DIAG_SIZE, kind_by_name
+from .rotors import C_TCMD, ROTOR_INPUT, Rotors, rotor_thrusts, set_command
 from .samples import Samples
 from .trajectory import TerminationReason, Trajectory
 
@@ -59,27 +63,34 @@ def _advance_entry(kind: int):
     return advance
 
 
-_ADVANCE: list = []  # the compiled advance, built on first use (the held kind is registered after this module)
+_ADVANCE: dict = {}  # kind name -> the compiled advance, built on first use (the held kind registers later)
 
 
-def advance_for():
+def advance_for(kind: str = HELD_KIND):
     """The compiled advance of the plant under held inputs, built on first use.
 
     Its signature is ``advance(k, t0, h, y, work, P, n, cp, z, backup, ws) -> (status, i)``: ``k`` RKMK4 steps
-    of ``h`` (s) from time ``t0`` of the flat state ``y`` and the work ``work[0]`` (J), in place, under thrust
-    ``cp[0]`` (N, along ``-R e3``) and body moment ``cp[1:4]`` (N m); ``P`` the packed model, ``z`` an empty
-    array, ``backup`` ``y.size + 1`` floats of scratch, ``ws`` a
-    :class:`~cablequad.simulation.integrators.Workspace` for no controller states. ``status`` is 0, or
-    :data:`NONFINITE` when step ``i`` gave NaN/inf: ``y`` and ``work`` are then left as they were before it.
+    of ``h`` (s) from time ``t0`` of the flat state ``y`` and the work ``work[0]`` (J), in place, under the law
+    of ``kind`` with parameters ``cp`` evaluated at every stage (the held kind: thrust ``cp[0]`` (N, along
+    ``-R e3``) and body moment ``cp[1:4]`` (N m)); ``P`` the packed model, ``z`` an empty array, ``backup``
+    ``y.size + 1`` floats of scratch, ``ws`` a :class:`~cablequad.simulation.integrators.Workspace` for no
+    controller states. ``status`` is 0, or :data:`NONFINITE` when step ``i`` gave NaN/inf: ``y`` and ``work``
+    are then left as they were before it.
+
+    Parameters
+    ----------
+    kind : str, optional
+        The name of a kind whose law needs no internal states: :data:`HELD_KIND` (held ``f, M``) or
+        ``"rotor_input"`` (held rotor commands through the motor lag).
 
     Returns
     -------
     callable
         The compiled function.
     """
-    if not _ADVANCE:
-        _ADVANCE.append(_advance_entry(kind_by_name(HELD_KIND).code))
-    return _ADVANCE[0]
+    if kind not in _ADVANCE:
+        _ADVANCE[kind] = _advance_entry(kind_by_name(kind).code)
+    return _ADVANCE[kind]
 
 
 def _view(y: np.ndarray, n: int) -> State:
@@ -103,6 +114,8 @@ class Simulator:
     scenario : cablequad.scenario.Scenario
         Its model (``params``), initial state (``initial``) and integrator step (``simulation.step``, s) are
         used; its controller is not.
+    rotors : cablequad.simulation.rotors.Rotors, optional
+        The rotor set of :meth:`step_rotors`; default the paper's (``Rotors()``).
 
     Notes
     -----
@@ -119,11 +132,11 @@ class Simulator:
     0.01
     """
 
-    def __init__(self, scenario):
-        self._setup(scenario.params, scenario.initial, scenario.simulation.step)
+    def __init__(self, scenario, rotors: Rotors | None = None):
+        self._setup(scenario.params, scenario.initial, scenario.simulation.step, rotors)
 
     @classmethod
-    def of(cls, params: Params, initial: State, step: float = 1e-3) -> Simulator:
+    def of(cls, params: Params, initial: State, step: float = 1e-3, rotors: Rotors | None = None) -> Simulator:
         """A simulator of a model without a scenario.
 
         Parameters
@@ -134,6 +147,8 @@ class Simulator:
             The state :meth:`reset` returns to by default.
         step : float, optional
             The RKMK4 step (s).
+        rotors : Rotors, optional
+            The rotor set of :meth:`step_rotors`; default the paper's.
 
         Returns
         -------
@@ -141,10 +156,10 @@ class Simulator:
             Reset to ``initial`` at ``t = 0``.
         """
         sim = cls.__new__(cls)
-        sim._setup(params, initial, step)
+        sim._setup(params, initial, step, rotors)
         return sim
 
-    def _setup(self, params: Params, initial: State, step: float) -> None:
+    def _setup(self, params: Params, initial: State, step: float, rotors: Rotors | None = None) -> None:
         if initial.n != params.n:
             raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
         if not step > 0:
@@ -159,6 +174,9 @@ class Simulator:
         self._backup = np.empty(self._y.size + 1)
         self._work = np.zeros(1)
         self._advance = advance_for()
+        self.rotors = Rotors() if rotors is None else rotors
+        self._rcp = self.rotors.make_cp()  # the rotor law's [tau, t_0, T_cmd, T_0, B]
+        self._law = (self._advance, self._cp)  # the advance and parameters of the held inputs
         self.reset()
 
     def reset(self, state: State | None = None) -> State:
@@ -184,6 +202,7 @@ class Simulator:
             raise ValueError(f"state has {state.n} links, the model {self._n}")
         self._y[:] = state.pack()
         self._work[0] = 0.0
+        self._rotors_on = False  # whether the rotors hold a command (the next one continues their lag)
         self._k = 0  # integrator steps done since t = 0
         self._stopped = ""
         self._rows = np.full((64, self._y.size + _EXTRA), np.nan)
@@ -268,18 +287,69 @@ class Simulator:
         self._hold(f, M)
         return self._advance_by(k)
 
+    def step_rotors(self, T, dt: float) -> State:
+        """Command rotor thrusts ``T`` over ``dt`` and return the state at ``t + dt``.
+
+        The command is clipped to the rotor limits and held; each rotor's thrust follows it through the motor
+        lag ``tau dT/dt = T_cmd - T`` from its thrust at :attr:`t`, in closed form at every RKMK4 stage, and the
+        wrench ``[f; M] = B T`` of the produced thrusts drives the plant (:mod:`cablequad.simulation.rotors`). The
+        first command after :meth:`reset` or :meth:`step` starts the rotors at it. The trajectory records the
+        produced ``f`` and ``M`` at each sample.
+
+        Parameters
+        ----------
+        T : array_like, shape (4,)
+            Commanded thrusts of rotors 1..4 (N; on +b1, +b2, -b1, -b2, along ``-b3``).
+        dt : float
+            How long to hold the command (s): a whole number of the scenario's steps.
+
+        Returns
+        -------
+        State
+            The state at the new :attr:`t`.
+
+        Raises
+        ------
+        ValueError
+            If ``dt`` is not a whole number of steps.
+        FloatingPointError
+            If the state became NaN/inf (as :meth:`step`).
+        """
+        k = self.steps_in(dt)
+        self._hold_rotors(T)
+        return self._advance_by(k)
+
     def _hold(self, f: float, M) -> None:
         """Hold ``(f, M)`` from now on: the inputs of the last recorded sample."""
         if self._stopped:
             raise FloatingPointError(f"{self._stopped}; reset() first")
         self._cp[0] = f
         self._cp[1:4] = M
-        self._rows[self._count - 1, -7:] = self._inputs(f)
+        self._rotors_on = False
+        self._law = (self._advance, self._cp)
+        self._rows[self._count - 1, -7:] = self._inputs(f, self._cp[1:4])
+
+    def _hold_rotors(self, T) -> None:
+        """Command rotor thrusts ``T`` from now on (a command equal to the held one continues it); the last
+        recorded sample's inputs are the wrench the rotors produce at its time."""
+        if self._stopped:
+            raise FloatingPointError(f"{self._stopped}; reset() first")
+        T = self.rotors.saturate(T)
+        t = self.t
+        if not self._rotors_on:
+            self._rcp[:] = self.rotors.make_cp(T, t_0=t)
+            self._rotors_on = True
+        elif not np.array_equal(T, self._rcp[C_TCMD:C_TCMD + 4]):
+            set_command(self._rcp, T, t)
+        self._law = (advance_for(ROTOR_INPUT.name), self._rcp)
+        w = self.rotors.wrench(rotor_thrusts(self._rcp, t))
+        self._rows[self._count - 1, -7:] = self._inputs(w[0], w[1:])
 
     def _advance_by(self, k: int) -> State:
         """``k`` steps under the held inputs, then record the new state."""
-        status, done = self._advance(k, self._k * self.h, self.h, self._y, self._work, self._P, self._n, self._cp,
-                                     self._z, self._backup, self._ws)
+        advance, cp = self._law
+        status, done = advance(k, self._k * self.h, self.h, self._y, self._work, self._P, self._n, cp, self._z,
+                               self._backup, self._ws)
         self._k += done
         self._state = _view(self._y, self._n)
         if status != 0:
@@ -288,9 +358,9 @@ class Simulator:
         self._record()
         return self._state
 
-    def _inputs(self, f: float) -> np.ndarray:
-        """``[f, -f R e3 (3), M (3)]`` of the held inputs at the current attitude."""
-        return np.concatenate([[f], -f * self._y[R_AT + 2:OMEGA_AT:3], self._cp[1:4]])
+    def _inputs(self, f: float, M) -> np.ndarray:
+        """``[f, -f R e3 (3), M (3)]`` at the current attitude."""
+        return np.concatenate([[f], -f * self._y[R_AT + 2:OMEGA_AT:3], M])
 
     def _record(self) -> None:
         if self._count == self._rows.shape[0]:
@@ -325,12 +395,13 @@ class Simulator:
 
 
 def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: int, step: float,
-                steps_per_output: int) -> Trajectory:
+                steps_per_output: int, rotors: Rotors | None = None) -> Trajectory:
     """The batch run of a law written in Python, sampled at ``rate`` with zero-order hold (a Python loop).
 
     At every sample ``t`` the law gives ``(f, M)``, held over ``1 / rate`` by :meth:`Simulator.step` (thrust
     magnitude ``f`` in N along ``-R e3``, body moment ``M`` in N m); states are recorded every
-    ``steps_per_output`` steps.
+    ``steps_per_output`` steps. With ``rotors`` the law gives the four rotor thrusts instead, commanded to that rotor
+    set by :meth:`Simulator.step_rotors`.
 
     Parameters
     ----------
@@ -340,7 +411,8 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
         The state at ``t = 0``.
     law : object
         ``law.start(state) -> (f, M)`` for the first sample (its failures are the caller's to report) and
-        ``law(t, state) -> (f, M)`` for the next ones (e.g. :class:`cablequad.control.python.PythonLaw`).
+        ``law(t, state) -> (f, M)`` for the next ones (e.g. :class:`cablequad.control.python.PythonLaw`); with
+        ``rotors``, the four rotor thrusts (N) instead of ``(f, M)``.
     rate : float
         Sample rate (Hz); ``1 / rate`` is a whole number of steps.
     n_steps : int
@@ -349,6 +421,8 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
         Integrator step (s).
     steps_per_output : int
         Steps between recorded samples.
+    rotors : Rotors, optional
+        The rotor set of a law that returns rotor thrusts; None: it returns ``(f, M)``.
 
     Returns
     -------
@@ -362,26 +436,27 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
     ValueError
         If the sample period is not a whole number of steps.
     """
-    sim = Simulator.of(params, initial, step)
+    sim = Simulator.of(params, initial, step, rotors)
+    hold = sim._hold_rotors if rotors is not None else (lambda u: sim._hold(*u))
     try:
         every = sim.steps_in(1.0 / rate)
     except ValueError:
         raise ValueError("the control period must be a multiple of the integrator step") from None
     t0 = time.perf_counter()
-    f, M = law.start(sim.state)
+    u = law.start(sim.state)
     reason, msg = TerminationReason.COMPLETED, ""
     k, failed = 0, False
     try:
         while True:
             if k % every == 0 and k:
                 try:
-                    f, M = law(sim.t, sim.state)
+                    u = law(sim.t, sim.state)
                 except Exception as exc:  # noqa: BLE001  (the user's code may raise anything: the run reports it)
                     text = " ".join(f"{type(exc).__name__}: {exc}".split())
                     reason, msg = TerminationReason.CONTROLLER_ERROR, f"{text} at t = {sim.t:.6g} s"
                     failed = True  # the sample at sim.t has no inputs: it is not kept (as in the compiled loop)
                     break
-            sim._hold(f, M)
+            hold(u)
             if k == n_steps:
                 break
             k_next = min((k // every + 1) * every, (k // steps_per_output + 1) * steps_per_output, n_steps)

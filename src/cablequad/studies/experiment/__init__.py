@@ -5,7 +5,7 @@ The loop (:func:`run_experiment`) is what the vehicle's computer does, around a 
 
 - the plant (one rigid link as in the paper, or ``cable_links`` links: a flexible cable, while the controllers
   keep their one-link design model and see the quadrotor-to-payload chord) is driven by the thrusts the four
-  rotors *produce* (:mod:`.vehicle.rotors`, kind
+  rotors *produce* (:mod:`cablequad.simulation.rotors`, kind
   ``ROTOR_INPUT``: saturated commands through an exactly integrated first-order motor lag), integrated at
   ``h = 1/1200 s`` by the compiled loop of :func:`cablequad.simulation.loop.steps_for`, one control period at a time;
 - the sensors (:mod:`.vehicle.sensors`) sample the truth on their own grids: motion capture (30 Hz, noise,

@@ -41,7 +41,7 @@ from ...schema import (
     validate,
 )
 from ...simulation.kinds import Horizon
-from ...vehicle.rotors import Rotors
+from ...simulation.rotors import RotorsTable
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "data" / "experiment.toml"  # scenarios/ links to it
 # Relative misfit allowed between rates that must be whole multiples of each other (decimal rates in Hz).
@@ -76,26 +76,6 @@ class EnvironmentTable(Config):
     """``[environment]``: gravity along +e3."""
 
     gravity: Positive = setting(9.81, unit="m/s^2", doc="g")
-
-
-class RotorsTable(Config):
-    """``[rotors]``: the "+" rotor set (:class:`~cablequad.vehicle.rotors.Rotors`: 1 on +b1, 2 on +b2, ...)."""
-
-    arm: Positive = setting(Rotors.arm, unit="m", doc="arm d")
-    c_tf: Positive = setting(Rotors.c_tf, unit="m", doc="thrust-to-torque coefficient")
-    thrust_min: NonNegative = setting(Rotors.thrust_min, unit="N", doc="per rotor (no reversing)")
-    thrust_max: Positive = setting(Rotors.thrust_max, unit="N", doc="per rotor")
-    tau: NonNegative = setting(Rotors.tau, unit="s", doc="first-order motor lag (0: none)")
-
-    @model_validator(mode="after")
-    def _range(self) -> RotorsTable:
-        if not self.thrust_max > self.thrust_min:
-            raise fail(f"must be > thrust_min = {self.thrust_min}", at=("thrust_max",))
-        return self
-
-    def build(self) -> Rotors:
-        """The rotor model."""
-        return Rotors(**self.model_dump())
 
 
 class TimingTable(Config):

@@ -13,10 +13,10 @@ from ...model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, omega_slice,
 from ...simulation.integrators import make_workspace
 from ...simulation.kinds import DIAG_SIZE, compile_controller, control_law, kind_of_config
 from ...simulation.loop import HOLD_SIZE, steps_for
+from ...simulation.rotors import ROTOR_INPUT, set_command
 from ...simulation.samples import Samples
 from ...simulation.trajectory import TerminationReason, Trajectory
 from ...vehicle.estimators import MocapEstimator
-from ...vehicle.rotors import ROTOR_INPUT, set_command
 from ...vehicle.sensors import IMU, MotionCapture
 from .config import ExperimentConfig
 
