@@ -1,14 +1,16 @@
 """Environment steps per second on one core (n = 5, 100 Hz actions), and the returns of a random policy and the
-geometric controller.
+geometric controller, with either action map.
 
-Run:  python benchmarks/envs.py [--steps N] [--repeat K] [--seeds S]
+Run:  python benchmarks/envs.py [--steps N] [--repeat K] [--seeds S] [--actions wrench rotors]
 
 Rates: ``env.step`` with actions near hover (reset whenever an episode ends, not timed) on
 ``cablequad/SwingDamping-v0`` and ``cablequad/PayloadTracking-v0`` over the paper's 5-link chain, at the
 scenario's integrator step (1 ms: 10 RKMK4 steps an action) and at 2 ms (``step=2e-3``, 5 steps an action);
 best of ``--repeat`` after a warm-up. Returns: the mean and spread over ``--seeds`` seeds of a random policy
 and of the scenario's geometric controller (``env.baseline()``, :class:`cablequad.control.objects.CompiledPolicy`
-at 100 Hz) through the action map. Printed as the Markdown rows of the README's table.
+at 100 Hz) through the action map: ``action="wrench"`` (normalised thrust and moments) and ``action="rotors"`` (the
+four rotor thrusts through the paper's rotor set, 20 ms motor lag). Printed as the Markdown rows of the README's
+table.
 """
 
 from __future__ import annotations
@@ -97,16 +99,21 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20_000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seeds", type=int, default=100)
+    ap.add_argument("--actions", nargs="+", default=["wrench", "rotors"], choices=("wrench", "rotors"))
     args = ap.parse_args()
-    print("| environment | obs | steps/s (1 ms step) | steps/s (2 ms step) | random return | geometric return |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| environment | action | obs | steps/s (1 ms step) | steps/s (2 ms step) | random return | "
+          "geometric return |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for env_id in IDS:
-        r1 = rate(env_id, args.steps, args.repeat)
-        r2 = rate(env_id, args.steps, args.repeat, step=2e-3)
-        env = gym.make(env_id).unwrapped
-        returns = {p: np.array([episode_return(env, s, p) for s in range(args.seeds)]) for p in ("random", "geometric")}
-        cells = [f"{r.mean():.2f} ± {r.std():.2f}" for r in returns.values()]
-        print(f"| `{env_id}` | {env.observation_space.shape[0]} | {r1:,.0f} | {r2:,.0f} | {cells[0]} | {cells[1]} |")
+        for action in args.actions:
+            r1 = rate(env_id, args.steps, args.repeat, action=action)
+            r2 = rate(env_id, args.steps, args.repeat, step=2e-3, action=action)
+            env = gym.make(env_id, action=action).unwrapped
+            returns = {p: np.array([episode_return(env, s, p) for s in range(args.seeds)])
+                       for p in ("random", "geometric")}
+            cells = [f"{r.mean():.2f} ± {r.std():.2f}" for r in returns.values()]
+            print(f"| `{env_id}` | {action} | {env.observation_space.shape[0]} | {r1:,.0f} | {r2:,.0f} | {cells[0]} "
+                  f"| {cells[1]} |", flush=True)
     print(f"(target {TARGET:,} steps/s; returns over {args.seeds} seeds, mean ± standard deviation)")
 
 

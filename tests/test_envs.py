@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 import cablequad.envs  # noqa: F401  (registers the ids)
 from cablequad.envs import PayloadTracking, SwingDamping
+from cablequad.simulation.rotors import Rotors
 from cablequad.studies.campaigns import CampaignError
 
 IDS = ["cablequad/SwingDamping-v0", "cablequad/PayloadTracking-v0"]
@@ -184,3 +185,59 @@ def test_a_key_the_environment_sets_itself_is_refused_at_construction():
 def test_randomize_true_needs_a_montecarlo_table():
     with pytest.raises(CampaignError, match=r"scenario\.montecarlo: missing; randomize=True"):
         SwingDamping(randomize=True)
+
+
+# ---- rotor actions -------------------------------------------------------------------------------------------
+@pytest.mark.filterwarnings("ignore:.*Box observation space m:UserWarning")  # velocities are unbounded: inf is right
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_checker_passes_with_rotor_actions(env_id):
+    check_env(gym.make(env_id, action="rotors", **SHORT).unwrapped, skip_render_check=True)
+
+
+def test_rotor_action_map_and_its_inverse():
+    """a_i = -1 commands T_min, +1 T_max, 0 their mean, per rotor (ideal rotors: the recorded produced thrust is
+    the command); action_of is B^-1 [f; M] mapped back (float32 round-off), clipped."""
+    rotors = Rotors(tau=0.0, thrust_min=0.5, thrust_max=4.5)
+    env = SwingDamping(action="rotors", rotors=rotors, **SHORT)
+    env.reset(seed=0)
+    env.step(np.array([-1.0, 1.0, 0.0, 0.5], dtype=np.float32))
+    produced = env.sim.trajectory()
+    np.testing.assert_allclose(produced.f[0], 0.5 + 4.5 + 2.5 + 3.5, rtol=1e-15)
+    np.testing.assert_allclose(produced.M[0], rotors.B[1:] @ [0.5, 4.5, 2.5, 3.5], rtol=0, atol=1e-15)
+    f, M = 9.0, np.array([0.05, -0.03, 0.01])
+    T = rotors.allocate(f, M)
+    np.testing.assert_allclose(env.action_of(f, M), 2 * (T - 0.5) / 4.0 - 1, atol=1e-7)  # float32
+    np.testing.assert_array_equal(env.action_of(100.0, np.zeros(3)), np.ones(4))  # clipped
+    with pytest.raises(ValueError, match="action must be 'wrench' or 'rotors'"):
+        SwingDamping(action="motors")
+
+
+def test_with_ideal_rotors_the_rotor_env_flies_as_the_wrench_env():
+    """The same (f, M) as a wrench action and, through action_of, as rotor commands to ideal rotors (no lag, limits
+    far off): the same plant up to the float32 round-off of the two action maps (1e-7 relative of the inputs;
+    2e-8 m measured after 50 steps, bound 1e-6 m)."""
+    ideal = Rotors(tau=0.0, thrust_min=0.0, thrust_max=20.0)
+    wrench, rotor = SwingDamping(**SHORT), SwingDamping(action="rotors", rotors=ideal, **SHORT)
+    wrench.reset(seed=1)
+    rotor.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        f, M = wrench.params.hover_thrust * (1 + 0.05 * rng.uniform(-1, 1)), 0.01 * rng.uniform(-1, 1, 3)
+        wrench.step(wrench.action_of(f, M))
+        rotor.step(rotor.action_of(f, M))
+    np.testing.assert_allclose(rotor.sim.state.x, wrench.sim.state.x, rtol=0, atol=1e-6)
+
+
+def test_the_baseline_through_the_rotors_damps_the_swing():
+    """The geometric controller through the paper's rotors (20 ms lag, 0..6 N): the 60 deg swing of seed 5 ends
+    within 2 cm of the target, as without rotors (4.9 mm measured for both), and beats random actions."""
+    env = SwingDamping(action="rotors")
+    total, terminated, info = _fly_baseline(env, seed=5)
+    assert not terminated and info["payload_error"] < 0.02, info
+    env.reset(seed=5)
+    random_total, done = 0.0, False
+    while not done:
+        _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        random_total += reward
+        done = terminated or truncated
+    assert total > random_total + 5.0, (total, random_total)

@@ -25,6 +25,7 @@ from ..model.state import State
 from ..scenario.load import load_scenario
 from ..schema import input_error, path
 from ..simulation.kinds import Horizon
+from ..simulation.rotors import Rotors
 from ..simulation.stepper import Simulator
 from ..studies.campaigns import CampaignError, MonteCarloSpec, draw_sample, parse_montecarlo
 
@@ -58,9 +59,16 @@ class CableEnv(gym.Env):
     ``omega_i`` (n x 3, rad/s, inertial). Bounds: ``[-1, 1]`` for the entries of ``R`` and ``q_i``, unbounded
     otherwise.
 
-    Action: ``a`` in ``[-1, 1]^4`` (clipped), mapped to the thrust ``f = (a_0 + 1) / 2 f_max`` (N, along ``-R e3``)
-    with ``f_max = thrust_ratio`` times the hover thrust ``(m + sum m_i) g``, and the body moment
-    ``M_j = a_j M_max`` (N m, body frame), held over ``dt`` (:meth:`action_of` is the inverse map).
+    Action: ``a`` in ``[-1, 1]^4`` (clipped). With ``action="wrench"`` (the default) it is mapped to the thrust
+    ``f = (a_0 + 1) / 2 f_max`` (N, along ``-R e3``) with ``f_max = thrust_ratio`` times the hover thrust
+    ``(m + sum m_i) g``, and the body moment ``M_j = a_j M_max`` (N m, body frame), held over ``dt``. With
+    ``action="rotors"`` it is the four rotor thrust commands ``T_i = T_min + (a_i + 1) / 2 (T_max - T_min)`` (N,
+    rotors 1..4 on +b1, +b2, -b1, -b2) of the rotor set ``rotors`` (:mod:`cablequad.simulation.rotors`: the
+    paper's by default, ``T_min = 0``, ``T_max = 6 N``, a 20 ms motor lag), held over ``dt`` by
+    :meth:`~cablequad.simulation.stepper.Simulator.step_rotors`: the produced thrusts follow the command through
+    the lag, evaluated exactly at every integrator stage, and drive the plant by the wrench ``B T``
+    (``thrust_ratio`` and ``moment_max`` are then unused). :meth:`action_of` is the inverse map of either (for
+    rotors through the inverse allocation ``B^-1``), clipped.
 
     Reward per step: ``-dt (W_ERROR |e|^2 + W_RATE |e'|^2 + W_LINK_RATE sum_i |omega_i|^2
     + W_ACTION |a - a_hover|^2)`` with the payload error ``e`` and its rate ``e'`` of the task, the weights
@@ -105,6 +113,10 @@ class CableEnv(gym.Env):
     randomize : bool, optional
         Draw the plant of each episode from the scenario's ``[montecarlo]`` table; default: when the table exists.
         ``False`` flies the base scenario always; ``True`` without the table is an error.
+    action : {"wrench", "rotors"}, optional
+        The action map: normalised thrust and body moments, or the four rotor thrusts.
+    rotors : cablequad.simulation.rotors.Rotors, optional
+        The rotor set of ``action="rotors"``; default the paper's (``Rotors()``).
 
     Attributes
     ----------
@@ -122,13 +134,21 @@ class CableEnv(gym.Env):
     cablequad.studies.campaigns.CampaignError
         A ``[montecarlo]`` table that does not fit the scenario, or one sampling a key outside
         :data:`RANDOMIZED_TABLES` (one line naming ``scenario.montecarlo.parameters["<key>"]``).
+    ValueError
+        An ``action`` other than ``"wrench"`` or ``"rotors"``.
     """
 
     metadata = {"render_modes": [], "render_fps": 100}
 
     def __init__(self, scenario=None, *, dt: float = 0.01, time_limit: float = 10.0, step: float | None = None,
                  thrust_ratio: float = 2.0, moment_max: float = 0.5, max_tilt: float = 80.0, box: float = 3.0,
-                 crash_penalty: float = 10.0, randomize: bool | None = None):
+                 crash_penalty: float = 10.0, randomize: bool | None = None, action: str = "wrench",
+                 rotors: Rotors | None = None):
+        if action not in ("wrench", "rotors"):
+            raise ValueError(f"action must be 'wrench' or 'rotors', not {action!r}")
+        self.action = action
+        self.rotors = Rotors() if rotors is None else rotors
+        self._T_min, self._T_span = self.rotors.thrust_min, self.rotors.thrust_max - self.rotors.thrust_min
         if scenario is None or isinstance(scenario, (str, os.PathLike)):
             scenario = load_scenario(default_scenario() if scenario is None else scenario)
         self.base_scenario = scenario
@@ -156,7 +176,7 @@ class CableEnv(gym.Env):
     def _use(self, scenario) -> None:
         """Fly ``scenario``'s plant from now on (the base scenario's, or an episode's draw)."""
         self.scenario, self.params = scenario, scenario.params
-        self.sim = Simulator.of(self.params, scenario.initial, self._step)
+        self.sim = Simulator.of(self.params, scenario.initial, self._step, self.rotors)
         self.lengths = np.asarray(self.params.link_lengths, dtype=float)
         self.a_hover = self.action_of(self.params.hover_thrust, np.zeros(3))
 
@@ -164,6 +184,9 @@ class CableEnv(gym.Env):
 
     def action_of(self, f: float, M) -> np.ndarray:
         """The action that applies thrust ``f`` and moment ``M`` (the inverse of the action map, clipped).
+
+        With ``action="rotors"``: the rotor commands ``B^-1 [f; M]`` as an action (the rotors then produce
+        ``(f, M)`` after their lag, where no command is clipped).
 
         Parameters
         ----------
@@ -177,7 +200,10 @@ class CableEnv(gym.Env):
         ndarray, shape (4,)
             ``float32`` action in ``[-1, 1]^4``.
         """
-        a = np.concatenate([[2.0 * f / self.f_max - 1.0], np.asarray(M, dtype=float) / self.moment_max])
+        if self.action == "rotors":
+            a = 2.0 * (self.rotors.allocate(f, M) - self._T_min) / self._T_span - 1.0
+        else:
+            a = np.concatenate([[2.0 * f / self.f_max - 1.0], np.asarray(M, dtype=float) / self.moment_max])
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
     def payload(self, state: State) -> tuple[np.ndarray, np.ndarray]:
@@ -255,7 +281,8 @@ class CableEnv(gym.Env):
         Parameters
         ----------
         action : array_like, shape (4,)
-            Normalised thrust and body moments (see the class docstring), clipped to ``[-1, 1]``.
+            Normalised thrust and body moments, or rotor thrusts (see the class docstring), clipped to
+            ``[-1, 1]``.
 
         Returns
         -------
@@ -264,9 +291,11 @@ class CableEnv(gym.Env):
             (s) and ``payload_error`` (m).
         """
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-        f = 0.5 * (a[0] + 1.0) * self.f_max
         try:
-            state = self.sim.step(f, a[1:] * self.moment_max, self.dt)
+            if self.action == "rotors":
+                state = self.sim.step_rotors(self._T_min + 0.5 * (a + 1.0) * self._T_span, self.dt)
+            else:
+                state = self.sim.step(0.5 * (a[0] + 1.0) * self.f_max, a[1:] * self.moment_max, self.dt)
             finite = True
         except FloatingPointError:
             state, finite = self.sim.state, False

@@ -311,6 +311,34 @@ def rotor_thrusts(cp, t):
 
 
 @njit(cache=True)
+def command_into(cp, T, t, fresh, thrust_min, thrust_max, wrench):
+    """Command rotor thrusts ``T`` (N, clipped to ``[thrust_min, thrust_max]``) from time ``t`` in ``cp``.
+
+    ``fresh``: the rotors start at the command (``T_0 = T_cmd``, no lag transient); otherwise a changed command
+    restarts the lag from the thrusts produced at ``t`` (as :func:`set_command`), and an equal one continues it
+    (the exponential is memoryless: the same curve). Writes the wrench ``[f, M_1, M_2, M_3] = B T(t)`` produced
+    at ``t`` into ``wrench`` (N, N m body frame). Scalar arithmetic, no allocation (one call per held command).
+    """
+    e = _lag_factor(cp, t)
+    changed = fresh
+    for i in range(4):
+        if min(max(T[i], thrust_min), thrust_max) != cp[C_TCMD + i]:
+            changed = True
+    if changed:
+        for i in range(4):
+            Ti = min(max(T[i], thrust_min), thrust_max)
+            cp[C_TSTART + i] = Ti if fresh else _thrust(cp, e, i)
+            cp[C_TCMD + i] = Ti
+        cp[C_T0TIME] = t
+        e = _lag_factor(cp, t)
+    for r in range(4):
+        w = 0.0
+        for b in range(4):
+            w += cp[C_B + 4 * r + b] * _thrust(cp, e, b)
+        wrench[r] = w
+
+
+@njit(cache=True)
 def rotor_input_law(cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
     """The law of kind ``rotor_input``: ``[f; M] = B T(t)`` with the produced thrusts ``T(t)``; ``Fth = -f R e3``
     (``eqn:xddot``). The rotors have no internal state here (``z``, ``zdot`` unused) and no diagnostics.

@@ -32,7 +32,7 @@ from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, State
 from .integrators import make_workspace, rkmk4_step
 from .kinds import DIAG_SIZE, kind_by_name
-from .rotors import C_TCMD, ROTOR_INPUT, Rotors, rotor_thrusts, set_command
+from .rotors import ROTOR_INPUT, Rotors, command_into
 from .samples import Samples
 from .trajectory import TerminationReason, Trajectory
 
@@ -176,6 +176,7 @@ class Simulator:
         self._advance = advance_for()
         self.rotors = Rotors() if rotors is None else rotors
         self._rcp = self.rotors.make_cp()  # the rotor law's [tau, t_0, T_cmd, T_0, B]
+        self._wrench = np.empty(4)  # the wrench the rotors produce at the last command's time
         self._law = (self._advance, self._cp)  # the advance and parameters of the held inputs
         self.reset()
 
@@ -334,15 +335,11 @@ class Simulator:
         recorded sample's inputs are the wrench the rotors produce at its time."""
         if self._stopped:
             raise FloatingPointError(f"{self._stopped}; reset() first")
-        T = self.rotors.saturate(T)
-        t = self.t
-        if not self._rotors_on:
-            self._rcp[:] = self.rotors.make_cp(T, t_0=t)
-            self._rotors_on = True
-        elif not np.array_equal(T, self._rcp[C_TCMD:C_TCMD + 4]):
-            set_command(self._rcp, T, t)
+        w = self._wrench
+        command_into(self._rcp, np.asarray(T, dtype=float), self.t, not self._rotors_on, self.rotors.thrust_min,
+                     self.rotors.thrust_max, w)
+        self._rotors_on = True
         self._law = (advance_for(ROTOR_INPUT.name), self._rcp)
-        w = self.rotors.wrench(rotor_thrusts(self._rcp, t))
         self._rows[self._count - 1, -7:] = self._inputs(w[0], w[1:])
 
     def _advance_by(self, k: int) -> State:
