@@ -241,3 +241,22 @@ def test_the_baseline_through_the_rotors_damps_the_swing():
         random_total += reward
         done = terminated or truncated
     assert total > random_total + 5.0, (total, random_total)
+
+
+def test_the_training_example_evaluates_its_baselines_without_the_rl_extra():
+    """examples/train_swing_damping.py imports without stable-baselines3 (it is imported in main) and its
+    evaluation flies the geometric baseline through either action map on its one-link plant (the returns of
+    seeds 0 and 1 above a random policy's; the training itself is not run here: it needs the rl extra)."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "train_swing_damping.py"
+    spec = importlib.util.spec_from_file_location("train_swing_damping", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    scenario = str(path.with_name("swing_damping_1link.toml"))
+    for action in ("wrench", "rotors"):
+        env = module.make_env(scenario, action).unwrapped
+        assert env.action == action
+        good = module.evaluate(env, 2, module.geometric)
+        bad = module.evaluate(env, 2, module.random_actions)
+        assert np.all(good > bad), (action, good, bad)
