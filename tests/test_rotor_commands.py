@@ -170,21 +170,10 @@ def test_a_bad_rotor_return_stops_the_run_or_is_refused(tmp_path):
     with pytest.raises(ScenarioError, match=r"^controller.object: .*must return the four rotor thrusts"):
         run(params, State.hanging(5), _python(tmp_path, "PD", output="rotors"), duration=0.2, base_dir=tmp_path)
     scenario = tmp_path / "s.toml"
-    scenario.write_text(textwrap.dedent('''
-        [vehicle]
-        mass = 0.5
-        inertia = [0.557e-2, 0.557e-2, 1.05e-2]
-        [cable]
-        link_masses = [0.1, 0.1]
-        link_lengths = [0.2, 0.2]
-        [controller]
-        kind = "python"
-        object = "pd.py:PD"
-        rate = 100
-        output = "rotors"
-        [simulation]
-        duration = 0.1
-        '''))
+    scenario.write_text('vehicle = {mass = 0.5, inertia = [0.557e-2, 0.557e-2, 1.05e-2]}\n'
+                        'cable = {link_masses = [0.1, 0.1], link_lengths = [0.2, 0.2]}\n'
+                        'controller = {kind = "python", object = "pd.py:PD", rate = 100, output = "rotors"}\n'
+                        'simulation = {duration = 0.1}\n')
     r = cli("simulate", scenario, "--out", tmp_path / "out")
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and "scenario.controller.object: " in lines[0], r.stderr

@@ -89,7 +89,7 @@ class PythonController(ControllerConfig):
 
     @model_validator(mode="after")
     def _rotors_need_rotor_output(self) -> PythonController:
-        if "rotors" in self.model_fields_set and self.output != "rotors":
+        if self.output != "rotors" and self.rotors != RotorsTable():  # (the defaults: a dumped table reloads)
             raise fail("is the rotor set of output = 'rotors' (output is 'wrench')", at=("rotors",))
         return self
 

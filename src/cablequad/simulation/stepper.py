@@ -307,14 +307,12 @@ class Simulator:
         Returns
         -------
         State
-            The state at the new :attr:`t`.
+            The state at ``t + dt``.
 
         Raises
         ------
-        ValueError
-            If ``dt`` is not a whole number of steps.
-        FloatingPointError
-            If the state became NaN/inf (as :meth:`step`).
+        ValueError, FloatingPointError
+            As :meth:`step`: ``dt`` not a whole number of steps; a non-finite state.
         """
         k = self.steps_in(dt)
         self._hold_rotors(T)
