@@ -90,3 +90,21 @@ def test_only_unused_folders_of_other_versions_are_removed(tmp_path):
     assert removed == [str(old)]
     assert not old.exists() and recent.exists() and current.exists() and other.exists()
     assert _numba_cache.remove_stale(str(tmp_path / "missing"), str(current)) == []
+
+
+def test_every_variant_of_a_compiled_closure_has_a_name_of_its_own():
+    """The factories' compiled variants (the geometric law with and without a reference, each kind's loop, the
+    simulator's advances) carry distinct qualified names, none ``<locals>``: Numba names machine code by that name
+    and a per-process counter, so two variants of one name cached by two processes could share a symbol, and a
+    process loading both would run one for the other (it did: a tracking run after a set-point run in one process
+    flew the set-point law). Checked on the names, which is what the clash needs."""
+    from cablequad.control.geometric import geometric_law, geometric_tracking_law
+    from cablequad.simulation.kinds import kinds
+    from cablequad.simulation.loop import steps_for
+    from cablequad.simulation.stepper import advance_for
+
+    compiled = [geometric_law, geometric_tracking_law, advance_for("open_loop"), advance_for("rotor_input")]
+    compiled += [steps_for(record.code) for record in kinds()]
+    names = [f"{f.py_func.__module__}.{f.py_func.__qualname__}" for f in compiled]
+    assert len(set(names)) == len(names), names
+    assert not any("<locals>" in name for name in names), names

@@ -124,6 +124,30 @@ class PackageLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocato
         return super().from_function(py_func, py_file)
 
 
+def variant(func, name: str):
+    """``func`` renamed ``name``: one of several compiled variants that a factory makes of one closure.
+
+    Numba names the machine code of a function by its qualified name and a counter of the process that compiled
+    it. Variants of one closure (the same qualified name) cached by two processes can therefore carry the same
+    symbol, and a process that loads both from the cache then runs one in place of the other (seen: the tracking
+    law evaluated as the set-point law after a set-point run). A name of its own per variant rules that out.
+
+    Parameters
+    ----------
+    func : function
+        The closure, before ``njit``.
+    name : str
+        Its name, unique in its module.
+
+    Returns
+    -------
+    function
+        ``func``, with ``__name__`` and ``__qualname__`` set to ``name``.
+    """
+    func.__name__ = func.__qualname__ = name
+    return func
+
+
 def install() -> None:
     """Put :class:`PackageLocator` first in the locators Numba tries for a cached function (once)."""
     # Older Numba releases name it _CacheImpl, which the installed release (what mypy reads) does not define.

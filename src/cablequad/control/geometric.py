@@ -47,6 +47,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from numba import njit
 
+from .._numba_cache import variant
 from ..errors import CablequadInputError, ScenarioError
 from ..model.dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
 from ..model.geometry import dot3, link_acceleration, link_jerk, link_velocity
@@ -186,7 +187,6 @@ def workspace_size(n: int) -> int:
 def _make_law(tracking: bool):
     """The controller's compiled law; ``tracking`` selects the variant that follows a reference."""
 
-    @njit(cache=True)
     def law(cp, t, y, z, n, zdot, Fth, M, simplified, diag, buf):
         """Evaluate the controller (layout of ``cp`` in :func:`_pack`); ``z = [e_x (3), e_I (3)]``.
 
@@ -338,7 +338,7 @@ def _make_law(tracking: bool):
                                use_ei, antiwindup, cp[H_EI_MAX], cp[H_PSI_MAX], diag, M)
         return status, f
 
-    return law
+    return njit(cache=True)(variant(law, "geometric_tracking_law" if tracking else "geometric_law"))
 
 
 geometric_law = _make_law(False)  # the set point of Sec. 4 (and of Sec. 3 with simplified)

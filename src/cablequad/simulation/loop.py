@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from .._numba_cache import variant
 from ..errors import ScenarioError
 from ..model.dynamics.fast import accelerations_into, pack_params
 from ..model.flatness import as_reference
@@ -39,9 +40,8 @@ HOLD_F, HOLD_FTH, HOLD_M, HOLD_SIZE = 0, 1, 4, 7
 def _steps_entry(kind: int):
     """The compiled loop of controller ``kind`` (see :func:`steps_for`). ``kind`` is a constant inside it (a
     closure variable), so only that kind's law is compiled in; Numba's cache key includes closure values, so each
-    kind's loop is cached on its own."""
+    kind's loop is cached on its own (under a name of its own, ``_numba_cache.variant``)."""
 
-    @njit(cache=True)
     def steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
         nz = z.shape[0]
         law_ws = ws.law  # fields of a named tuple are read once, outside the loop (faster in Numba)
@@ -88,7 +88,7 @@ def _steps_entry(kind: int):
                     return NONFINITE, k + 1
         return 0, last
 
-    return steps
+    return njit(cache=True)(variant(steps, f"steps_{kind}"))
 
 
 _STEPPERS: dict = {}  # code -> compiled loop, built on first use

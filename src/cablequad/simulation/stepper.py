@@ -27,6 +27,7 @@ import time
 import numpy as np
 from numba import njit
 
+from .._numba_cache import variant
 from ..model.dynamics.fast import pack_params
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, State
@@ -45,7 +46,6 @@ _EXTRA = 1 + 1 + 3 + 3
 
 
 def _advance_entry(kind: int):
-    @njit(cache=True)
     def advance(k, t0, h, y, work, P, n, cp, z, backup, ws):
         for i in range(k):
             for j in range(y.shape[0]):
@@ -60,7 +60,7 @@ def _advance_entry(kind: int):
                     return NONFINITE, i
         return 0, k
 
-    return advance
+    return njit(cache=True)(variant(advance, f"advance_{kind}"))
 
 
 _ADVANCE: dict = {}  # kind name -> the compiled advance, built on first use (the held kind registers later)
