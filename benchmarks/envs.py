@@ -1,16 +1,17 @@
 """Environment steps per second on one core (n = 5, 100 Hz actions), and the returns of a random policy and the
 geometric controller, with either action map.
 
-Run:  python benchmarks/envs.py [--steps N] [--repeat K] [--seeds S] [--actions wrench rotors]
+Run:  python benchmarks/envs.py [--steps N] [--repeat K] [--seeds S] [--actions wrench rotors] [--clock cpu]
 
 Rates: ``env.step`` with actions near hover (reset whenever an episode ends, not timed) on
 ``cablequad/SwingDamping-v0`` and ``cablequad/PayloadTracking-v0`` over the paper's 5-link chain, at the
 scenario's integrator step (1 ms: 10 RKMK4 steps an action) and at 2 ms (``step=2e-3``, 5 steps an action);
-best of ``--repeat`` after a warm-up. Returns: the mean and spread over ``--seeds`` seeds of a random policy
-and of the scenario's geometric controller (``env.baseline()``, :class:`cablequad.control.objects.CompiledPolicy`
-at 100 Hz) through the action map: ``action="wrench"`` (normalised thrust and moments) and ``action="rotors"`` (the
-four rotor thrusts through the paper's rotor set, 20 ms motor lag). Printed as the Markdown rows of the README's
-table.
+best of ``--repeat`` after a warm-up, timed by the wall clock or (``--clock cpu``, on a machine shared with other
+jobs) by the process's CPU time. Returns (``--seeds 0``: none): the mean and spread over ``--seeds`` seeds of a
+random policy and of the scenario's geometric controller (``env.baseline()``,
+:class:`cablequad.control.objects.CompiledPolicy` at 100 Hz) through the action map: ``action="wrench"``
+(normalised thrust and moments) and ``action="rotors"`` (the four rotor thrusts through the paper's rotor set,
+20 ms motor lag). Printed as the Markdown rows of the README's table.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ IDS = ("cablequad/SwingDamping-v0", "cablequad/PayloadTracking-v0")
 TARGET = 10_000  # env steps/s, issue 12 item 4
 
 
-def rate(env_id: str, steps: int, repeat: int, **options) -> float:
+def rate(env_id: str, steps: int, repeat: int, clock=time.perf_counter, **options) -> float:
     """Best env steps per second over ``repeat`` runs of ``steps`` random actions.
 
     Parameters
@@ -38,6 +39,8 @@ def rate(env_id: str, steps: int, repeat: int, **options) -> float:
         Steps per run.
     repeat : int
         Runs (after one warm-up).
+    clock : callable, optional
+        The timer (``time.perf_counter``: wall clock; ``time.process_time``: this process's CPU time).
     **options
         Keyword arguments of the environment.
 
@@ -54,9 +57,9 @@ def rate(env_id: str, steps: int, repeat: int, **options) -> float:
         env.reset(seed=0)
         spent = 0.0
         for a in actions:
-            t0 = time.perf_counter()
+            t0 = clock()
             ends = env.step(a)[2:4]
-            spent += time.perf_counter() - t0
+            spent += clock() - t0
             if any(ends):
                 env.reset()
         return spent
@@ -100,21 +103,24 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seeds", type=int, default=100)
     ap.add_argument("--actions", nargs="+", default=["wrench", "rotors"], choices=("wrench", "rotors"))
+    ap.add_argument("--clock", default="wall", choices=("wall", "cpu"))
     args = ap.parse_args()
+    clock = time.perf_counter if args.clock == "wall" else time.process_time
     print("| environment | action | obs | steps/s (1 ms step) | steps/s (2 ms step) | random return | "
           "geometric return |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for env_id in IDS:
         for action in args.actions:
-            r1 = rate(env_id, args.steps, args.repeat, action=action)
-            r2 = rate(env_id, args.steps, args.repeat, step=2e-3, action=action)
+            r1 = rate(env_id, args.steps, args.repeat, clock, action=action)
+            r2 = rate(env_id, args.steps, args.repeat, clock, step=2e-3, action=action)
             env = gym.make(env_id, action=action).unwrapped
             returns = {p: np.array([episode_return(env, s, p) for s in range(args.seeds)])
                        for p in ("random", "geometric")}
-            cells = [f"{r.mean():.2f} ± {r.std():.2f}" for r in returns.values()]
+            cells = [f"{r.mean():.2f} ± {r.std():.2f}" if r.size else "-" for r in returns.values()]
             print(f"| `{env_id}` | {action} | {env.observation_space.shape[0]} | {r1:,.0f} | {r2:,.0f} | {cells[0]} "
                   f"| {cells[1]} |", flush=True)
-    print(f"(target {TARGET:,} steps/s; returns over {args.seeds} seeds, mean ± standard deviation)")
+    print(f"(target {TARGET:,} steps/s, {args.clock} clock; returns over {args.seeds} seeds, mean ± standard "
+          "deviation)")
 
 
 if __name__ == "__main__":

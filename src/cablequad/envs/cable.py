@@ -32,6 +32,8 @@ from ..studies.campaigns import CampaignError, MonteCarloSpec, draw_sample, pars
 E3 = np.array([0.0, 0.0, 1.0])
 #: Reward weights (1/m^2, s^2/m^2, s^2/rad^2, 1): payload error, its rate, link rates, action change from hover.
 W_ERROR, W_RATE, W_LINK_RATE, W_ACTION = 1.0, 0.1, 0.1, 0.01
+# Components (j + 1, j + 2) mod 3 of each row: (a x b)_j = a_{j+1} b_{j+2} - a_{j+2} b_{j+1}.
+_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]
 #: Draws a tracking episode may refuse as infeasible before :meth:`PayloadTracking.reset` gives up.
 MAX_DRAWS = 20
 #: The scenario tables whose keys a ``[montecarlo]`` table may sample for an environment: the plant and the gains of
@@ -219,9 +221,9 @@ class CableEnv(gym.Env):
         tuple of ndarray
             ``y = x + sum_i l_i q_i`` (m) and ``y' = v + sum_i l_i omega_i x q_i`` (m/s), inertial frame.
         """
-        y = state.x + self.lengths @ state.q
-        ydot = state.v + self.lengths @ np.cross(state.omega, state.q)
-        return y, ydot
+        w, q = state.omega, state.q
+        w_cross_q = w[:, _NEXT] * q[:, _AFTER] - w[:, _AFTER] * q[:, _NEXT]  # np.cross's rows, at a third the cost
+        return state.x + self.lengths @ q, state.v + self.lengths @ w_cross_q
 
     def _targets(self, k: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - every task overrides it
         """The task's payload target position and velocity at action ``k``."""
