@@ -7,12 +7,14 @@ Python only slices it into chunks for the progress bar and for a clean stop on C
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from .._numba_cache import variant
 from ..errors import ScenarioError
 from ..model.dynamics.fast import accelerations_into, drag_power, has_drag, pack_for_run, set_wind
 from ..model.flatness import as_reference
@@ -51,9 +53,8 @@ HOLD_F, HOLD_FTH, HOLD_M, HOLD_SIZE = 0, 1, 4, 7
 def _steps_entry(kind: int):
     """The compiled loop of controller ``kind`` (see :func:`steps_for`). ``kind`` is a constant inside it (a
     closure variable), so only that kind's law is compiled in; Numba's cache key includes closure values, so each
-    kind's loop is cached on its own."""
+    kind's loop is cached on its own (under a name of its own, ``_numba_cache.variant``)."""
 
-    @njit(cache=True)
     def steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
         nz = z.shape[0]
         law_ws, slack, intervals = ws.law, ws.slack, ws.intervals  # read once (faster in Numba)
@@ -111,7 +112,7 @@ def _steps_entry(kind: int):
                     return NONFINITE, k + 1
         return 0, last
 
-    return steps
+    return njit(cache=True)(variant(steps, f"steps_{kind}"))
 
 
 _STEPPERS: dict = {}  # code -> compiled loop, built on first use
@@ -214,8 +215,9 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         multiple of ``step``, or the integrator is unknown or cannot run a sampled controller.
     ScenarioError
         ``controller.object: ...`` when a controller written in Python cannot be loaded, constructed or called
-        at ``t = 0`` (:mod:`cablequad.control.python`); ``reference: ...`` or ``simulation.integrator: ...`` when
-        it is given a reference or an integrator other than ``rkmk4``.
+        at ``t = 0`` (:mod:`cablequad.control.python`, which passes it the reference as ``reference=``);
+        ``reference: ...`` when that reference is infeasible; ``simulation.integrator: ...`` when it is given an
+        integrator other than ``rkmk4``.
     """
     if initial.n != params.n:
         raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
@@ -228,10 +230,11 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         if integrator != "rkmk4":
             raise ScenarioError("simulation.integrator", f"controller kind {controller.kind!r} runs on 'rkmk4' only "
                                 f"(it is sampled), got {integrator!r}")
-        if reference is not None:
-            raise ScenarioError("reference", f"controller kind {controller.kind!r} does not follow a reference")
-        return run_sampled(params, initial, python_law(params, base_dir), rate=controller.rate, n_steps=n_steps,
-                           step=step, steps_per_output=spo, on_slack=on_slack)
+        law = python_law(params, base_dir, Horizon(duration=duration, step=step, integrator=integrator,
+                                                   reference=as_reference(reference, params.n)))
+        traj = run_sampled(params, initial, law, rate=controller.rate, n_steps=n_steps, step=step,
+                           steps_per_output=spo, rotors=law.rotors, on_slack=on_slack)
+        return dataclasses.replace(traj, extra={**traj.extra, **law.outputs(traj.t)})
     ctrl = compile_controller(controller, params, Horizon(duration=duration, step=step, integrator=integrator,
                                                           reference=as_reference(reference, params.n)))
     if ctrl.rate_hz is not None:
