@@ -36,7 +36,9 @@ def test_ideal_rotors_give_the_wrench_of_their_allocation():
     of 50 different commands on a swinging 5-link chain."""
     params = paper_params()
     initial = random_state(5, np.random.default_rng(1), spin=0.5)
-    wrench, rotors = Simulator.of(params, initial), Simulator.of(params, initial, rotors=IDEAL)
+    # the random swing may push a rod: the rigid-rod model goes on (both runs alike)
+    wrench = Simulator.of(params, initial, on_slack="continue")
+    rotors = Simulator.of(params, initial, on_slack="continue", rotors=IDEAL)
     for f, M in zip(*_wrenches(params, 50)):
         wrench.step(f, M, 0.01)
         rotors.step_rotors(IDEAL.allocate(f, M), 0.01)
@@ -139,7 +141,8 @@ def test_a_rotor_controller_flies_as_its_wrench_form_with_ideal_rotors(tmp_path)
     controller it allocates: 1e-12 m, round-off of ``B B^-1`` (as above) over 1 s."""
     params = paper_params()
     initial = random_state(5, np.random.default_rng(4), spin=0.5)
-    kw = dict(duration=1.0, step=1e-3, output_interval=0.01, base_dir=tmp_path)
+    # on_slack: the random swing may push a rod; the rigid-rod model goes on (both runs alike)
+    kw = dict(duration=1.0, step=1e-3, output_interval=0.01, base_dir=tmp_path, on_slack="continue")
     a = run(params, initial, _python(tmp_path, "PD"), **kw)
     b = run(params, initial, _python(tmp_path, "PDRotors", output="rotors",
                                      rotors={"tau": 0.0, "thrust_max": 100.0}), **kw)
@@ -153,7 +156,8 @@ def test_a_lagged_rotor_controller_lags_behind_the_wrench_form(tmp_path):
     the lag is in the loop."""
     params = paper_params()
     initial = random_state(5, np.random.default_rng(4), spin=0.5)
-    kw = dict(duration=1.0, step=1e-3, output_interval=0.01, base_dir=tmp_path)
+    # on_slack: the random swing may push a rod; the rigid-rod model goes on (both runs alike)
+    kw = dict(duration=1.0, step=1e-3, output_interval=0.01, base_dir=tmp_path, on_slack="continue")
     a = run(params, initial, _python(tmp_path, "PD"), **kw)
     b = run(params, initial, _python(tmp_path, "PDRotors", output="rotors"), **kw)
     assert np.max(np.abs(b.x - a.x)) > 1e-3
