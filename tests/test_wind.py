@@ -316,3 +316,25 @@ def test_params_refuse_negative_or_misshapen_drag(bad):
 def test_turbulence_needs_a_mean_wind():
     with pytest.raises(ValueError, match="non-zero mean wind"):
         Wind(turbulence=Turbulence(sigma=[1, 1, 1], length_scale=[1, 1, 1]))
+
+
+def test_the_integrated_work_is_the_quadrature_of_the_power_with_the_drags_share():
+    """In steady wind (smooth inputs) the work the integrator carries equals Simpson's quadrature of
+    ``external_power`` over the samples, the drag's power computed in NumPy from the recorded wind (independent of
+    the compiled ``drag_power``); the drag-free power alone misses the drag's work by far more."""
+    from cablequad.model.dynamics import external_power
+
+    p = _gusty(Params(mass=0.5, inertia=[0.557e-2, 0.557e-2, 1.05e-2], link_masses=[0.1] * 5,
+                      link_lengths=[0.1] * 5))
+    p = p.with_(wind=Wind(mean=p.wind.mean))
+    tr = run(p, _swinging(p), OpenLoop(thrust=8.0, moment=[0.001, 0.0, 0.0]), duration=1.0, step=1e-3,
+             output_interval=1e-3)
+
+    def simpson(power):
+        h = tr.t[1] - tr.t[0]
+        return h / 3 * (power[0] + power[-1] + 4 * power[1:-1:2].sum() + 2 * power[2:-1:2].sum())
+
+    with_drag = simpson(external_power(tr, tr.f, tr.M, p, tr.extra["wind"]))
+    still = simpson(external_power(tr, tr.f, tr.M, p.without_drag()))
+    assert tr.work[-1] == pytest.approx(with_drag, rel=1e-7)  # Simpson's h^4 error at h = 1e-3
+    assert abs(tr.work[-1] - still) > 1e3 * abs(tr.work[-1] - with_drag)

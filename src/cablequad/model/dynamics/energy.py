@@ -172,21 +172,25 @@ def linear_momentum(s, params: Params) -> np.ndarray:
     return params.mass * np.asarray(s.v) + np.einsum("i,...ik->...k", params.link_masses, vi)
 
 
-def external_power(s, f, M, params: Params) -> np.ndarray:
-    """Power of the non-conservative inputs, ``(-f R e3 + Delta_x) . v + (M + Delta_R) . Omega``.
+def external_power(s, f, M, params: Params, wind=None) -> np.ndarray:
+    """Power of the non-conservative inputs, ``(-f R e3 + Delta_x) . v + (M + Delta_R) . Omega``, plus the drag's
+    ``F_0 . v + sum_i F_i . v_i`` when the model has drag (``docs/wind-and-drag.md``).
 
     Along any motion ``d(T + V)/dt`` equals this (Lagrange-d'Alembert, ``eqn:estef``).
 
     Parameters
     ----------
     s : State or Trajectory
-        Velocity ``v`` (m/s, inertial), attitude ``R`` (body to inertial) and ``Omega`` (rad/s, body).
+        Velocity ``v`` (m/s, inertial), attitude ``R`` (body to inertial), ``Omega`` (rad/s, body) and the links.
     f : float or ndarray, shape (...)
         Thrust magnitude (N), along ``-R e3``.
     M : ndarray, shape (..., 3)
         Control moment (N m, body frame).
     params : Params
-        Supplies the constant disturbances ``Delta_x`` (N, inertial) and ``Delta_R`` (N m, body).
+        Supplies the constant disturbances ``Delta_x`` (N, inertial) and ``Delta_R`` (N m, body), and the drag.
+    wind : array_like, shape (..., 3), optional
+        The wind at each state (m/s, inertial; a run records it as ``extra["wind"]``); default the model's mean
+        wind. Used only when the model has drag.
 
     Returns
     -------
@@ -195,5 +199,14 @@ def external_power(s, f, M, params: Params) -> np.ndarray:
     """
     R = np.asarray(s.R)
     thrust = -np.asarray(f)[..., None] * R[..., :, 2]
-    return (np.sum((thrust + params.force_disturbance) * np.asarray(s.v), -1)
-            + np.sum((np.asarray(M) + params.moment_disturbance) * np.asarray(s.Omega), -1))
+    power = (np.sum((thrust + params.force_disturbance) * np.asarray(s.v), -1)
+             + np.sum((np.asarray(M) + params.moment_disturbance) * np.asarray(s.Omega), -1))
+    if not params.has_drag:
+        return power
+    w = np.asarray(params.wind.mean if wind is None else wind, dtype=float)
+    rel0 = np.asarray(s.v) - w
+    body = np.einsum("...ji,...j->...i", R, rel0)  # R^T (v - w)
+    F0 = -np.einsum("...ij,...j->...i", R, params.vehicle_drag * body)
+    reli = mass_velocities(s, params) - w[..., None, :]
+    Fi = -params.cable_drag[:, None] * np.linalg.norm(reli, axis=-1, keepdims=True) * reli
+    return power + np.sum(F0 * np.asarray(s.v), -1) + np.sum(Fi * mass_velocities(s, params), axis=(-1, -2))
