@@ -21,6 +21,7 @@ from __future__ import annotations
 import datetime
 import difflib
 import inspect
+import json
 import math
 import textwrap
 import types
@@ -44,6 +45,14 @@ SYMMETRY_TOL = 1e-12
 # Relative misfit allowed in "a is an integer multiple of b": decimal times such as 1e-3 are inexact in binary,
 # so their ratios miss an integer by ~1e-16 relative.
 MULTIPLE_TOL = 1e-9
+# The most integrator steps one run may take: k h stays exact in float64 far below 2^53, and 1e12 steps are
+# already about a week of compute at the ~0.5 us a step of the smallest model.
+MAX_STEPS = 10**12
+# The most memory one run may set aside up front (its output buffer, a controller's design), bytes: about a
+# tenth of a workstation's memory, as the writer of the trajectory needs a few times the buffer again.
+MEMORY_BUDGET = 2 * 2**30
+# The longest an input value is quoted in an error message, characters: a 100 KB key must not give a 100 KB line.
+QUOTE_LIMIT = 80
 
 
 # ---- our own failures inside validation ----------------------------------------------------------------------------
@@ -61,8 +70,48 @@ def tol(x: float) -> str:
 
 def multiple(a: float, b: float) -> bool:
     """Whether ``a > 0`` is an integer multiple of ``b > 0`` to MULTIPLE_TOL, relative (the integer is then >= 1)."""
+    return count(a, b) is not None
+
+
+def count(a: float, b: float) -> int | None:
+    """The integer ``a / b`` when ``a > 0`` is an integer multiple of ``b > 0`` to MULTIPLE_TOL, relative (it is
+    then >= 1), else None; ``a`` is then snapped to ``count * b``."""
     r = a / b
-    return abs(r - round(r)) <= MULTIPLE_TOL * r
+    if not math.isfinite(r):
+        return None
+    k = round(r)
+    return k if abs(r - k) <= MULTIPLE_TOL * r else None
+
+
+def whole_steps(duration: float, step: float, output_interval: float) -> tuple[int, int]:
+    """``(n_steps, steps_per_output)`` of a run: ``output_interval`` snapped to whole steps and ``duration`` to
+    whole output intervals (each a multiple to MULTIPLE_TOL, relative); ``n_steps`` is then a multiple of
+    ``steps_per_output``, and the run takes ``n_steps * step`` s.
+
+    Raises
+    ------
+    ValueError
+        When ``output_interval`` is not a multiple of ``step`` or ``duration`` of ``output_interval``.
+    """
+    spo, intervals = count(output_interval, step), count(duration, output_interval)
+    if spo is None or intervals is None:
+        raise ValueError("duration must be a multiple of output_interval, itself a multiple of step")
+    return intervals * spo, spo
+
+
+def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
+    """``repr(value)``, cut to ``limit`` characters (ending ``...``): how an error message shows an input value,
+    escaped (a newline in it cannot start a line of its own) and short."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def size_text(nbytes: float) -> str:
+    """A memory size in words, ``36 GiB``, ``512 MiB`` (three significant digits)."""
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.3g} {unit}"
+    return f"{nbytes:.0f} B"
 
 
 @dataclass(frozen=True)
@@ -310,8 +359,15 @@ def _file_position(loc: tuple, data: Any) -> list[int]:
 
 def path(root: str, loc: tuple) -> str:
     """``root.a.b[1]``; a key that is not a plain name is quoted, ``root.parameters["vehicle.mass"]``."""
-    parts = (f"[{p}]" if isinstance(p, int) else f".{p}" if str(p).isidentifier() else f'["{p}"]' for p in loc)
+    parts = (f"[{p}]" if isinstance(p, int) else f".{p}" if str(p).isidentifier() and len(str(p)) <= QUOTE_LIMIT
+             else f"[{_key_text(str(p))}]" for p in loc)
     return root + "".join(parts)
+
+
+def _key_text(key: str) -> str:
+    """A key that is not a plain name as a path shows it: in double quotes, escaped as JSON, cut to QUOTE_LIMIT."""
+    text = json.dumps(key)
+    return text if len(text) <= QUOTE_LIMIT else json.dumps(key[:QUOTE_LIMIT - 5]) + "..."
 
 
 def _toml_type(value: Any) -> str:
@@ -322,8 +378,7 @@ def _toml_type(value: Any) -> str:
 
 def describe(value: Any) -> str:
     """A value as an error message shows it: its TOML type and (up to 60 characters of) its repr."""
-    text = repr(value)
-    return f"{_toml_type(value)} {text if len(text) <= 60 else text[:57] + '...'}"
+    return f"{_toml_type(value)} {quote(value, 60)}"
 
 
 def one_of(choices) -> str:
@@ -376,7 +431,7 @@ def _reason(err: ErrorDetails, loc: tuple, tp: Any, parent: Any) -> str:
         known = f"known {title.split()[-1]}s: {one_of(tags)}"  # "controller kind" -> "known kinds: ..."
         if kind == "union_tag_not_found":
             return f"missing required key; {known}"
-        return f"unknown {title} {ctx['tag']!r}; {known}{did_you_mean(ctx['tag'], tags)}"
+        return f"unknown {title} {quote(ctx['tag'])}; {known}{did_you_mean(ctx['tag'], tags)}"
     return f"invalid value ({err['msg']})"
 
 

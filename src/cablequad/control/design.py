@@ -106,6 +106,17 @@ def closed_loop(model: LinearModel, Kx, Kxd) -> np.ndarray:
     return np.vstack([np.hstack([Z, np.eye(N)]), lower])
 
 
+# Peak memory of scipy.linalg.solve_continuous_are, in matrices of its (2N + m)-square pencil (N states, m
+# inputs): 13.6 measured with tracemalloc for N = 206 and 606, rounded up.
+RICCATI_COPIES = 14
+
+
+def riccati_bytes(n_states: int, n_inputs: int) -> int:
+    """The memory :func:`lqr` needs for ``n_states`` states and ``n_inputs`` inputs, bytes (the peak of
+    ``scipy.linalg.solve_continuous_are``: RICCATI_COPIES float64 matrices of its (2N + m)-square pencil)."""
+    return RICCATI_COPIES * 8 * (2 * n_states + n_inputs) ** 2
+
+
 def lqr(A, B, Q, R):
     """Continuous LQR: ``(K, P)`` with ``A^T P + P A - P B R^-1 B^T P + Q = 0`` and ``K = R^-1 B^T P``.
 

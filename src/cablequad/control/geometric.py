@@ -52,7 +52,19 @@ from ..model.dynamics.fast import accelerations_tangent, accelerations_ws, pack_
 from ..model.geometry import dot3, link_acceleration, link_jerk, link_velocity
 from ..model.linearization import linearize
 from ..model.state import LINKS_START, V_AT, X_AT, link_vectors, thrust_axis, thrust_axis_rate, vec3
-from ..schema import Flag, Gains, Heading, NonNegative, Number, Positive, Vec3, exactly, setting
+from ..schema import (
+    MEMORY_BUDGET,
+    Flag,
+    Gains,
+    Heading,
+    NonNegative,
+    Number,
+    Positive,
+    Vec3,
+    exactly,
+    setting,
+    size_text,
+)
 from ..simulation.kinds import DIAG_A, CompiledController, KindRecord, register_kind
 from . import design
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
@@ -489,6 +501,12 @@ def default_attitude_gains(params, Kx, ratio: float = 4.0, damping: float = 0.9)
 def translational_gains(config: Geometric, params):
     """``(Kx, Kxd)`` for ``config`` (paper structure or LQR)."""
     if config.gains == "lqr":
+        states = 2 * (2 * params.n + 3)  # z1 = [x; xdot] of prop:FDMM
+        need = design.riccati_bytes(states, 3)
+        if need > MEMORY_BUDGET:
+            raise ScenarioError("controller.gains", f"'lqr' for n = {params.n} links solves a Riccati equation of "
+                                f"{states} states ({size_text(need)}); the limit is {size_text(MEMORY_BUDGET)} "
+                                "(give the paper's gains k_x, k_v, k_q, k_omega)")
         Q, R = design.bryson_weights(params, position=config.lqr_position, link_angle=config.lqr_link_angle,
                                      velocity=config.lqr_velocity, link_rate=config.lqr_link_rate,
                                      force=config.lqr_force)

@@ -17,8 +17,9 @@ from ..model.flatness import Reference, flat_state
 from ..model.params import Params
 from ..model.paths import PATH_CONFIGS, PathConfig
 from ..model.state import State
-from ..schema import Table, fail, input_error, multiple, setting
+from ..schema import MAX_STEPS, MEMORY_BUDGET, Table, fail, input_error, multiple, setting, size_text, tol, whole_steps
 from ..simulation.kinds import Horizon, kind_of_config
+from ..simulation.samples import Samples
 from .tables import (
     CableTable,
     EnvironmentTable,
@@ -66,10 +67,28 @@ class ScenarioModel(Table):
                 raise fail(per_link(n, len(given)), at=("initial", name))
         if self.initial.from_reference and self.reference is None:
             raise fail("needs a [reference] table (the path to start on)", at=("initial", "from_reference"))
+        sim = self.simulation
         rate = getattr(self.controller, "rate", None)
-        if rate is not None and not multiple(1.0 / rate, self.simulation.step):
-            raise fail(f"the control period 1/rate = {1.0 / rate!r} s must be an integer multiple of "
-                       f"simulation.step = {self.simulation.step!r} s", at=("controller", "rate"))
+        if rate is not None:
+            if sim.integrator != "rkmk4":
+                raise fail(f"a sampled controller runs on integrator 'rkmk4' only (the dop853 reference integrates "
+                           f"continuous-time laws), got simulation.integrator = {sim.integrator!r}",
+                           at=("controller", "rate"))
+            if 1.0 / rate > MAX_STEPS * sim.step:
+                raise fail(f"the control period 1/rate = {1.0 / rate:.3g} s is more than {tol(MAX_STEPS)} steps of "
+                           f"simulation.step = {sim.step!r} s", at=("controller", "rate"))
+            if not multiple(1.0 / rate, sim.step):
+                raise fail(f"the control period 1/rate = {1.0 / rate!r} s must be an integer multiple of "
+                           f"simulation.step = {sim.step!r} s", at=("controller", "rate"))
+        assert sim.output_interval is not None  # SimulationTable fills it in when it validates
+        n_steps, spo = whole_steps(sim.duration, sim.step, sim.output_interval)
+        samples = n_steps // spo + 1
+        need = Samples.nbytes(samples, n, 0)
+        if need > MEMORY_BUDGET:
+            name = "output_interval" if sim._interval_given else "step"
+            raise fail(f"{sim.output_interval!r} s between samples for {sim.duration!r} s keeps {samples:.3g} samples "
+                       f"({size_text(need)}); the limit is {size_text(MEMORY_BUDGET)} (raise output_interval)",
+                       at=("simulation", name))
         for i, (q, w) in enumerate(zip(*self.initial.links(n))):
             along = float(np.dot(q, w))
             if abs(along) > PERPENDICULAR_TOL * max(1.0, float(np.linalg.norm(w))):
@@ -110,13 +129,13 @@ class SimulationConfig:
 
     @property
     def n_steps(self) -> int:
-        """Number of integrator steps in ``duration``."""
-        return round(self.duration / self.step)
+        """Number of integrator steps in ``duration`` (:func:`cablequad.schema.whole_steps`)."""
+        return whole_steps(self.duration, self.step, self.output_interval)[0]
 
     @property
     def steps_per_output(self) -> int:
-        """Number of integrator steps between recorded samples."""
-        return round(self.output_interval / self.step)
+        """Number of integrator steps between recorded samples (:func:`cablequad.schema.whole_steps`)."""
+        return whole_steps(self.duration, self.step, self.output_interval)[1]
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,10 +10,11 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import AfterValidator, model_validator
+from pydantic import AfterValidator, PrivateAttr, model_validator
 
 from ..model.geometry import is_rotation
 from ..schema import (
+    MAX_STEPS,
     Flag,
     Inertia,
     LinkValues,
@@ -28,6 +29,7 @@ from ..schema import (
     multiple,
     setting,
     tol,
+    whole_steps,
 )
 
 # max|R^T R - I| and |det R - 1| allowed for R(0): 12-digit decimals of a rotation are orthogonal to ~1e-12.
@@ -125,12 +127,18 @@ class SimulationTable(Table):
                                                "one step")
     integrator: Literal["rkmk4", "dop853"] = setting("rkmk4", doc="fixed-step Lie-group RK4, or the "
                                                      "high-accuracy reference")
-    rtol: Positive = setting(1e-12, doc="relative tolerance of dop853 (unused by rkmk4)")
-    atol: Positive = setting(1e-12, doc="absolute tolerance of dop853 (unused by rkmk4)")
+    # SciPy raises an rtol below 100 eps (2.2e-14) to that with a warning: 1e-13 is the smallest it honours.
+    rtol: Positive = setting(1e-12, doc="relative tolerance of dop853 (unused by rkmk4)", ge=1e-13, lt=1)
+    # atol is the error allowed on a component at 0; below 1e-20 (far under the round-off of the others, ~1e-16)
+    # the step only collapses (atol = 1e-300 fails at the first step).
+    atol: Positive = setting(1e-12, doc="absolute tolerance of dop853 (unused by rkmk4)", ge=1e-20)
+
+    #: Whether output_interval was given (else it is filled in from step; a limit on it then names step).
+    _interval_given: bool = PrivateAttr(False)
 
     @model_validator(mode="after")
     def _whole_steps(self) -> SimulationTable:
-        given = self.output_interval is not None
+        given = self._interval_given = self.output_interval is not None
         if self.output_interval is None:
             ten = 10.0 * self.step
             self.output_interval = ten if multiple(self.duration, ten) else self.step
@@ -142,6 +150,10 @@ class SimulationTable(Table):
             unit, name = (self.output_interval, "output_interval") if given else (self.step, "step")
             raise fail(f"must be an integer multiple of {name} = {unit!r} s, got {self.duration!r} s "
                        f"({self.duration / unit:.6g} {name.replace('_', ' ')}s)", at=("duration",))
+        n_steps, _ = whole_steps(self.duration, self.step, self.output_interval)
+        if n_steps > MAX_STEPS:
+            raise fail(f"{self.step!r} s for {self.duration!r} s takes {n_steps:.3g} steps; the limit is "
+                       f"{tol(MAX_STEPS)} (raise step or shorten duration)", at=("step",))
         return self
 
 

@@ -19,7 +19,7 @@ from ..model.flatness import as_reference
 from ..model.geometry import hat
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, State
-from ..schema import input_error
+from ..schema import MAX_STEPS, input_error, tol, whole_steps
 from .integrators import input_power, make_workspace, rkmk4_step
 from .kinds import DIAG_SIZE, Horizon, compile_controller, config_classes, control_law, kind_by_code
 from .samples import Samples, record
@@ -121,15 +121,6 @@ def steps_for(kind: int):
     return _STEPPERS[code]
 
 
-def _timing(duration, step, output_interval):
-    n_steps = int(round(duration / step))
-    spo = int(round(output_interval / step))
-    if n_steps < 1 or spo < 1 or abs(n_steps * step - duration) > 1e-9 * duration \
-            or abs(spo * step - output_interval) > 1e-9 * output_interval or n_steps % spo:
-        raise ValueError("duration must be a multiple of output_interval, itself a multiple of step")
-    return n_steps, spo
-
-
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
         output_interval: float | None = None, integrator: str = "rkmk4", rtol: float = 1e-12,
         atol: float = 1e-12, reference=None, progress: bool = False, base_dir: Path | None = None) -> Trajectory:
@@ -185,7 +176,11 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     if initial.n != params.n:
         raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
     output_interval = step if output_interval is None else output_interval
-    n_steps, spo = _timing(duration, step, output_interval)
+    n_steps, spo = whole_steps(duration, step, output_interval)
+    if n_steps > MAX_STEPS:
+        raise ValueError(f"{n_steps:.3g} steps; the limit is {tol(MAX_STEPS)}")
+    # Times snapped to whole steps (to MULTIPLE_TOL): samples at k spo step, the run ending at n_steps step.
+    output_interval, duration = spo * step, n_steps * step
     if controller is None:
         controller = config_classes()[DEFAULT_KIND]()
     python_law = getattr(controller, "python_law", None)
@@ -328,8 +323,11 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs):
     try:
         sol = solve_ivp(field, (0.0, t_eval[-1]), np.concatenate([y, z, [0.0]]), method="DOP853", t_eval=t_eval,
                         rtol=rtol, atol=atol)
-        Y = np.ascontiguousarray(sol.y.T)
-        status, k_stop = (0, n_steps) if sol.status == 0 else (NONFINITE, int(sol.t[-1] / h) if sol.t.size else 0)
+        # sol.y is a list, not an array, when the solver failed before the first sample.
+        Y = np.ascontiguousarray(np.reshape(np.asarray(sol.y, dtype=float), (ny + ctrl.nz + 1, -1)).T)
+        # On a failure the samples kept are the Y rows, samples 0 .. len(Y) - 1: stopping one step after the
+        # last keeps them (the caller counts the samples from the step it stopped at).
+        status, k_stop = (0, n_steps) if sol.status == 0 else (NONFINITE, (len(Y) - 1) * spo + 1 if len(Y) else 0)
     except _ControlStop as stop:
         return stop.status, int(stop.t / h)
     zdot = np.empty(max(ctrl.nz, 1))

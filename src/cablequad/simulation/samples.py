@@ -34,6 +34,11 @@ class Samples(NamedTuple):
         return cls(y=np.full((N, LINKS_START + 6 * n), np.nan), z=np.zeros((N, nz)), work=np.full(N, np.nan),
                    f=np.zeros(N), u=np.zeros((N, 3)), M=np.zeros((N, 3)), diag=np.full((N, DIAG_SIZE), np.nan))
 
+    @staticmethod
+    def nbytes(N: int, n: int, nz: int) -> int:
+        """The memory :meth:`empty` sets aside for ``N`` samples, bytes (float64 rows of y, z, work, f, u, M, diag)."""
+        return 8 * N * (LINKS_START + 6 * n + nz + 1 + 1 + 3 + 3 + DIAG_SIZE)
+
     def trajectory(self, count: int, interval: float, n: int, **meta) -> Trajectory:
         """The first ``count`` samples, taken every ``interval`` s from ``t = 0``, as a :class:`Trajectory`
         (views into the buffer); ``meta`` gives the remaining fields (termination, message, params, ...)."""
