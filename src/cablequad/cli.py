@@ -8,14 +8,18 @@ from __future__ import annotations
 
 import argparse
 import logging
+import socket
 import sys
 import time
 from pathlib import Path
+from urllib.parse import urlsplit
 
 from . import __version__
 from .errors import CablequadInputError
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT = 0, 1, 2
+# How long --scheduler is given to answer, s: Dask's own connection timeout.
+SCHEDULER_TIMEOUT = 10.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -35,7 +39,7 @@ def _out_dir(path: str) -> Path:
 def _cmd_simulate(args) -> int:
     from .analysis.metrics import min_tension, payload_tracking
     from .scenario import load_scenario
-    from .simulation.io import energy_report, write_json, write_trajectory
+    from .simulation.io import energy_report, energy_warning, write_json, write_trajectory
     from .simulation.loop import simulate
 
     scenario = load_scenario(args.scenario)
@@ -60,10 +64,14 @@ def _cmd_simulate(args) -> int:
         "tension_min": min_tension(traj),
         "files": [traj_path.name, "summary.json"],
     }
+    warning = energy_warning(summary["energy"], scenario.simulation.step)
+    summary["warnings"] = [] if warning is None else [warning]
     tracking = payload_tracking(traj)
     if tracking is not None:
         summary["tracking"] = tracking
     write_json(summary, out / "summary.json")
+    for line in summary["warnings"]:
+        print(f"cablequad: warning: {line}", file=sys.stderr)
     if traj.termination.value != "completed":
         print(f"cablequad: run stopped early: {traj.message}; {len(traj)} samples kept in {traj_path}",
               file=sys.stderr)
@@ -88,10 +96,11 @@ def _load_trajectory(path: str):
 
     try:
         return Trajectory.load_npz(path)
-    except FileNotFoundError:
-        raise CablequadInputError(f"trajectory: cannot read '{path}': No such file or directory") from None
-    except (OSError, ValueError, KeyError) as exc:
-        raise CablequadInputError(f"trajectory: '{path}' is not a cablequad trajectory.npz ({exc})") from None
+    except OSError as exc:
+        raise CablequadInputError(f"trajectory: cannot read '{path}': {exc.strerror or exc}") from None
+    except ValueError as exc:
+        reason = " ".join(str(exc).splitlines())
+        raise CablequadInputError(f"trajectory: '{path}' is not a cablequad trajectory.npz ({reason})") from None
 
 
 def _progress(args) -> bool:
@@ -171,7 +180,7 @@ def _cmd_plot(args) -> int:
 def _cmd_view(args) -> int:
     from .viz.viewer import write_viewer
 
-    cases = {Path(p).parent.name or Path(p).stem: _load_trajectory(p) for p in args.trajectories}
+    cases = dict(zip(_case_names(args.trajectories), map(_load_trajectory, args.trajectories)))
     out = Path(args.out or Path(args.trajectories[0]).parent / "viewer.html")
     if out.exists() and out.is_dir():
         raise CablequadInputError(f"--out: '{out}' is a folder; give the .html file to write")
@@ -180,12 +189,47 @@ def _cmd_view(args) -> int:
     return EXIT_OK
 
 
+def _case_names(paths: list[str]) -> list[str]:
+    """One distinct case name per file: its folder's name, the path as given where two folders share a name,
+    ``(2)``, ``(3)``, ... after a file given again."""
+    short = [Path(p).parent.name or Path(p).stem for p in paths]
+    names: list[str] = []
+    for p, name in zip(paths, short):
+        base = name = name if short.count(name) == 1 else p
+        while name in names:
+            name = f"{base} ({sum(n == base or n.startswith(base + ' (') for n in names) + 1})"
+        names.append(name)
+    return names
+
+
+def _check_scheduler(address: str) -> None:
+    """Refuse a ``--scheduler`` that is not ``[tcp://|tls://]HOST:PORT`` or that nothing answers at (a TCP
+    connection tried for SCHEDULER_TIMEOUT s), before the campaign starts."""
+    from .schema import quote
+
+    url = urlsplit(address if "://" in address else "tcp://" + address)
+    try:
+        host, port = url.hostname, url.port
+    except ValueError:  # a port that is not a number in 0..65535
+        host = port = None
+    if url.scheme not in ("tcp", "tls") or not host or port is None:
+        raise CablequadInputError(f"--scheduler: expected tcp://HOST:PORT, got {quote(address)}")
+    try:
+        socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT).close()
+    except OSError as exc:
+        raise CablequadInputError(f"--scheduler: cannot reach {quote(address)}: {exc.strerror or exc}") from None
+
+
 def _cmd_montecarlo(args) -> int:
     from .scenario import load_scenario
     from .studies.campaigns import run_campaign
 
     if args.scheduler and args.local_dask:
         raise CablequadInputError("command line: --scheduler and --local-dask exclude each other")
+    if args.seed < 0:  # numpy's SeedSequence takes integers >= 0
+        raise CablequadInputError(f"--seed: must be an integer >= 0, got {args.seed}")
+    if args.scheduler is not None:
+        _check_scheduler(args.scheduler)
     scenario = load_scenario(args.scenario)
     out = _out_dir(args.out)
     engine = "dask" if (args.scheduler or args.local_dask) else "local"

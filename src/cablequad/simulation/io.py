@@ -9,17 +9,21 @@ reader never sees a half-written file and an interrupted write leaves the previo
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
+import struct
 import tempfile
+import zipfile
+import zlib
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from ..model.dynamics import energies
 from ..model.params import Params
+from ..schema import MEMORY_BUDGET, size_text
 from .kinds import DIAG_LAYOUT, DIAG_SIZE
 
 FORMATS = ("npz", "csv", "mat")
@@ -30,6 +34,11 @@ DERIVED_FIELDS = ("payload", "tension")
 # The entries of ``Trajectory.extra`` that are saved and read back: x_d ((3,) or (N, 3), m), the payload reference
 # y_d (N, 3) (m) and the time after which tracking is judged (s).
 EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time")
+# An energy balance error above this fraction of the energy change makes the run's accuracy doubtful: RKMK4 at a
+# step that resolves the motion stays below 1e-6 (1e-13 on the shipped scenarios).
+ENERGY_WARN_RELATIVE = 1e-2
+# ... but an error below this fraction of the energy itself is round-off (a run at rest changes E by ~1e-16 J).
+ENERGY_ROUNDOFF = 1e-9
 _PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
                  "moment_disturbance")
 
@@ -67,9 +76,14 @@ def params_arrays(params: Params) -> dict:
 
 
 def params_from_arrays(d) -> Params:
-    fields: dict[str, Any] = {k: (float(d[f"param_{k}"]) if np.ndim(d[f"param_{k}"]) == 0
-                                  else np.array(d[f"param_{k}"])) for k in _PARAM_FIELDS}
-    return Params(**fields)
+    """The model saved by :func:`params_arrays`, each array checked for its shape (a ValueError says which)."""
+    matrix = "param_inertia" not in d or np.ndim(d["param_inertia"]) == 2  # else the diagonal
+    return Params(mass=float(_array(d, "param_mass", ())), gravity=float(_array(d, "param_gravity", ())),
+                  inertia=_array(d, "param_inertia", (3, 3) if matrix else (3,)),
+                  link_masses=_array(d, "param_link_masses", (None,)),
+                  link_lengths=_array(d, "param_link_lengths", (None,)),
+                  force_disturbance=_array(d, "param_force_disturbance", (3,)),
+                  moment_disturbance=_array(d, "param_moment_disturbance", (3,)))
 
 
 def trajectory_arrays(traj) -> dict:
@@ -88,7 +102,7 @@ def trajectory_arrays(traj) -> dict:
 
 
 def read_npz(path: Path) -> dict:
-    """The fields of a trajectory from a file of :func:`write_trajectory`.
+    """The fields of a trajectory from a file of :func:`write_trajectory`, every array checked.
 
     Files from older versions lack some arrays: ``z`` is then empty, ``work`` and the diagnostics NaN, and
     ``extra`` holds only the :data:`EXTRA_FIELDS` present (``settle_time`` as a float). The :data:`DERIVED_FIELDS`
@@ -103,18 +117,99 @@ def read_npz(path: Path) -> dict:
     -------
     dict
         Keyword arguments of :class:`~cablequad.simulation.trajectory.Trajectory` (``termination`` as its string).
+
+    Raises
+    ------
+    OSError
+        When the file cannot be opened.
+    ValueError
+        When it is not a regular file, not an npz (a ``.npy``, a CSV, a truncated or damaged archive), or an
+        array is missing, not numeric or of a shape that does not fit the others: one line saying which.
     """
-    with np.load(Path(path), allow_pickle=False) as d:
-        arrays = {k: d[k] for k in ARRAY_FIELDS}
-        N = len(arrays["t"])
-        z = d["z"] if "z" in d else np.zeros((N, 0))
-        work = d["work"] if "work" in d else np.full(N, np.nan)
-        diag = (np.column_stack([d[name].reshape(N, -1) for name, _ in DIAG_LAYOUT])
-                if all(name in d for name, _ in DIAG_LAYOUT) else np.full((N, DIAG_SIZE), np.nan))
-        term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
-        t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
-        params = params_from_arrays(d) if "param_mass" in d else None
-        extra = {k: (float(d[k]) if k == "settle_time" else d[k]) for k in EXTRA_FIELDS if k in d}
+    path = Path(path)
+    if path.exists() and not path.is_file():  # a folder, a FIFO (np.load would wait for a writer), a device
+        raise ValueError("not a regular file")
+    with open(path, "rb") as fh:
+        magic = fh.read(6)
+    if magic.startswith(b"\x93NUMPY"):
+        raise ValueError("a single .npy array, not the .npz archive simulate writes")
+    if not magic.startswith(b"PK\x03\x04"):
+        raise ValueError("not an .npz archive (simulate --format csv and mat files are not read back)")
+    try:
+        _check_members(path)
+        with np.load(path, allow_pickle=False) as d:
+            return _fields(d)
+    except (zipfile.BadZipFile, zlib.error, EOFError, struct.error) as exc:
+        raise ValueError(f"a damaged .npz archive ({exc})") from None
+
+
+def _check_members(path: Path) -> None:
+    """Refuse an archive whose arrays would not fit MEMORY_BUDGET or whose headers claim more data than they
+    hold (a damaged header could make NumPy allocate its shape before it finds the data short)."""
+    with zipfile.ZipFile(path) as z:
+        infos = z.infolist()
+        total = sum(i.file_size for i in infos)
+        if total > MEMORY_BUDGET:
+            raise ValueError(f"its arrays take {size_text(total)}; the limit is {size_text(MEMORY_BUDGET)}")
+        for info in infos:
+            with z.open(info) as fh:
+                fmt = np.lib.format
+                header = fmt.read_array_header_1_0 if fmt.read_magic(fh) == (1, 0) else fmt.read_array_header_2_0
+                shape, _, dtype = header(fh)
+                if dtype.hasobject:
+                    raise ValueError(f"array {info.filename!r} holds Python objects")
+                if math.prod(shape) * dtype.itemsize > info.file_size:
+                    raise ValueError(f"array {info.filename!r} claims shape {shape} but holds less data")
+
+
+def _array(d, name: str, shape: tuple) -> np.ndarray:
+    """``d[name]`` as float, checked to have ``shape`` (None: any size there)."""
+    if name not in d:
+        raise ValueError(f"no array {name!r}")
+    a = d[name]
+    if a.dtype.kind not in "fiub":
+        raise ValueError(f"array {name!r} is not numeric (dtype {a.dtype})")
+    if a.ndim != len(shape) or any(want is not None and got != want for got, want in zip(a.shape, shape)):
+        want = "(" + ", ".join("*" if w is None else str(w) for w in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise ValueError(f"array {name!r} has shape {a.shape}, expected {want}")
+    return a.astype(float)
+
+
+def _fields(d) -> dict:
+    """The Trajectory fields of an open npz ``d``, every array checked against the sample count N of ``t``."""
+    t = _array(d, "t", (None,))
+    N = len(t)
+    if not np.all(np.isfinite(t)):
+        raise ValueError("array 't' has a value that is not finite")
+    q = _array(d, "q", (N, None, 3))
+    n = q.shape[1]
+    if n < 1:
+        raise ValueError("array 'q' has no links")
+    shapes = {"x": (N, 3), "v": (N, 3), "R": (N, 3, 3), "Omega": (N, 3), "omega": (N, n, 3), "f": (N,),
+              "M": (N, 3), "u": (N, 3)}
+    arrays = {"t": t, "q": q, **{k: _array(d, k, shape) for k, shape in shapes.items()}}
+    z = _array(d, "z", (N, None)) if "z" in d else np.zeros((N, 0))
+    work = _array(d, "work", (N,)) if "work" in d else np.full(N, np.nan)
+    diag = (np.column_stack([_array(d, name, (N,) if w == 1 else (N, w)).reshape(N, -1)
+                             for name, w in DIAG_LAYOUT])
+            if all(name in d for name, _ in DIAG_LAYOUT) else np.full((N, DIAG_SIZE), np.nan))
+    term, msg = ["completed", ""]
+    if "termination" in d:
+        pair = d["termination"]
+        if pair.dtype.kind != "U" or pair.shape != (2,):
+            raise ValueError(f"array 'termination' is not two strings (got {pair.dtype} of shape {pair.shape})")
+        term, msg = pair.tolist()
+    t_end = float(_array(d, "t_end", ())) if "t_end" in d else (float(t[-1]) if N else 0.0)
+    params = params_from_arrays(d) if "param_mass" in d else None
+    if params is not None and params.n != n:
+        raise ValueError(f"the model has {params.n} links, array 'q' {n}")
+    extra: dict = {}
+    if "x_desired" in d:
+        extra["x_desired"] = _array(d, "x_desired", (3,) if d["x_desired"].ndim == 1 else (N, 3))
+    if "payload_desired" in d:
+        extra["payload_desired"] = _array(d, "payload_desired", (N, 3))
+    if "settle_time" in d:
+        extra["settle_time"] = float(_array(d, "settle_time", ()))
     return dict(**arrays, z=z, work=work, diag=diag, params=params, termination=term, message=msg, t_end=t_end,
                 extra=extra)
 
@@ -167,7 +262,9 @@ def write_trajectory(traj, path: Path, fmt: str = "npz") -> Path:
 
 
 def energy_report(traj, params: Params) -> dict:
-    """Energy bookkeeping of a run: ``E(t) - E(0) - W(t)`` is the integrator's error (W: work of the inputs)."""
+    """Energy bookkeeping of a run: ``E(t) - E(0) - W(t)`` is the integrator's error (W: work of the inputs).
+
+    Relative to the largest energy change; :func:`energy_warning` says when it is too large to trust the run."""
     if len(traj) == 0:
         return {}
     E = energies(traj, params)[2]
@@ -180,6 +277,19 @@ def energy_report(traj, params: Params) -> dict:
         "max_energy_balance_error_J": float(np.max(np.abs(residual))),
         "max_energy_balance_error_relative": float(np.max(np.abs(residual)) / scale),
     }
+
+
+def energy_warning(report: dict, step: float) -> str | None:
+    """The warning for an :func:`energy_report` whose balance fails: the error above ENERGY_WARN_RELATIVE of
+    the energy change and above round-off (ENERGY_ROUNDOFF of the energy); None when the balance holds."""
+    if not report:
+        return None
+    error, rel = report["max_energy_balance_error_J"], report["max_energy_balance_error_relative"]
+    scale = max(abs(report["initial_total_energy_J"]), abs(report["final_total_energy_J"]), 1.0)
+    if not (rel > ENERGY_WARN_RELATIVE and error > ENERGY_ROUNDOFF * scale):  # a NaN error (a run stopped on NaN): none
+        return None
+    return (f"the energy balance fails by {100 * rel:.3g} % of the energy change (max |E - E(0) - W| = "
+            f"{error:.3g} J): step = {step!r} s is too large for this motion; try a smaller step")
 
 
 def dumps_json(obj) -> str:
@@ -212,5 +322,5 @@ def _finite(obj):
 
 
 __all__ = ["ARRAY_FIELDS", "DERIVED_FIELDS", "EXTRA_FIELDS", "FORMATS", "atomic_path", "csv_columns",
-           "energy_report", "params_arrays", "params_from_arrays", "read_npz", "trajectory_arrays", "write_json",
+           "energy_report", "energy_warning", "params_arrays", "params_from_arrays", "read_npz", "trajectory_arrays", "write_json",
            "write_trajectory"]

@@ -206,6 +206,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     N = n_steps // spo + 1
     outs = Samples.empty(N, n, ctrl.nz)
     y = initial.pack()
+    start = y.copy()
     z = np.array(ctrl.z0, dtype=float)
     P = pack_params(params)
     t0 = time.perf_counter()
@@ -224,6 +225,10 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     else:
         count = k_stop // spo + 1 if k_stop % spo else k_stop // spo
         count = min(count, N)
+        if count == 0:  # the law failed at t = 0, before the first sample: keep the initial state, inputs NaN
+            outs.y[0], outs.z[0], outs.work[0] = start, ctrl.z0, 0.0
+            outs.f[0], outs.u[0], outs.M[0] = np.nan, np.nan, np.nan
+            count = 1
         if status == INTERRUPTED:
             reason, msg = TerminationReason.INTERRUPTED, f"interrupted at t = {t_stop:.6g} s"
         elif status == NONFINITE:

@@ -15,6 +15,7 @@ from ..model.dynamics.energy import mass_positions
 from ..model.dynamics.fast import pack_params, tensions_into
 from ..model.params import Params
 from ..model.state import State
+from ..schema import quote
 from .io import read_npz, write_trajectory
 from .kinds import DIAG_LAYOUT
 
@@ -224,7 +225,17 @@ class Trajectory:
         -------
         Trajectory
             The run stored in it.
+
+        Raises
+        ------
+        OSError
+            When the file cannot be opened.
+        ValueError
+            When it is not a trajectory file of this format, or is damaged (one line saying what is wrong).
         """
         fields = read_npz(Path(path))
-        fields["termination"] = TerminationReason(fields["termination"])
+        try:
+            fields["termination"] = TerminationReason(fields["termination"])
+        except ValueError:
+            raise ValueError(f"unknown termination {quote(fields['termination'])}") from None
         return cls(**fields)

@@ -82,8 +82,9 @@ def viewer_html(cases, title: str = "cablequad", **kwargs) -> str:
     """The viewer page as a string (see :func:`write_viewer` for the arguments)."""
     data = viewer_data(cases, title, **kwargs)
     template = resources.files(__package__).joinpath(TEMPLATE).read_text(encoding="utf-8")
-    # JSON inside <script>: "</" would end the element early, so escape it ("<\/" is the same JSON string).
-    payload = data.replace("</", "<\\/").replace("<!--", "<\\!--")
+    # JSON inside <script>: "</" would end the element early and "<!--" changes how it is parsed; "<" can only
+    # stand inside a JSON string, where "\\u003c" is the same character.
+    payload = data.replace("<", "\\u003c")
     return (template.replace(TITLE_PLACEHOLDER, html.escape(str(title), quote=True))
             .replace(DATA_PLACEHOLDER, payload))
 
