@@ -50,6 +50,9 @@ def _cmd_simulate(args) -> int:
     wall = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
     traj_path = write_trajectory(traj, out / f"trajectory.{args.format}", args.format)
+    energy = energy_report(traj, scenario.params)
+    warning = energy_warning(energy, scenario.simulation.step)
+    warnings = [] if warning is None else [warning]
     summary = {
         "cablequad_version": __version__,
         "scenario_file": str(scenario.source) if scenario.source else None,
@@ -60,17 +63,16 @@ def _cmd_simulate(args) -> int:
         "wall_time_s": wall,
         "termination": traj.termination.value,
         "message": traj.message,
-        "energy": energy_report(traj, scenario.params),
+        "energy": energy,
         "tension_min": min_tension(traj),
         "files": [traj_path.name, "summary.json"],
+        "warnings": warnings,
     }
-    warning = energy_warning(summary["energy"], scenario.simulation.step)
-    summary["warnings"] = [] if warning is None else [warning]
     tracking = payload_tracking(traj)
     if tracking is not None:
         summary["tracking"] = tracking
     write_json(summary, out / "summary.json")
-    for line in summary["warnings"]:
+    for line in warnings:
         print(f"cablequad: warning: {line}", file=sys.stderr)
     if traj.termination.value != "completed":
         print(f"cablequad: run stopped early: {traj.message}; {len(traj)} samples kept in {traj_path}",

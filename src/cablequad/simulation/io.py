@@ -322,5 +322,5 @@ def _finite(obj):
 
 
 __all__ = ["ARRAY_FIELDS", "DERIVED_FIELDS", "EXTRA_FIELDS", "FORMATS", "atomic_path", "csv_columns",
-           "energy_report", "energy_warning", "params_arrays", "params_from_arrays", "read_npz", "trajectory_arrays", "write_json",
-           "write_trajectory"]
+           "energy_report", "energy_warning", "params_arrays", "params_from_arrays", "read_npz", "trajectory_arrays",
+           "write_json", "write_trajectory"]
