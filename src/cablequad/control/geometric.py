@@ -47,7 +47,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from numba import njit
 
-from ..errors import CablequadInputError, ScenarioError
+from ..errors import ScenarioError
 from ..model.dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
 from ..model.geometry import dot3, link_acceleration, link_jerk, link_velocity
 from ..model.linearization import linearize
@@ -536,9 +536,9 @@ def _pack(config: Geometric, params, horizon, simplified: bool):
         try:
             cert = design.lyapunov(model, Kx, Kxd, Q=lyapunov_weight_matrix(config.lyapunov_Q, n))
         except ValueError as exc:
-            raise CablequadInputError(f"scenario.controller.integral: the integral term e_x needs the Lyapunov "
-                                      f"matrix P of a Hurwitz closed loop, but {exc}; set integral = false to "
-                                      f"simulate these gains") from None
+            raise ScenarioError("controller.integral", f"the integral term e_x needs the Lyapunov matrix P of a "
+                                f"Hurwitz closed loop, but {exc}; set integral = false to simulate these "
+                                "gains") from None
         PBt = cert.PB.T[:3]  # (P BB)^T, first three rows (K_z = [k_z I3, 0])
     else:
         PBt = np.zeros((3, 2 * (2 * n + 3)))

@@ -393,8 +393,8 @@ def simulate(scenario, progress: bool = False) -> Trajectory:
     Raises
     ------
     ScenarioError
-        ``<file>: scenario.controller.object: ...`` when a controller written in Python fails its checks as the
-        run starts (:mod:`cablequad.control.python`).
+        ``<file>: scenario.<key>: ...`` when a problem shows as the run starts: a controller written in Python
+        fails its checks (:mod:`cablequad.control.python`), or a design the law needs does not exist.
     """
     sim = scenario.simulation
     source = None if scenario.source is None else Path(scenario.source)
@@ -404,7 +404,7 @@ def simulate(scenario, progress: bool = False) -> Trajectory:
                    reference=scenario.reference, progress=progress,
                    base_dir=None if source is None else source.parent)
     except ScenarioError as exc:
-        if not hasattr(scenario.controller, "python_law"):
-            raise
-        # a controller written in Python is checked as the run starts: its problem is named as a scenario key
-        raise input_error(f"scenario.{exc.field}", exc.reason, source) from None
+        # a problem found as the run starts (a controller written in Python, a design the law needs) is named as
+        # a key of the scenario file
+        field = exc.field if exc.field.startswith("scenario") else f"scenario.{exc.field}"
+        raise input_error(field, exc.reason, source) from None
