@@ -85,6 +85,8 @@ def files(draw) -> bytes:
     for _ in range(draw(st.integers(1, 3))):
         name = draw(st.sampled_from(NAMES))
         if kind == "values":
+            if ARRAYS[name].dtype.kind != "f":
+                continue
             a = np.array(arrays[name], dtype=float)
             if a.size:
                 a.flat[draw(st.integers(0, a.size - 1))] = draw(ODD_VALUES)

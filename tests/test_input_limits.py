@@ -11,6 +11,8 @@ import os
 import re
 import subprocess
 import sys
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +25,7 @@ from cablequad.scenario.load import MAX_DEPTH, MAX_FILE_BYTES
 from cablequad.schema import MAX_STEPS, MEMORY_BUDGET, QUOTE_LIMIT, size_text, tol, whole_steps
 from cablequad.simulation.loop import run, simulate
 
+ROOT = Path(__file__).resolve().parents[1]
 SMALL = {
     "vehicle": {"mass": 0.791, "inertia": [0.56e-2, 0.56e-2, 1.05e-2]},
     "cable": {"link_masses": [0.036], "link_lengths": [0.7]},
@@ -110,7 +113,8 @@ def test_dop853_failing_at_its_first_step_stops_with_what_it_has():
     p = Params(mass=0.791, inertia=[0.56e-2, 0.56e-2, 1.05e-2], link_masses=[0.036], link_lengths=[0.7])
     traj = run(p, State.hanging(1), duration=0.1, step=1e-3, output_interval=1e-2, integrator="dop853", atol=1e-300)
     assert traj.termination.value != "completed"
-    assert len(traj) == 0
+    assert len(traj) == 1  # the initial state, kept as for any run that stops before its first sample
+    np.testing.assert_array_equal(traj.q[0], State.hanging(1).q)
 
 
 def test_times_that_are_multiples_only_to_round_off_run_on_whole_steps():
@@ -203,3 +207,12 @@ def test_a_long_unknown_kind_is_quoted_short():
     message = refusal(with_(controller={"kind": "g\n" * 10_000}))
     assert "\n" not in message and len(message) < 400
     assert re.match(r"^scenario\.controller\.kind: unknown controller kind 'g\\ng\\n.*\.\.\.; known kinds: ", message)
+
+
+def test_a_feedforward_table_above_the_memory_budget_is_refused_at_load():
+    # Found by tests/test_fuzz_scenarios.py: the figure-8 at step = 1e-9 s tabulates 1e8 times (MemoryError).
+    d = tomllib.loads((ROOT / "scenarios" / "track_figure8.toml").read_text())
+    d["simulation"].update(duration=0.05, output_interval=1e-2, step=1e-9)
+    message = refusal(d)
+    assert message.startswith("scenario.simulation.step: the reference's feed-forward table of 1e+08 times (")
+    assert message.endswith(f"the limit is {size_text(MEMORY_BUDGET)} (raise step or shorten duration)")

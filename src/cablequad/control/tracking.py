@@ -34,6 +34,7 @@ from numba import njit
 from ..errors import ScenarioError
 from ..model.flatness import FlatSeries, Reference, Taylor, flat_series
 from ..model.params import Params
+from ..schema import MEMORY_BUDGET, size_text
 
 E3 = np.array([0.0, 0.0, 1.0])
 EXTRA_ORDERS = 2  # orders beyond those used, where the law is evaluated between nodes (dop853)
@@ -188,9 +189,14 @@ def _table(params, reference, duration, spacing, feedforward, links, extra, max_
     n = params.n
     order = reference.orders(extra)
     P = 4 + max(0, order - (2 * n + 4))
-    times = _grid(duration, spacing)
     links = feedforward if links is None else links
     stride = 3 * P + 3 * (P - 1) + 4 * (P - 3) + (n * (6 * P + 3) if links else 0)
+    rows = int(round(duration / spacing)) + 1
+    if 8 * rows * stride > MEMORY_BUDGET:
+        raise ScenarioError("simulation.step", f"the reference's feed-forward table of {rows:.3g} times "
+                            f"({spacing!r} s apart for {duration!r} s) takes {size_text(8 * rows * stride)}; the "
+                            f"limit is {size_text(MEMORY_BUDGET)} (raise step or shorten duration)")
+    times = _grid(duration, spacing)
     out = np.empty(REF_HEADER + times.size * stride)
     out[:REF_HEADER] = [spacing, times.size, stride, P, 1.0 if links else 0.0]
     body = out[REF_HEADER:].reshape(times.size, stride)
