@@ -186,3 +186,22 @@ def test_a_run_at_rest_has_no_energy_warning(tmp_path):
     out = cablequad("simulate", tmp_path / "rest.toml", "--out", tmp_path / "run")
     assert (out.returncode, "warning" in out.stderr) == (0, False), out.stderr
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["warnings"] == []
+
+
+@pytest.mark.parametrize(("change", "why"), [
+    ({"q": "huge"}, r"array 'q' or 'R' is off its manifold"),  # made plot's 3-D projection fail after figure.png
+    ({"x": "nan at 0"}, r"array 'x' is not finite at t = 0 \(the initial state\)"),  # view had no finite sample
+    ({"param_link_lengths": "zero"}, r"the model has a mass or a length <= 0"),
+])
+def test_a_state_or_model_that_no_run_writes_is_refused_by_the_reader(good, tmp_path, change, why):
+    # Found by tests/test_fuzz_trajectories.py.
+    arrays = dict(np.load(io.BytesIO(good)))
+    (name, how), = change.items()
+    a = np.array(arrays[name], dtype=float)
+    a.flat[{"huge": 3, "nan at 0": 0, "zero": 0}[how]] = {"huge": 1e300, "nan at 0": np.nan, "zero": 0.0}[how]
+    (tmp_path / "trajectory.npz").write_bytes(_npz({**arrays, name: a}))
+    with pytest.raises(ValueError, match=why):
+        read_npz(tmp_path / "trajectory.npz")
+    out = cablequad("plot", tmp_path / "trajectory.npz")
+    assert out.returncode == 2 and len(out.stderr.splitlines()) == 1, out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["trajectory.npz"]

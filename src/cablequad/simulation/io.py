@@ -23,7 +23,7 @@ import numpy as np
 
 from ..model.dynamics import energies
 from ..model.params import Params
-from ..schema import MEMORY_BUDGET, size_text
+from ..schema import MEMORY_BUDGET, QUOTE_LIMIT, size_text
 from .kinds import DIAG_LAYOUT, DIAG_SIZE
 
 FORMATS = ("npz", "csv", "mat")
@@ -39,6 +39,9 @@ EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time")
 ENERGY_WARN_RELATIVE = 1e-2
 # ... but an error below this fraction of the energy itself is round-off (a run at rest changes E by ~1e-16 J).
 ENERGY_ROUNDOFF = 1e-9
+# |q| - 1 and R^T R - I allowed in a trajectory read back: far beyond what any integrator leaves (RKMK4 keeps them
+# to round-off; dop853 at its loosest rtol drifts by less), so only values that are not directions are refused.
+MANIFOLD_TOL = 0.1
 _PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
                  "moment_disturbance")
 
@@ -139,8 +142,10 @@ def read_npz(path: Path) -> dict:
         _check_members(path)
         with np.load(path, allow_pickle=False) as d:
             return _fields(d)
-    except (zipfile.BadZipFile, zlib.error, EOFError, struct.error) as exc:
-        raise ValueError(f"a damaged .npz archive ({exc})") from None
+    # zipfile's errors for a damaged archive; NotImplementedError and RuntimeError for flag bits it cannot read
+    # (compression methods, patched data, encryption), which a flipped bit sets.
+    except (zipfile.BadZipFile, zlib.error, EOFError, struct.error, NotImplementedError, RuntimeError) as exc:
+        raise ValueError(f"a damaged .npz archive ({' '.join(str(exc).split())[:QUOTE_LIMIT]})") from None
 
 
 def _check_members(path: Path) -> None:
@@ -175,6 +180,28 @@ def _array(d, name: str, shape: tuple) -> np.ndarray:
     return a.astype(float)
 
 
+def _check_state(arrays: dict, params: Params | None) -> None:
+    """Refuse what no run writes: no samples, a first sample (the initial state) that is not finite, link
+    directions or attitudes off their manifolds by more than MANIFOLD_TOL, a model of masses or lengths <= 0."""
+    if len(arrays["t"]) == 0:
+        raise ValueError("no samples (every run keeps at least its initial state)")
+    for name in ("x", "v", "R", "Omega", "q", "omega"):
+        if not np.all(np.isfinite(arrays[name][0])):
+            raise ValueError(f"array {name!r} is not finite at t = 0 (the initial state)")
+    finite = np.all(np.isfinite(arrays["q"]), axis=(1, 2)) & np.all(np.isfinite(arrays["R"]), axis=(1, 2))
+    q, R = arrays["q"][finite], arrays["R"][finite]
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge entry: its norm is inf, refused below
+        off_q = np.max(np.abs(np.linalg.norm(q, axis=2) - 1.0), initial=0.0)
+        off_R = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), initial=0.0)
+    if not (off_q <= MANIFOLD_TOL and off_R <= MANIFOLD_TOL):
+        raise ValueError(f"array 'q' or 'R' is off its manifold (max||q| - 1| = {off_q:.3g}, max|R^T R - I| = "
+                         f"{off_R:.3g}; the limit is {MANIFOLD_TOL:g})")
+    if params is not None:
+        positive = np.concatenate([[params.mass], params.link_masses, params.link_lengths])
+        if not (np.all(positive > 0) and np.all(np.isfinite(positive)) and params.gravity >= 0):
+            raise ValueError("the model has a mass or a length <= 0 or not finite, or gravity < 0")
+
+
 def _fields(d) -> dict:
     """The Trajectory fields of an open npz ``d``, every array checked against the sample count N of ``t``."""
     t = _array(d, "t", (None,))
@@ -203,6 +230,7 @@ def _fields(d) -> dict:
     params = params_from_arrays(d) if "param_mass" in d else None
     if params is not None and params.n != n:
         raise ValueError(f"the model has {params.n} links, array 'q' {n}")
+    _check_state(arrays, params)
     extra: dict = {}
     if "x_desired" in d:
         extra["x_desired"] = _array(d, "x_desired", (3,) if d["x_desired"].ndim == 1 else (N, 3))
