@@ -205,3 +205,15 @@ def test_a_state_or_model_that_no_run_writes_is_refused_by_the_reader(good, tmp_
     out = cablequad("plot", tmp_path / "trajectory.npz")
     assert out.returncode == 2 and len(out.stderr.splitlines()) == 1, out.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["trajectory.npz"]
+
+
+def test_view_of_a_file_without_its_model_is_one_line_and_plot_still_draws_it(good, tmp_path):
+    # Found by tests/test_fuzz_trajectories.py: the viewer's ValueError (no model parameters) was a traceback.
+    arrays = {k: v for k, v in np.load(io.BytesIO(good)).items() if not k.startswith("param_")}
+    (tmp_path / "trajectory.npz").write_bytes(_npz(arrays))
+    out = cablequad("view", tmp_path / "trajectory.npz")
+    assert out.returncode == 2
+    assert out.stderr == (f"cablequad: trajectory: '{tmp_path / 'trajectory.npz'}' has no model (param_* arrays); "
+                          "the viewer needs the link lengths and masses\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["trajectory.npz"]
+    assert cablequad("plot", tmp_path / "trajectory.npz").returncode == 0

@@ -183,6 +183,10 @@ def _cmd_view(args) -> int:
     from .viz.viewer import write_viewer
 
     cases = dict(zip(_case_names(args.trajectories), map(_load_trajectory, args.trajectories)))
+    for path, traj in zip(args.trajectories, cases.values()):
+        if traj.params is None:  # a file of an older version, which did not save the model
+            raise CablequadInputError(f"trajectory: '{path}' has no model (param_* arrays); the viewer needs the "
+                                      "link lengths and masses")
     out = Path(args.out or Path(args.trajectories[0]).parent / "viewer.html")
     if out.exists() and out.is_dir():
         raise CablequadInputError(f"--out: '{out}' is a folder; give the .html file to write")
