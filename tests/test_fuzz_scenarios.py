@@ -7,7 +7,8 @@ sizes) as mutations of the shipped scenarios. The contract: the loader returns a
 command line, ``simulate`` exits 0, 1 or 2, never with a traceback, and on 2 prints that one line and writes
 nothing.
 
-Budget: the ``ci`` profile (default) keeps both tests under ~60 s on 2 cores; ``CABLEQUAD_FUZZ=long`` runs 20 times
+Budget: the ``ci`` profile (default) keeps both tests under ~60 s on 2 cores (with the trajectory fuzz, under
+the 90 s the suite allows); ``CABLEQUAD_FUZZ=long`` runs 20 times
 more examples. With ``CABLEQUAD_FUZZ_REPORT=<file>`` the counts (cases tried, contract held, accepted, refused) are
 appended to that file as JSON lines.
 """
@@ -37,8 +38,8 @@ from cablequad.schema import _unwrap
 from helpers import ROOT, cablequad
 
 LONG = os.environ.get("CABLEQUAD_FUZZ") == "long"
-LOADER_EXAMPLES = 6000 if LONG else 300
-CLI_EXAMPLES = 120 if LONG else 6
+LOADER_EXAMPLES = 6000 if LONG else 1000
+CLI_EXAMPLES = 120 if LONG else 12
 COUNTS: Counter = Counter()
 
 # The shipped single-run scenarios, shortened to 0.05 s (the CLI sample then runs in a few seconds).

@@ -30,8 +30,8 @@ from cablequad.simulation.trajectory import Trajectory
 from helpers import cablequad
 
 LONG = os.environ.get("CABLEQUAD_FUZZ") == "long"
-READER_EXAMPLES = 4000 if LONG else 200
-CLI_EXAMPLES = 60 if LONG else 3
+READER_EXAMPLES = 4000 if LONG else 1000
+CLI_EXAMPLES = 60 if LONG else 6
 COUNTS: Counter = Counter()
 
 _PARAMS = Params(mass=0.791, inertia=[0.56e-2, 0.56e-2, 1.05e-2], link_masses=[0.036, 0.02],
