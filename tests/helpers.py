@@ -29,3 +29,16 @@ def strict_json(text: str):
 def read_json(path: Path):
     """The strictly parsed JSON file at ``path``."""
     return strict_json(Path(path).read_text())
+
+
+# The fuzz tests' profile: ``CABLEQUAD_FUZZ=long`` for 20 times the examples of the default (``ci``) one.
+FUZZ_LONG = os.environ.get("CABLEQUAD_FUZZ") == "long"
+
+
+def report_fuzz_counts(module: str, counts) -> None:
+    """Append a fuzz module's counts (cases tried, contract held, ...) as a JSON line to the file named by
+    ``CABLEQUAD_FUZZ_REPORT``, when it is set."""
+    path = os.environ.get("CABLEQUAD_FUZZ_REPORT")
+    if path:
+        with open(path, "a") as fh:
+            fh.write(json.dumps({"module": module, "profile": "long" if FUZZ_LONG else "ci", **counts}) + "\n")

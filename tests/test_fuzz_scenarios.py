@@ -19,7 +19,6 @@ import copy
 import datetime
 import json
 import math
-import os
 import re
 import tomllib
 from collections import Counter
@@ -35,9 +34,9 @@ from cablequad.model.paths import PATH_CONFIGS
 from cablequad.scenario import scenario_from_dict, scenario_from_toml_text
 from cablequad.scenario.model import ScenarioModel
 from cablequad.schema import _unwrap
-from helpers import ROOT, cablequad
+from helpers import FUZZ_LONG, ROOT, cablequad, report_fuzz_counts
 
-LONG = os.environ.get("CABLEQUAD_FUZZ") == "long"
+LONG = FUZZ_LONG
 LOADER_EXAMPLES = 6000 if LONG else 1000
 CLI_EXAMPLES = 120 if LONG else 12
 COUNTS: Counter = Counter()
@@ -183,10 +182,7 @@ def loader_verdict(doc: dict) -> str:
 @pytest.fixture(scope="module", autouse=True)
 def report():
     yield
-    path = os.environ.get("CABLEQUAD_FUZZ_REPORT")
-    if path:
-        with open(path, "a") as fh:
-            fh.write(json.dumps({"module": __name__, "profile": "long" if LONG else "ci", **COUNTS}) + "\n")
+    report_fuzz_counts(__name__, COUNTS)
 
 
 @settings(max_examples=LOADER_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))

@@ -13,8 +13,6 @@ counts).
 from __future__ import annotations
 
 import io
-import json
-import os
 import zipfile
 from collections import Counter
 
@@ -27,9 +25,9 @@ from cablequad.model.params import Params
 from cablequad.model.state import State
 from cablequad.simulation.loop import run
 from cablequad.simulation.trajectory import Trajectory
-from helpers import cablequad
+from helpers import FUZZ_LONG, cablequad, report_fuzz_counts
 
-LONG = os.environ.get("CABLEQUAD_FUZZ") == "long"
+LONG = FUZZ_LONG
 READER_EXAMPLES = 4000 if LONG else 1000
 CLI_EXAMPLES = 60 if LONG else 6
 COUNTS: Counter = Counter()
@@ -112,10 +110,7 @@ def files(draw) -> bytes:
 @pytest.fixture(scope="module", autouse=True)
 def report():
     yield
-    path = os.environ.get("CABLEQUAD_FUZZ_REPORT")
-    if path:
-        with open(path, "a") as fh:
-            fh.write(json.dumps({"module": __name__, "profile": "long" if LONG else "ci", **COUNTS}) + "\n")
+    report_fuzz_counts(__name__, COUNTS)
 
 
 @settings(max_examples=READER_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
