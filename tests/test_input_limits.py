@@ -216,3 +216,12 @@ def test_a_feedforward_table_above_the_memory_budget_is_refused_at_load():
     message = refusal(d)
     assert message.startswith("scenario.simulation.step: the reference's feed-forward table of 1e+08 times (")
     assert message.endswith(f"the limit is {size_text(MEMORY_BUDGET)} (raise step or shorten duration)")
+
+
+def test_a_model_whose_linearization_is_singular_is_refused_at_load():
+    # Found by tests/test_fuzz_scenarios.py: mass = 1e-300 kg made the figure-8's design raise LinAlgError.
+    d = tomllib.loads((ROOT / "scenarios" / "track_figure8.toml").read_text())
+    d["simulation"].update(duration=0.05, output_interval=1e-2)
+    d["vehicle"]["mass"] = 1e-300
+    assert refusal(d).startswith("scenario.controller: kind 'geometric' needs the linear model of prop:FDMM, which "
+                                 "is singular to working precision for this model (")

@@ -371,7 +371,7 @@ def compile_controller(config, params, horizon: Horizon | None = None) -> Compil
     ------
     ScenarioError
         ``reference``: the horizon has a reference and the kind does not follow one, or it has none and the kind
-        needs one.
+        needs one; ``controller``: the kind's design needs a linear model that is singular to working precision.
     """
     record = kind_of_config(config)
     assert record.compile is not None  # kind_of_config refuses a kind without one
@@ -381,7 +381,12 @@ def compile_controller(config, params, horizon: Horizon | None = None) -> Compil
         followers = sorted(r.name for r in kinds() if r.tracks)
         raise ScenarioError("reference", f"controller kind {record.name!r} does not follow a reference; "
                             f"kinds that do: {followers}")
-    return record.compile(config, params, horizon)
+    try:
+        return record.compile(config, params, horizon)
+    except np.linalg.LinAlgError as exc:  # e.g. a mass of 1e-300 kg beside links of 0.1 kg
+        raise ScenarioError("controller", f"kind {record.name!r} needs the linear model of prop:FDMM, which is "
+                            f"singular to working precision for this model ({exc}): its masses, lengths or "
+                            "inertia differ by too many orders of magnitude") from None
 
 
 def control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, ws):
