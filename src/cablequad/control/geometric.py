@@ -48,12 +48,24 @@ import numpy as np
 from numba import njit
 
 from .._numba_cache import variant
-from ..errors import CablequadInputError, ScenarioError
+from ..errors import ScenarioError
 from ..model.dynamics.fast import accelerations_tangent, accelerations_ws, pack_params
 from ..model.geometry import dot3, link_acceleration, link_jerk, link_velocity
 from ..model.linearization import linearize
 from ..model.state import LINKS_START, V_AT, X_AT, link_vectors, thrust_axis, thrust_axis_rate, vec3
-from ..schema import Flag, Gains, Heading, NonNegative, Number, Positive, Vec3, exactly, setting
+from ..schema import (
+    MEMORY_BUDGET,
+    Flag,
+    Gains,
+    Heading,
+    NonNegative,
+    Number,
+    Positive,
+    Vec3,
+    exactly,
+    setting,
+    size_text,
+)
 from ..simulation.kinds import DIAG_A, CompiledController, KindRecord, register_kind
 from . import design
 from .attitude import STATUS_MESSAGES, attitude_loop, stop_outward
@@ -489,6 +501,12 @@ def default_attitude_gains(params, Kx, ratio: float = 4.0, damping: float = 0.9)
 def translational_gains(config: Geometric, params):
     """``(Kx, Kxd)`` for ``config`` (paper structure or LQR)."""
     if config.gains == "lqr":
+        states = 2 * (2 * params.n + 3)  # z1 = [x; xdot] of prop:FDMM
+        need = design.riccati_bytes(states, 3)
+        if need > MEMORY_BUDGET:
+            raise ScenarioError("controller.gains", f"'lqr' for n = {params.n} links solves a Riccati equation of "
+                                f"{states} states ({size_text(need)}); the limit is {size_text(MEMORY_BUDGET)} "
+                                "(give the paper's gains k_x, k_v, k_q, k_omega)")
         Q, R = design.bryson_weights(params, position=config.lqr_position, link_angle=config.lqr_link_angle,
                                      velocity=config.lqr_velocity, link_rate=config.lqr_link_rate,
                                      force=config.lqr_force)
@@ -518,9 +536,9 @@ def _pack(config: Geometric, params, horizon, simplified: bool):
         try:
             cert = design.lyapunov(model, Kx, Kxd, Q=lyapunov_weight_matrix(config.lyapunov_Q, n))
         except ValueError as exc:
-            raise CablequadInputError(f"scenario.controller.integral: the integral term e_x needs the Lyapunov "
-                                      f"matrix P of a Hurwitz closed loop, but {exc}; set integral = false to "
-                                      f"simulate these gains") from None
+            raise ScenarioError("controller.integral", f"the integral term e_x needs the Lyapunov matrix P of a "
+                                f"Hurwitz closed loop, but {exc}; set integral = false to simulate these "
+                                "gains") from None
         PBt = cert.PB.T[:3]  # (P BB)^T, first three rows (K_z = [k_z I3, 0])
     else:
         PBt = np.zeros((3, 2 * (2 * n + 3)))

@@ -14,21 +14,25 @@ not write again are removed, so the folder never mixes two runs under one summar
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
 import signal
+import struct
 import tempfile
 import threading
+import zipfile
+import zlib
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from ..errors import CablequadInputError
 from ..model.dynamics import energies
 from ..model.params import Params
+from ..schema import MEMORY_BUDGET, QUOTE_LIMIT, size_text
 from .kinds import DIAG_LAYOUT, DIAG_SIZE
 
 FORMATS = ("npz", "csv", "mat")
@@ -40,6 +44,14 @@ DERIVED_FIELDS = ("payload",)
 # y_d (N, 3) (m), the time after which tracking is judged (s), the wind at the vehicle (N, 3) (m/s, inertial) and the
 # slack intervals (K, 3) of on_slack = "continue" (t_start s, t_end s, link 1-based).
 EXTRA_FIELDS = ("x_desired", "payload_desired", "settle_time", "wind", "slack_intervals")
+# An energy balance error above this fraction of the energy change makes the run's accuracy doubtful: RKMK4 at a
+# step that resolves the motion stays below 1e-6 (1e-13 on the shipped scenarios).
+ENERGY_WARN_RELATIVE = 1e-2
+# ... but an error below this fraction of the energy itself is round-off (a run at rest changes E by ~1e-16 J).
+ENERGY_ROUNDOFF = 1e-9
+# |q| - 1 and R^T R - I allowed in a trajectory read back: far beyond what any integrator leaves (RKMK4 keeps them
+# to round-off; dop853 at its loosest rtol drifts by less), so only values that are not directions are refused.
+MANIFOLD_TOL = 0.1
 _PARAM_FIELDS = ("mass", "inertia", "link_masses", "link_lengths", "gravity", "force_disturbance",
                  "moment_disturbance", "vehicle_drag", "cable_drag")  # drag: absent from older files (zero)
 
@@ -264,9 +276,17 @@ def params_arrays(params: Params) -> dict:
 
 
 def params_from_arrays(d) -> Params:
-    fields: dict[str, Any] = {k: (float(d[f"param_{k}"]) if np.ndim(d[f"param_{k}"]) == 0
-                                  else np.array(d[f"param_{k}"])) for k in _PARAM_FIELDS if f"param_{k}" in d}
-    return Params(**fields)
+    """The model saved by :func:`params_arrays`, each array checked for its shape (a ValueError says which)."""
+    matrix = "param_inertia" not in d or np.ndim(d["param_inertia"]) == 2  # else the diagonal
+    return Params(mass=float(_array(d, "param_mass", ())), gravity=float(_array(d, "param_gravity", ())),
+                  inertia=_array(d, "param_inertia", (3, 3) if matrix else (3,)),
+                  link_masses=_array(d, "param_link_masses", (None,)),
+                  link_lengths=_array(d, "param_link_lengths", (None,)),
+                  force_disturbance=_array(d, "param_force_disturbance", (3,)),
+                  moment_disturbance=_array(d, "param_moment_disturbance", (3,)),
+                  # drag: absent from older files (no drag)
+                  vehicle_drag=_array(d, "param_vehicle_drag", (3,)) if "param_vehicle_drag" in d else np.zeros(3),
+                  cable_drag=_array(d, "param_cable_drag", (None,)) if "param_cable_drag" in d else np.zeros(0))
 
 
 def trajectory_arrays(traj) -> dict:
@@ -286,7 +306,7 @@ def trajectory_arrays(traj) -> dict:
 
 
 def read_npz(path: Path) -> dict:
-    """The fields of a trajectory from a file of :func:`write_trajectory`.
+    """The fields of a trajectory from a file of :func:`write_trajectory`, every array checked.
 
     Files from older versions lack some arrays: ``z`` is then empty, ``work`` and the diagnostics NaN, ``tension``
     None (the trajectory then computes it from its state, inputs and model by the same solve), and ``extra`` holds
@@ -302,19 +322,129 @@ def read_npz(path: Path) -> dict:
     -------
     dict
         Keyword arguments of :class:`~cablequad.simulation.trajectory.Trajectory` (``termination`` as its string).
+
+    Raises
+    ------
+    OSError
+        When the file cannot be opened.
+    ValueError
+        When it is not a regular file, not an npz (a ``.npy``, a CSV, a truncated or damaged archive), or an
+        array is missing, not numeric or of a shape that does not fit the others: one line saying which.
     """
-    with np.load(Path(path), allow_pickle=False) as d:
-        arrays = {k: d[k] for k in ARRAY_FIELDS}
-        N = len(arrays["t"])
-        z = d["z"] if "z" in d else np.zeros((N, 0))
-        work = d["work"] if "work" in d else np.full(N, np.nan)
-        tension = d["tension"] if "tension" in d else None
-        diag = (np.column_stack([d[name].reshape(N, -1) for name, _ in DIAG_LAYOUT])
-                if all(name in d for name, _ in DIAG_LAYOUT) else np.full((N, DIAG_SIZE), np.nan))
-        term, msg = (d["termination"].tolist() if "termination" in d else ["completed", ""])
-        t_end = float(d["t_end"]) if "t_end" in d else float(arrays["t"][-1])
-        params = params_from_arrays(d) if "param_mass" in d else None
-        extra = {k: (float(d[k]) if k == "settle_time" else d[k]) for k in EXTRA_FIELDS if k in d}
+    path = Path(path)
+    if path.exists() and not path.is_file():  # a folder, a FIFO (np.load would wait for a writer), a device
+        raise ValueError("not a regular file")
+    with open(path, "rb") as fh:
+        magic = fh.read(6)
+    if magic.startswith(b"\x93NUMPY"):
+        raise ValueError("a single .npy array, not the .npz archive simulate writes")
+    if not magic.startswith(b"PK\x03\x04"):
+        raise ValueError("not an .npz archive (simulate --format csv and mat files are not read back)")
+    try:
+        _check_members(path)
+        with np.load(path, allow_pickle=False) as d:
+            return _fields(d)
+    # zipfile's errors for a damaged archive; NotImplementedError and RuntimeError for flag bits it cannot read
+    # (compression methods, patched data, encryption), which a flipped bit sets.
+    except (zipfile.BadZipFile, zlib.error, EOFError, struct.error, NotImplementedError, RuntimeError) as exc:
+        raise ValueError(f"a damaged .npz archive ({' '.join(str(exc).split())[:QUOTE_LIMIT]})") from None
+
+
+def _check_members(path: Path) -> None:
+    """Refuse an archive whose arrays would not fit MEMORY_BUDGET or whose headers claim more data than they
+    hold (a damaged header could make NumPy allocate its shape before it finds the data short)."""
+    with zipfile.ZipFile(path) as z:
+        infos = z.infolist()
+        total = sum(i.file_size for i in infos)
+        if total > MEMORY_BUDGET:
+            raise ValueError(f"its arrays take {size_text(total)}; the limit is {size_text(MEMORY_BUDGET)}")
+        for info in infos:
+            with z.open(info) as fh:
+                fmt = np.lib.format
+                header = fmt.read_array_header_1_0 if fmt.read_magic(fh) == (1, 0) else fmt.read_array_header_2_0
+                shape, _, dtype = header(fh)
+                if dtype.hasobject:
+                    raise ValueError(f"array {info.filename!r} holds Python objects")
+                if math.prod(shape) * dtype.itemsize > info.file_size:
+                    raise ValueError(f"array {info.filename!r} claims shape {shape} but holds less data")
+
+
+def _array(d, name: str, shape: tuple) -> np.ndarray:
+    """``d[name]`` as float, checked to have ``shape`` (None: any size there)."""
+    if name not in d:
+        raise ValueError(f"no array {name!r}")
+    a = d[name]
+    if a.dtype.kind not in "fiub":
+        raise ValueError(f"array {name!r} is not numeric (dtype {a.dtype})")
+    if a.ndim != len(shape) or any(want is not None and got != want for got, want in zip(a.shape, shape)):
+        want = "(" + ", ".join("*" if w is None else str(w) for w in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise ValueError(f"array {name!r} has shape {a.shape}, expected {want}")
+    return a.astype(float)
+
+
+def _check_state(arrays: dict, params: Params | None) -> None:
+    """Refuse what no run writes: no samples, a first sample (the initial state) that is not finite, link
+    directions or attitudes off their manifolds by more than MANIFOLD_TOL, a model of masses or lengths <= 0."""
+    if len(arrays["t"]) == 0:
+        raise ValueError("no samples (every run keeps at least its initial state)")
+    for name in ("x", "v", "R", "Omega", "q", "omega"):
+        if not np.all(np.isfinite(arrays[name][0])):
+            raise ValueError(f"array {name!r} is not finite at t = 0 (the initial state)")
+    finite = np.all(np.isfinite(arrays["q"]), axis=(1, 2)) & np.all(np.isfinite(arrays["R"]), axis=(1, 2))
+    q, R = arrays["q"][finite], arrays["R"][finite]
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge entry: its norm is inf, refused below
+        off_q = np.max(np.abs(np.linalg.norm(q, axis=2) - 1.0), initial=0.0)
+        off_R = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), initial=0.0)
+    if not (off_q <= MANIFOLD_TOL and off_R <= MANIFOLD_TOL):
+        raise ValueError(f"array 'q' or 'R' is off its manifold (max||q| - 1| = {off_q:.3g}, max|R^T R - I| = "
+                         f"{off_R:.3g}; the limit is {MANIFOLD_TOL:g})")
+    if params is not None:
+        positive = np.concatenate([[params.mass], params.link_masses, params.link_lengths])
+        if not (np.all(positive > 0) and np.all(np.isfinite(positive)) and params.gravity >= 0):
+            raise ValueError("the model has a mass or a length <= 0 or not finite, or gravity < 0")
+
+
+def _fields(d) -> dict:
+    """The Trajectory fields of an open npz ``d``, every array checked against the sample count N of ``t``."""
+    t = _array(d, "t", (None,))
+    N = len(t)
+    if not np.all(np.isfinite(t)):
+        raise ValueError("array 't' has a value that is not finite")
+    q = _array(d, "q", (N, None, 3))
+    n = q.shape[1]
+    if n < 1:
+        raise ValueError("array 'q' has no links")
+    shapes = {"x": (N, 3), "v": (N, 3), "R": (N, 3, 3), "Omega": (N, 3), "omega": (N, n, 3), "f": (N,),
+              "M": (N, 3), "u": (N, 3)}
+    arrays = {"t": t, "q": q, **{k: _array(d, k, shape) for k, shape in shapes.items()}}
+    z = _array(d, "z", (N, None)) if "z" in d else np.zeros((N, 0))
+    work = _array(d, "work", (N,)) if "work" in d else np.full(N, np.nan)
+    tension = _array(d, "tension", (N, n)) if "tension" in d else None
+    diag = (np.column_stack([_array(d, name, (N,) if w == 1 else (N, w)).reshape(N, -1)
+                             for name, w in DIAG_LAYOUT])
+            if all(name in d for name, _ in DIAG_LAYOUT) else np.full((N, DIAG_SIZE), np.nan))
+    term, msg = ["completed", ""]
+    if "termination" in d:
+        pair = d["termination"]
+        if pair.dtype.kind != "U" or pair.shape != (2,):
+            raise ValueError(f"array 'termination' is not two strings (got {pair.dtype} of shape {pair.shape})")
+        term, msg = pair.tolist()
+    t_end = float(_array(d, "t_end", ())) if "t_end" in d else (float(t[-1]) if N else 0.0)
+    params = params_from_arrays(d) if "param_mass" in d else None
+    if params is not None and params.n != n:
+        raise ValueError(f"the model has {params.n} links, array 'q' {n}")
+    _check_state(arrays, params)
+    extra: dict = {}
+    if "x_desired" in d:
+        extra["x_desired"] = _array(d, "x_desired", (3,) if d["x_desired"].ndim == 1 else (N, 3))
+    if "payload_desired" in d:
+        extra["payload_desired"] = _array(d, "payload_desired", (N, 3))
+    if "settle_time" in d:
+        extra["settle_time"] = float(_array(d, "settle_time", ()))
+    if "wind" in d:
+        extra["wind"] = _array(d, "wind", (N, 3))
+    if "slack_intervals" in d:
+        extra["slack_intervals"] = _array(d, "slack_intervals", (None, 3))
     return dict(**arrays, z=z, work=work, diag=diag, params=params, termination=term, message=msg, t_end=t_end,
                 extra=extra, tension=tension)
 
@@ -367,7 +497,9 @@ def write_trajectory(traj, path: Path, fmt: str = "npz") -> Path:
 
 
 def energy_report(traj, params: Params) -> dict:
-    """Energy bookkeeping of a run: ``E(t) - E(0) - W(t)`` is the integrator's error (W: work of the inputs)."""
+    """Energy bookkeeping of a run: ``E(t) - E(0) - W(t)`` is the integrator's error (W: work of the inputs).
+
+    Relative to the largest energy change; :func:`energy_warning` says when it is too large to trust the run."""
     if len(traj) == 0:
         return {}
     E = energies(traj, params)[2]
@@ -380,6 +512,19 @@ def energy_report(traj, params: Params) -> dict:
         "max_energy_balance_error_J": float(np.max(np.abs(residual))),
         "max_energy_balance_error_relative": float(np.max(np.abs(residual)) / scale),
     }
+
+
+def energy_warning(report: dict, step: float) -> str | None:
+    """The warning for an :func:`energy_report` whose balance fails: the error above ENERGY_WARN_RELATIVE of
+    the energy change and above round-off (ENERGY_ROUNDOFF of the energy); None when the balance holds."""
+    if not report:
+        return None
+    error, rel = report["max_energy_balance_error_J"], report["max_energy_balance_error_relative"]
+    scale = max(abs(report["initial_total_energy_J"]), abs(report["final_total_energy_J"]), 1.0)
+    if not (rel > ENERGY_WARN_RELATIVE and error > ENERGY_ROUNDOFF * scale):  # a NaN error (a run stopped on NaN): none
+        return None
+    return (f"the energy balance fails by {100 * rel:.3g} % of the energy change (max |E - E(0) - W| = "
+            f"{error:.3g} J): step = {step!r} s is too large for this motion; try a smaller step")
 
 
 def dumps_json(obj) -> str:
@@ -412,5 +557,5 @@ def _finite(obj):
 
 
 __all__ = ["ARRAY_FIELDS", "DERIVED_FIELDS", "EXTRA_FIELDS", "FORMATS", "RunFolder", "atomic_path", "csv_columns",
-           "energy_report", "params_arrays", "params_from_arrays", "read_npz", "trajectory_arrays", "write_json",
-           "write_trajectory"]
+           "energy_report", "energy_warning", "params_arrays", "params_from_arrays", "read_npz", "trajectory_arrays",
+           "write_json", "write_trajectory"]

@@ -21,7 +21,7 @@ from ..model.flatness import as_reference
 from ..model.geometry import hat
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, State
-from ..schema import input_error
+from ..schema import MAX_STEPS, input_error, tol, whole_steps
 from .integrators import (
     CABLE_SLACK,
     SL_FLAGGED,
@@ -149,15 +149,6 @@ def steps_for(kind: int):
     return _STEPPERS[code]
 
 
-def _timing(duration, step, output_interval):
-    n_steps = int(round(duration / step))
-    spo = int(round(output_interval / step))
-    if n_steps < 1 or spo < 1 or abs(n_steps * step - duration) > 1e-9 * duration \
-            or abs(spo * step - output_interval) > 1e-9 * output_interval or n_steps % spo:
-        raise ValueError("duration must be a multiple of output_interval, itself a multiple of step")
-    return n_steps, spo
-
-
 def run(params: Params, initial: State, controller=None, *, duration: float, step: float = 1e-3,
         output_interval: float | None = None, integrator: str = "rkmk4", rtol: float = 1e-12,
         atol: float = 1e-12, reference=None, progress: bool = False, base_dir: Path | None = None,
@@ -222,7 +213,11 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     if initial.n != params.n:
         raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
     output_interval = step if output_interval is None else output_interval
-    n_steps, spo = _timing(duration, step, output_interval)
+    n_steps, spo = whole_steps(duration, step, output_interval)
+    if n_steps > MAX_STEPS:
+        raise ValueError(f"{n_steps:.3g} steps; the limit is {tol(MAX_STEPS)}")
+    # Times snapped to whole steps (to MULTIPLE_TOL): samples at k spo step, the run ending at n_steps step.
+    output_interval, duration = spo * step, n_steps * step
     if controller is None:
         controller = config_classes()[DEFAULT_KIND]()
     python_law = getattr(controller, "python_law", None)
@@ -249,6 +244,7 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     N = n_steps // spo + 1
     outs = Samples.empty(N, n, ctrl.nz)
     y = initial.pack()
+    start = y.copy()
     z = np.array(ctrl.z0, dtype=float)
     P = pack_for_run(params, step, n_steps)
     ws = make_workspace(n, ctrl.nz, ctrl.workspace, on_slack)
@@ -272,6 +268,10 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
     else:
         count = k_stop // spo + 1 if k_stop % spo else k_stop // spo
         count = min(count, N)
+        if count == 0:  # the law failed at t = 0, before the first sample: keep the initial state, inputs NaN
+            outs.y[0], outs.z[0], outs.work[0] = start, ctrl.z0, 0.0
+            outs.f[0], outs.u[0], outs.M[0] = np.nan, np.nan, np.nan
+            count = 1
         if status == INTERRUPTED:
             reason, msg = TerminationReason.INTERRUPTED, f"interrupted at t = {t_stop:.6g} s"
         elif status == NONFINITE:
@@ -380,8 +380,11 @@ def _run_dop853(y, z, P, n, ctrl, h, n_steps, spo, rtol, atol, outs, ws, log):
     try:
         sol = solve_ivp(field, (0.0, t_eval[-1]), np.concatenate([y, z, [0.0]]), method="DOP853", t_eval=t_eval,
                         rtol=rtol, atol=atol)
-        Y = np.ascontiguousarray(sol.y.T)
-        status, k_stop = (0, n_steps) if sol.status == 0 else (NONFINITE, int(sol.t[-1] / h) if sol.t.size else 0)
+        # sol.y is a list, not an array, when the solver failed before the first sample.
+        Y = np.ascontiguousarray(np.reshape(np.asarray(sol.y, dtype=float), (ny + ctrl.nz + 1, -1)).T)
+        # On a failure the samples kept are the Y rows, samples 0 .. len(Y) - 1: stopping one step after the
+        # last keeps them (the caller counts the samples from the step it stopped at).
+        status, k_stop = (0, n_steps) if sol.status == 0 else (NONFINITE, (len(Y) - 1) * spo + 1 if len(Y) else 0)
     except _ControlStop as stop:
         return stop.status, int(stop.t / h)
     zdot = np.empty(max(ctrl.nz, 1))
@@ -452,8 +455,8 @@ def simulate(scenario, progress: bool = False) -> Trajectory:
     Raises
     ------
     ScenarioError
-        ``<file>: scenario.controller.object: ...`` when a controller written in Python fails its checks as the
-        run starts (:mod:`cablequad.control.python`).
+        ``<file>: scenario.<key>: ...`` when a problem shows as the run starts: a controller written in Python
+        fails its checks (:mod:`cablequad.control.python`), or a design the law needs does not exist.
     """
     sim = scenario.simulation
     source = None if scenario.source is None else Path(scenario.source)
@@ -463,7 +466,7 @@ def simulate(scenario, progress: bool = False) -> Trajectory:
                    reference=scenario.reference, progress=progress,
                    base_dir=None if source is None else source.parent, on_slack=sim.on_slack)
     except ScenarioError as exc:
-        if not hasattr(scenario.controller, "python_law"):
-            raise
-        # a controller written in Python is checked as the run starts: its problem is named as a scenario key
-        raise input_error(f"scenario.{exc.field}", exc.reason, source) from None
+        # a problem found as the run starts (a controller written in Python, a design the law needs) is named as
+        # a key of the scenario file
+        field = exc.field if exc.field.startswith("scenario") else f"scenario.{exc.field}"
+        raise input_error(field, exc.reason, source) from None
