@@ -207,7 +207,7 @@ def _loaded(traj):
     wind[:, 0] = np.linspace(0.0, 6.0, N)
     u = np.array(traj.u, dtype=float)
     u[N // 2:, 2] += 3.0 * traj.params.hover_thrust
-    return dataclasses.replace(traj, u=u, extra={**traj.extra, "wind": wind})
+    return dataclasses.replace(traj, u=u, tension=None, extra={**traj.extra, "wind": wind})  # tensions: solved anew
 
 
 def test_the_page_carries_each_links_tension_against_its_weight_at_rest_and_the_wind(cases):

@@ -294,10 +294,10 @@ class ExperimentConfig(Config):
     cable_links: ClassVar[property] = _read("cable", "links")
 
     def plant_params(self) -> Params:
-        """The simulated vehicle: ``params`` with its cable cut into ``cable.links`` equal links, its drag and the
-        wind of ``[environment]``.
+        """The simulated vehicle: ``params`` on ``cable.links`` links, with drag, in the wind.
 
-        The payload is at the end of the last link and ``cable.cable_mass`` is shared by the inner points; with one
+        Its cable is cut into ``cable.links`` equal links, with the drag of ``[vehicle]`` and ``[cable]`` and the
+        wind of ``[environment]``. The payload is at the end of the last link and ``cable.cable_mass`` is shared by the inner points; with one
         link, no drag and no wind it equals ``params``.
 
         Returns
