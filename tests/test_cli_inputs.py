@@ -40,11 +40,24 @@ def _npz(arrays: dict) -> bytes:
     return buffer.getvalue()
 
 
+def _middle_of_member(archive: bytes, name: str) -> int:
+    """The offset of the middle byte of member ``name``'s stored data in a zip archive."""
+    import zipfile
+
+    with zipfile.ZipFile(io.BytesIO(archive)) as z:
+        info = z.getinfo(name)
+    off = info.header_offset  # the local header: 30 bytes, then its file name and extra field, then the data
+    start = off + 30 + int.from_bytes(archive[off + 26:off + 28], "little") + int.from_bytes(archive[off + 28:off + 30],
+                                                                                             "little")
+    return start + info.compress_size // 2
+
+
 def damaged(good: bytes) -> dict[str, bytes]:
     """Files that are not a cablequad trajectory, by what is wrong with them."""
     arrays = dict(np.load(io.BytesIO(good)))
     flipped = bytearray(good)
-    flipped[len(good) // 2] ^= 0xFF
+    flipped[_middle_of_member(good, "x.npy")] ^= 0xFF  # inside the positions' data (a byte of a local header
+    # that zipfile does not read, e.g. a size it takes from the central directory, would damage nothing)
     npy = io.BytesIO()
     np.save(npy, arrays["t"])
     out = {"empty": b"", "truncated": good[: len(good) // 2], "flipped byte": bytes(flipped),
@@ -163,7 +176,7 @@ def test_a_run_whose_energy_balance_fails_warns_that_the_step_is_too_large(tmp_p
     # Omega(0) = 1000 rad/s turns 10 rad per step of 1e-2 s: RKMK4 misses the energy balance by ~8 %.
     text = (ROOT / "scenarios" / "single_pendulum.toml").read_text()
     text = (text.replace("duration = 10.0", "duration = 1.0").replace("step = 1e-3", "step = 1e-2")
-            .replace("output_interval = 1e-2", "output_interval = 1e-1")
+            .replace("output_interval = 1e-2", "output_interval = 1e-1\non_slack = \"continue\"")  # it spins the rod
             .replace("position = [0.0, 0.0, 0.0]", "position = [0.0, 0.0, 0.0]\nangular_velocity = [1000.0, 0.0, 0.0]"))
     (tmp_path / "spin.toml").write_text(text)
     out = cablequad("simulate", tmp_path / "spin.toml", "--out", tmp_path / "run")

@@ -351,9 +351,13 @@ def read_npz(path: Path) -> dict:
 
 
 def _check_members(path: Path) -> None:
-    """Refuse an archive whose arrays would not fit MEMORY_BUDGET or whose headers claim more data than they
-    hold (a damaged header could make NumPy allocate its shape before it finds the data short)."""
+    """Refuse an archive with a member that fails its CRC, whose arrays would not fit MEMORY_BUDGET or whose
+    headers claim more data than they hold (a damaged header could make NumPy allocate its shape before it finds
+    the data short)."""
     with zipfile.ZipFile(path) as z:
+        bad = z.testzip()  # every member's CRC-32 (which finds any flipped byte): np.load reads only what it needs
+        if bad is not None:
+            raise ValueError(f"a damaged .npz archive (array {bad!r} fails its CRC check)")
         infos = z.infolist()
         total = sum(i.file_size for i in infos)
         if total > MEMORY_BUDGET:

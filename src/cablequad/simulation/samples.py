@@ -39,8 +39,9 @@ class Samples(NamedTuple):
 
     @staticmethod
     def nbytes(N: int, n: int, nz: int) -> int:
-        """The memory :meth:`empty` sets aside for ``N`` samples, bytes (float64 rows of y, z, work, f, u, M, diag)."""
-        return 8 * N * (LINKS_START + 6 * n + nz + 1 + 1 + 3 + 3 + DIAG_SIZE)
+        """The memory :meth:`empty` sets aside for ``N`` samples, bytes (float64 rows of y, z, work, f, u, M, diag,
+        tension)."""
+        return 8 * N * (LINKS_START + 6 * n + nz + 1 + 1 + 3 + 3 + DIAG_SIZE + n)
 
     def trajectory(self, count: int, interval: float, n: int, **meta) -> Trajectory:
         """The first ``count`` samples, taken every ``interval`` s from ``t = 0``, as a :class:`Trajectory`

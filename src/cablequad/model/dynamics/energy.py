@@ -173,8 +173,10 @@ def linear_momentum(s, params: Params) -> np.ndarray:
 
 
 def external_power(s, f, M, params: Params, wind=None) -> np.ndarray:
-    """Power of the non-conservative inputs, ``(-f R e3 + Delta_x) . v + (M + Delta_R) . Omega``, plus the drag's
-    ``F_0 . v + sum_i F_i . v_i`` when the model has drag (``docs/wind-and-drag.md``).
+    """Power of the non-conservative inputs and of the drag (W).
+
+    ``(-f R e3 + Delta_x) . v + (M + Delta_R) . Omega``, plus the drag's ``F_0 . v + sum_i F_i . v_i`` when the
+    model has drag (``docs/wind-and-drag.md``).
 
     Along any motion ``d(T + V)/dt`` equals this (Lagrange-d'Alembert, ``eqn:estef``).
 

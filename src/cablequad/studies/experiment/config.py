@@ -297,8 +297,8 @@ class ExperimentConfig(Config):
         """The simulated vehicle: ``params`` on ``cable.links`` links, with drag, in the wind.
 
         Its cable is cut into ``cable.links`` equal links, with the drag of ``[vehicle]`` and ``[cable]`` and the
-        wind of ``[environment]``. The payload is at the end of the last link and ``cable.cable_mass`` is shared by the inner points; with one
-        link, no drag and no wind it equals ``params``.
+        wind of ``[environment]``. The payload is at the end of the last link and ``cable.cable_mass`` is shared
+        by the inner points; with one link, no drag and no wind it equals ``params``.
 
         Returns
         -------
