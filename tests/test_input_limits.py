@@ -77,6 +77,16 @@ def test_output_buffers_above_the_memory_budget_are_refused_at_load(sim, field, 
     assert message.endswith(f"GiB); the limit is {size_text(MEMORY_BUDGET)} (raise output_interval)")
 
 
+def test_a_gust_table_above_the_memory_budget_is_refused_at_load():
+    # a wind node at every RKMK4 stage time: 24 bytes per half step; 2 days at 1 ms need 7.7 GiB (the output
+    # buffer, one sample a second, is small)
+    gusty = {"wind": [5.0, 0.0, 0.0], "turbulence": {"sigma": [1.0, 1.0, 0.5], "length_scale": [200.0, 200.0, 50.0]}}
+    message = refusal(with_(environment=gusty, simulation={"duration": 172800.0, "output_interval": 1.0}))
+    assert message.startswith("scenario.environment.turbulence: the gusts of 172800.0 s at step = 0.001 s take ")
+    assert message.endswith(f"the limit is {size_text(MEMORY_BUDGET)} (raise step or shorten duration)")
+    assert scenario_from_dict(with_(environment=gusty, simulation={"duration": 3600.0, "output_interval": 1.0}))
+
+
 def test_an_lqr_design_above_the_memory_budget_is_refused_at_load():
     n = 2000  # a 16,015-square Riccati pencil, ~27 GiB
     d = with_(cable={"link_masses": [1e-3] * n, "link_lengths": [1e-2] * n},

@@ -13,6 +13,7 @@ from pydantic import Field, model_validator
 
 from ..control import CONTROLLER_CONFIGS, ControllerConfig, OpenLoop, compile_controller
 from ..errors import ScenarioError
+from ..model.dynamics.fast import stage_nodes
 from ..model.flatness import Reference, flat_state
 from ..model.params import Params
 from ..model.paths import PATH_CONFIGS, PathConfig
@@ -89,6 +90,11 @@ class ScenarioModel(Table):
             raise fail(f"{sim.output_interval!r} s between samples for {sim.duration!r} s keeps {samples:.3g} samples "
                        f"({size_text(need)}); the limit is {size_text(MEMORY_BUDGET)} (raise output_interval)",
                        at=("simulation", name))
+        gusts = 24 * stage_nodes(n_steps) if self.environment.turbulence is not None else 0
+        if gusts > MEMORY_BUDGET:
+            raise fail(f"the gusts of {sim.duration!r} s at step = {sim.step!r} s take {size_text(gusts)} (a wind node "
+                       f"at every RKMK4 stage time); the limit is {size_text(MEMORY_BUDGET)} (raise step or shorten "
+                       "duration)", at=("environment", "turbulence"))
         for i, (q, w) in enumerate(zip(*self.initial.links(n))):
             along = float(np.dot(q, w))
             if abs(along) > PERPENDICULAR_TOL * max(1.0, float(np.linalg.norm(w))):

@@ -104,6 +104,22 @@ def pack_params(params: Params, wind_nodes=None, spacing: float = 0.0) -> np.nda
     ]).astype(np.float64)
 
 
+def stage_nodes(n_steps: int) -> int:
+    """Nodes of a turbulent run's wind table: every RKMK4 stage time of ``n_steps`` steps (spacing ``step / 2``).
+
+    Parameters
+    ----------
+    n_steps : int
+        Steps of the run.
+
+    Returns
+    -------
+    int
+        ``2 n_steps + 1`` (3 float64 each: 24 bytes a node).
+    """
+    return 2 * int(n_steps) + 1
+
+
 def pack_for_run(params: Params, step: float, n_steps: int) -> np.ndarray:
     """:func:`pack_params` with the wind table a fixed-step run needs: with turbulence, the nodes on the grid of
     the RKMK4 stage times (spacing ``step / 2``) for ``n_steps`` steps; without, the constant mean wind.
@@ -124,7 +140,7 @@ def pack_for_run(params: Params, step: float, n_steps: int) -> np.ndarray:
     """
     if params.wind.turbulence is None:
         return pack_params(params)
-    return pack_params(params, params.wind.nodes(0.5 * step, 2 * int(n_steps) + 1), 0.5 * step)
+    return pack_params(params, params.wind.nodes(0.5 * step, stage_nodes(n_steps)), 0.5 * step)
 
 
 def winds(P: np.ndarray, n: int, times) -> np.ndarray:
