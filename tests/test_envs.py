@@ -126,6 +126,16 @@ def test_the_geometric_baseline_brings_the_swinging_payload_to_rest_and_beats_ra
     assert total > random_total + 5.0
 
 
+def test_the_baseline_of_a_chain_other_than_the_papers_is_its_lqr_design():
+    """A one-link scenario without a geometric controller (``single_pendulum.toml``, open loop): the paper's five
+    link gains do not apply, the baseline is the LQR design of its own model and damps a 40 deg swing to 2 cm."""
+    env = SwingDamping(scenario=Path(__file__).resolve().parents[1] / "scenarios" / "single_pendulum.toml",
+                       max_swing=40.0)
+    _, terminated, info = _fly_baseline(env, seed=3)
+    assert env._baseline_config().gains == "lqr"
+    assert not terminated and info["payload_error"] < 0.02
+
+
 def test_tracking_draws_a_feasible_reference_and_the_baseline_follows_it():
     env = PayloadTracking(time_limit=3.0)
     total, terminated, info = _fly_baseline(env, seed=2)

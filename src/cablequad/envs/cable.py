@@ -314,7 +314,10 @@ class CableEnv(gym.Env):
         return self._observe(state, e, yd_dot), float(reward), bool(terminated), bool(truncated), info
 
     def baseline(self) -> CompiledPolicy:
-        """The scenario's geometric controller (or the paper's default gains) for this episode, as a Python object.
+        """The scenario's geometric controller for this episode, as a Python object.
+
+        A scenario whose controller is not ``geometric`` gets the paper's gains for n = 5 and ``gains = "lqr"``
+        (designed on the episode's own model) for any other n.
 
         Call it after :meth:`reset`; its ``(f, M)`` at ``(env.sim.t, env.sim.state)`` become an action through
         :meth:`action_of`.
@@ -329,7 +332,9 @@ class CableEnv(gym.Env):
         return policy
 
     def _baseline_config(self):
-        config = self.scenario.controller if isinstance(self.scenario.controller, Geometric) else Geometric()
+        # the paper's link gains are five numbers (n = 5); any other chain gets the LQR design of its own model
+        default = Geometric() if self.n == 5 else Geometric(gains="lqr")
+        config = self.scenario.controller if isinstance(self.scenario.controller, Geometric) else default
         return config.model_copy(update={"rate": 1.0 / self.dt, "position_desired": tuple(self.x_d)})
 
     def _horizon(self) -> Horizon | None:
