@@ -48,3 +48,21 @@ class ScenarioError(CablequadInputError):
         self.field = field
         self.reason = " ".join(reason.splitlines())  # one line, whatever the underlying library wrote
         super().__init__(f"{field}: {self.reason}")
+
+
+def exception_line(exc: BaseException) -> str:
+    """``<ExceptionType>: <message>`` on one line (whitespace runs, newlines included, become one space): how an
+    exception raised by a user's code is quoted in an error line or a run's message.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception.
+
+    Returns
+    -------
+    str
+        Its type's name and message, one line.
+    """
+    return " ".join(f"{type(exc).__name__}: {exc}".split())
+

@@ -102,7 +102,7 @@ def whole_steps(duration: float, step: float, output_interval: float) -> tuple[i
 def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
     """``repr(value)``, cut to ``limit`` characters (ending ``...``): how an error message shows an input value,
     escaped (a newline in it cannot start a line of its own) and short."""
-    text = repr(value)
+    text = " ".join(line.strip() for line in repr(value).splitlines())  # an array's repr spans lines
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 

@@ -58,8 +58,8 @@ import numpy as np
 from numba import njit
 from pydantic import Field, model_validator
 
-from ..errors import ScenarioError
-from ..schema import Positive, fail, setting
+from ..errors import ScenarioError, exception_line
+from ..schema import Positive, fail, quote, setting
 from ..simulation.kinds import FIRST_LAW_STATUS, Horizon, KindRecord, register_kind
 from ..simulation.rotors import RotorsTable
 from ..userobjects import load_object
@@ -119,10 +119,6 @@ class PythonController(ControllerConfig):
         return PythonLaw(self, params, base_dir, horizon)
 
 
-def _one_line(exc: BaseException) -> str:
-    return " ".join(f"{type(exc).__name__}: {exc}".split())
-
-
 def _inputs(out) -> tuple[float, np.ndarray]:
     """``(f, M)`` checked: a finite number and 3 finite numbers; ValueError with the reason otherwise."""
     try:
@@ -133,7 +129,7 @@ def _inputs(out) -> tuple[float, np.ndarray]:
         f, M = None, np.zeros(0)
     if f is None or M.shape != (3,):
         raise ValueError(f"must return (f, M), the thrust (N) and the body moment (3 numbers, N m); got "
-                         f"{type(out).__name__} {_short(out)}")
+                         f"{type(out).__name__} {quote(out)}")
     if not (np.isfinite(f) and np.all(np.isfinite(M))):
         raise ValueError(f"returned a non-finite input: f = {f!r}, M = {M.tolist()}")
     return f, M
@@ -147,7 +143,7 @@ def _thrusts(out) -> np.ndarray:
         T = np.zeros(0)
     if T.shape != (4,):
         raise ValueError(f"must return the four rotor thrusts (N), output = 'rotors'; got {type(out).__name__} "
-                         f"{_short(out)}")
+                         f"{quote(out)}")
     if not np.all(np.isfinite(T)):
         raise ValueError(f"returned a non-finite rotor thrust: {T.tolist()}")
     return T
@@ -161,11 +157,6 @@ def _takes(factory, name: str) -> bool:
     except (TypeError, ValueError):
         return True
     return any(p.kind is p.VAR_KEYWORD or (p.name == name and p.kind is not p.POSITIONAL_ONLY) for p in parameters)
-
-
-def _short(value) -> str:
-    text = " ".join(repr(value).split())
-    return text if len(text) <= 80 else text[:77] + "..."
 
 
 class PythonLaw:
@@ -214,7 +205,7 @@ class PythonLaw:
         try:
             self.controller = factory(params, **options)
         except Exception as exc:  # noqa: BLE001  (the user's code may raise anything; reported in one line)
-            raise ScenarioError(FIELD, f"{config.object}(params, **options) raised {_one_line(exc)}") from None
+            raise ScenarioError(FIELD, f"{config.object}(params, **options) raised {exception_line(exc)}") from None
         if not callable(self.controller):
             raise ScenarioError(FIELD, f"{config.object}(params, **options) made a {type(self.controller).__name__}, "
                                 "which is not callable as (t, state)")
@@ -265,7 +256,7 @@ class PythonLaw:
                 reset(state)
             out = self.controller(0.0, state)
         except Exception as exc:  # noqa: BLE001  (the user's code may raise anything; reported in one line)
-            raise ScenarioError(FIELD, f"{where} raised {_one_line(exc)}") from None
+            raise ScenarioError(FIELD, f"{where} raised {exception_line(exc)}") from None
         try:
             return self._check(out)
         except ValueError as exc:

@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from .._numba_cache import variant
+from ..errors import exception_line
 from ..model.dynamics.fast import pack_for_run, tensions_into
 from ..model.params import Params
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT, State
@@ -508,7 +509,7 @@ def run_sampled(params: Params, initial: State, law, *, rate: float, n_steps: in
                 try:
                     u = law(sim.t, sim.state)
                 except Exception as exc:  # noqa: BLE001  (the user's code may raise anything: the run reports it)
-                    text = " ".join(f"{type(exc).__name__}: {exc}".split())
+                    text = exception_line(exc)
                     reason, msg = TerminationReason.CONTROLLER_ERROR, f"{text} at t = {sim.t:.6g} s"
                     failed = True  # the sample at sim.t has no inputs: it is not kept (as in the compiled loop)
                     break
