@@ -303,18 +303,18 @@ def _propagate(Phi, Sq, C, x, xi, out):
 
 
 def drag_forces(R, velocities, wind, vehicle_drag, cable_drag):
-    """The drag forces on the quadrotor and on each point mass (N, inertial frame).
+    """The drag forces on the quadrotor and on each point mass (N, inertial frame), at one state or many.
 
     ``F_0 = -R diag(D) R^T (v - w)`` (linear, body-frame coefficients ``D`` in N s/m) and
     ``F_i = -c_i |v_i - w| (v_i - w)`` (quadratic, ``c_i`` in kg/m).
 
     Parameters
     ----------
-    R : array_like, shape (3, 3)
+    R : array_like, shape (..., 3, 3)
         The attitude, body to inertial.
-    velocities : array_like, shape (n + 1, 3)
+    velocities : array_like, shape (..., n + 1, 3)
         The quadrotor's velocity then each mass's, m/s, inertial frame.
-    wind : array_like, shape (3,)
+    wind : array_like, shape (..., 3)
         The wind, m/s, inertial frame.
     vehicle_drag : array_like, shape (3,)
         ``D``, N s/m, body frame.
@@ -323,12 +323,15 @@ def drag_forces(R, velocities, wind, vehicle_drag, cable_drag):
 
     Returns
     -------
-    ndarray, shape (n + 1, 3)
+    ndarray, shape (..., n + 1, 3)
         ``F_0`` then ``F_1 .. F_n``.
     """
     R = np.asarray(R, dtype=float)
-    rel = np.asarray(velocities, dtype=float) - np.asarray(wind, dtype=float)
+    rel = np.asarray(velocities, dtype=float) - np.asarray(wind, dtype=float)[..., None, :]
     out = np.empty_like(rel)
-    out[0] = -R @ (np.asarray(vehicle_drag, dtype=float) * (R.T @ rel[0]))
-    out[1:] = -np.asarray(cable_drag, dtype=float)[:, None] * np.linalg.norm(rel[1:], axis=1)[:, None] * rel[1:]
+    body = np.asarray(vehicle_drag, dtype=float) * np.einsum("...ji,...j->...i", R, rel[..., 0, :])  # D R^T (v - w)
+    out[..., 0, :] = -np.einsum("...ij,...j->...i", R, body)
+    out[..., 1:, :] = (-np.asarray(cable_drag, dtype=float)[:, None] * np.linalg.norm(rel[..., 1:, :], axis=-1,
+                                                                                      keepdims=True)
+                       * rel[..., 1:, :])
     return out

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..params import Params
+from ..wind import drag_forces
 
 E3 = np.array([0.0, 0.0, 1.0])
 
@@ -205,10 +206,6 @@ def external_power(s, f, M, params: Params, wind=None) -> np.ndarray:
              + np.sum((np.asarray(M) + params.moment_disturbance) * np.asarray(s.Omega), -1))
     if not params.has_drag:
         return power
-    w = np.asarray(params.wind.mean if wind is None else wind, dtype=float)
-    rel0 = np.asarray(s.v) - w
-    body = np.einsum("...ji,...j->...i", R, rel0)  # R^T (v - w)
-    F0 = -np.einsum("...ij,...j->...i", R, params.vehicle_drag * body)
-    reli = mass_velocities(s, params) - w[..., None, :]
-    Fi = -params.cable_drag[:, None] * np.linalg.norm(reli, axis=-1, keepdims=True) * reli
-    return power + np.sum(F0 * np.asarray(s.v), -1) + np.sum(Fi * mass_velocities(s, params), axis=(-1, -2))
+    vel = np.concatenate([np.asarray(s.v, dtype=float)[..., None, :], mass_velocities(s, params)], axis=-2)
+    F = drag_forces(R, vel, params.wind.mean if wind is None else wind, params.vehicle_drag, params.cable_drag)
+    return power + np.sum(F * vel, axis=(-1, -2))
