@@ -50,67 +50,76 @@ DEFAULT_KIND = "open_loop"
 HOLD_F, HOLD_FTH, HOLD_M, HOLD_SIZE = 0, 1, 4, 7
 
 
+@njit(cache=True)
+def _run_steps(kind, k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
+    """The simulation loop of one trajectory under the law of kind code ``kind`` (a constant at every call site,
+    see :func:`steps_for`, whose documentation gives the arguments and the result); the single-trajectory loop and
+    the batched one (:mod:`cablequad.simulation.batch`) both run it, so that a lane of a batch is the same
+    computation as the run of its sample alone."""
+    nz = z.shape[0]
+    law_ws, slack, intervals = ws.law, ws.slack, ws.intervals  # read once (faster in Numba)
+    tws, t0ws = ws.tension, ws.tension0
+    pending = -1  # a sample whose tensions the next step's first stage gives
+    zdot = np.empty(max(nz, 1))
+    Fth = np.empty(3)
+    M = np.empty(3)
+    diag = np.full(hold_diag.shape[0], np.nan)
+    Fh = hold[HOLD_FTH:HOLD_FTH + 3]
+    Mh = hold[HOLD_M:HOLD_M + 3]
+    last = min(k1, k_final)
+    for k in range(k0, last + 1):
+        t = k * h
+        if ctrl_every > 0:
+            # A sample at k0 > 0 was taken at the end of the previous call (it stops at k == k1 after
+            # sampling): taking it again would step the integral states z twice.
+            if k % ctrl_every == 0 and (k > k0 or k0 == 0):
+                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, law_ws)
+                if status != 0:
+                    return status, k
+                hold[HOLD_F] = f
+                for j in range(3):
+                    Fh[j] = Fth[j]
+                    Mh[j] = M[j]
+                for j in range(nz):
+                    z[j] += ctrl_every * h * zdot[j]
+        if k % spo == 0:
+            if ctrl_every > 0:
+                record(k // spo, y, z, work[0], hold[HOLD_F], Fh, Mh, hold_diag, outs)
+            else:
+                status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, law_ws)
+                if status != 0:
+                    return status, k
+                record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
+            pending = k // spo
+        if k == k1 or k == k_final:
+            if pending >= 0:  # no step follows in this call: solve them here
+                record_tension(pending, t, y, Fh if ctrl_every > 0 else Fth, P, n, tws, outs)
+            break
+        status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
+        if pending >= 0:  # the first stage solved them at (t, y) under the same inputs (stale only if the law
+            for j in range(n):  # failed there: that sample is then not kept)
+                outs.tension[pending, j] = t0ws[j]
+            pending = -1
+        if status != 0:
+            return status, k
+        if slack[SL_FLAGGED] > 0.0 or slack[SL_OPEN] > 0.0:
+            log_slack(t, n, slack, intervals)
+        for j in range(y.shape[0]):
+            if not np.isfinite(y[j]):
+                return NONFINITE, k + 1
+        for j in range(nz):
+            if not np.isfinite(z[j]):
+                return NONFINITE, k + 1
+    return 0, last
+
+
 def _steps_entry(kind: int):
-    """The compiled loop of controller ``kind`` (see :func:`steps_for`). ``kind`` is a constant inside it (a
-    closure variable), so only that kind's law is compiled in; Numba's cache key includes closure values, so each
-    kind's loop is cached on its own (under a name of its own, ``_numba_cache.variant``)."""
+    """The compiled loop of controller ``kind`` (see :func:`steps_for`): :func:`_run_steps` with ``kind`` a constant
+    (a closure variable), so that only that kind's law is compiled in; Numba's cache key includes closure values,
+    so each kind's loop is cached on its own (under a name of its own, ``_numba_cache.variant``)."""
 
     def steps(k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs):
-        nz = z.shape[0]
-        law_ws, slack, intervals = ws.law, ws.slack, ws.intervals  # read once (faster in Numba)
-        tws, t0ws = ws.tension, ws.tension0
-        pending = -1  # a sample whose tensions the next step's first stage gives
-        zdot = np.empty(max(nz, 1))
-        Fth = np.empty(3)
-        M = np.empty(3)
-        diag = np.full(hold_diag.shape[0], np.nan)
-        Fh = hold[HOLD_FTH:HOLD_FTH + 3]
-        Mh = hold[HOLD_M:HOLD_M + 3]
-        last = min(k1, k_final)
-        for k in range(k0, last + 1):
-            t = k * h
-            if ctrl_every > 0:
-                # A sample at k0 > 0 was taken at the end of the previous call (it stops at k == k1 after
-                # sampling): taking it again would step the integral states z twice.
-                if k % ctrl_every == 0 and (k > k0 or k0 == 0):
-                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, hold_diag, law_ws)
-                    if status != 0:
-                        return status, k
-                    hold[HOLD_F] = f
-                    for j in range(3):
-                        Fh[j] = Fth[j]
-                        Mh[j] = M[j]
-                    for j in range(nz):
-                        z[j] += ctrl_every * h * zdot[j]
-            if k % spo == 0:
-                if ctrl_every > 0:
-                    record(k // spo, y, z, work[0], hold[HOLD_F], Fh, Mh, hold_diag, outs)
-                else:
-                    status, f = control_law(kind, cp, t, y, z, P, n, zdot, Fth, M, diag, law_ws)
-                    if status != 0:
-                        return status, k
-                    record(k // spo, y, z, work[0], f, Fth, M, diag, outs)
-                pending = k // spo
-            if k == k1 or k == k_final:
-                if pending >= 0:  # no step follows in this call: solve them here
-                    record_tension(pending, t, y, Fh if ctrl_every > 0 else Fth, P, n, tws, outs)
-                break
-            status = rkmk4_step(t, h, y, z, work, P, n, nz, kind, cp, ctrl_every > 0, Fh, Mh, ws)
-            if pending >= 0:  # the first stage solved them at (t, y) under the same inputs (stale only if the law
-                for j in range(n):  # failed there: that sample is then not kept)
-                    outs.tension[pending, j] = t0ws[j]
-                pending = -1
-            if status != 0:
-                return status, k
-            if slack[SL_FLAGGED] > 0.0 or slack[SL_OPEN] > 0.0:
-                log_slack(t, n, slack, intervals)
-            for j in range(y.shape[0]):
-                if not np.isfinite(y[j]):
-                    return NONFINITE, k + 1
-            for j in range(nz):
-                if not np.isfinite(z[j]):
-                    return NONFINITE, k + 1
-        return 0, last
+        return _run_steps(kind, k0, k1, k_final, h, y, z, work, P, n, cp, ctrl_every, spo, hold, hold_diag, ws, outs)
 
     return njit(cache=True)(variant(steps, f"steps_{kind}"))
 
@@ -210,81 +219,128 @@ def run(params: Params, initial: State, controller=None, *, duration: float, ste
         ``reference: ...`` when that reference is infeasible; ``simulation.integrator: ...`` when it is given an
         integrator other than ``rkmk4``.
     """
-    if initial.n != params.n:
-        raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
-    output_interval = step if output_interval is None else output_interval
-    n_steps, spo = whole_steps(duration, step, output_interval)
-    if n_steps > MAX_STEPS:
-        raise ValueError(f"{n_steps:.3g} steps; the limit is {tol(MAX_STEPS)}")
-    # Times snapped to whole steps (to MULTIPLE_TOL): samples at k spo step, the run ending at n_steps step.
-    output_interval, duration = spo * step, n_steps * step
-    if controller is None:
-        controller = config_classes()[DEFAULT_KIND]()
-    python_law = getattr(controller, "python_law", None)
-    if python_law is not None:  # a law written in Python (cablequad.control.python): a Python loop over samples
-        if integrator != "rkmk4":
-            raise ScenarioError("simulation.integrator", f"controller kind {controller.kind!r} runs on 'rkmk4' only "
-                                f"(it is sampled), got {integrator!r}")
-        law = python_law(params, base_dir, Horizon(duration=duration, step=step, integrator=integrator,
-                                                   reference=as_reference(reference, params.n)))
-        traj = run_sampled(params, initial, law, rate=controller.rate, n_steps=n_steps, step=step,
-                           steps_per_output=spo, rotors=law.rotors, on_slack=on_slack)
-        return dataclasses.replace(traj, extra={**traj.extra, **law.outputs(traj.t)})
-    ctrl = compile_controller(controller, params, Horizon(duration=duration, step=step, integrator=integrator,
-                                                          reference=as_reference(reference, params.n)))
-    if ctrl.rate_hz is not None:
-        ctrl_every = int(round(1.0 / (ctrl.rate_hz * step)))
-        if ctrl_every < 1 or abs(ctrl_every * step * ctrl.rate_hz - 1.0) > 1e-9:
-            raise ValueError("the control period must be a multiple of the integrator step")
-    else:
-        ctrl_every = 0
-    if ctrl.simplified:  # the simplified model has no attitude dynamics to disturb (eqn:xddot_sim)
-        params = params.with_(moment_disturbance=np.zeros(3))
-    n = params.n
-    N = n_steps // spo + 1
-    outs = Samples.empty(N, n, ctrl.nz)
-    y = initial.pack()
-    start = y.copy()
-    z = np.array(ctrl.z0, dtype=float)
-    P = pack_for_run(params, step, n_steps)
-    ws = make_workspace(n, ctrl.nz, ctrl.workspace, on_slack)
-    log = SlackIntervals()
+    lane = _Lane.prepare(params, initial, controller, duration=duration, step=step,
+                         output_interval=output_interval, integrator=integrator, reference=reference,
+                         base_dir=base_dir, on_slack=on_slack)
+    if lane.traj is not None:  # a controller written in Python: run by its own loop
+        return lane.traj
     t0 = time.perf_counter()
     if integrator == "rkmk4":
-        status, k_stop, ws = _run_rkmk4(y, z, P, n, ctrl, ctrl_every, step, n_steps, spo, progress, outs, ws, log)
+        status, k_stop, lane.ws = _run_rkmk4(lane.y, lane.z, lane.P, lane.params.n, lane.ctrl, lane.ctrl_every, step,
+                                             lane.n_steps, lane.spo, progress, lane.outs, lane.ws, lane.log)
     elif integrator == "dop853":
-        if ctrl_every:
+        if lane.ctrl_every:
             raise ValueError("the dop853 reference integrates continuous-time controllers only")
-        status, k_stop = _run_dop853(y, z, P, n, ctrl, step, n_steps, spo, rtol, atol, outs, ws, log)
+        status, k_stop = _run_dop853(lane.y, lane.z, lane.P, lane.params.n, lane.ctrl, step, lane.n_steps, lane.spo,
+                                     rtol, atol, lane.outs, lane.ws, lane.log)
     else:
         raise ValueError(f"unknown integrator {integrator!r}; known: 'rkmk4', 'dop853'")
-    wall = time.perf_counter() - t0
-    t_stop = k_stop * step
-    if status == 0:
-        reason, msg, count = TerminationReason.COMPLETED, "", N
-    elif status == CABLE_SLACK:  # the state at step k_stop is kept, with its sample if it has one
-        reason, count = TerminationReason.CABLE_SLACK, min(k_stop // spo + 1, N)
-        msg, t_stop = slack_stop(ws)
-    else:
-        count = k_stop // spo + 1 if k_stop % spo else k_stop // spo
-        count = min(count, N)
-        if count == 0:  # the law failed at t = 0, before the first sample: keep the initial state, inputs NaN
-            outs.y[0], outs.z[0], outs.work[0] = start, ctrl.z0, 0.0
-            outs.f[0], outs.u[0], outs.M[0] = np.nan, np.nan, np.nan
-            count = 1
-        if status == INTERRUPTED:
-            reason, msg = TerminationReason.INTERRUPTED, f"interrupted at t = {t_stop:.6g} s"
-        elif status == NONFINITE:
-            reason, msg = TerminationReason.NONFINITE_STATE, f"non-finite state at t = {t_stop:.6g} s"
+    return lane.finish(status, k_stop, time.perf_counter() - t0)
+
+
+@dataclasses.dataclass
+class _Lane:
+    """Internal: one trajectory's run, set up (:meth:`prepare`) for a compiled loop and turned into its
+    :class:`Trajectory` after it (:meth:`finish`); :func:`run` has one, :func:`cablequad.simulation.batch.run_batch`
+    one per sample of the batch."""
+
+    controller: object  # the configuration
+    ctrl: object  # its CompiledController (None for a controller written in Python)
+    params: Params  # the model flown (the simplified model's without the moment disturbance)
+    n_steps: int
+    spo: int  # steps per output
+    step: float  # s
+    ctrl_every: int  # steps per controller sample; 0: at every stage
+    on_slack: str
+    outs: Samples | None = None
+    y: np.ndarray | None = None
+    start: np.ndarray | None = None
+    z: np.ndarray | None = None
+    P: np.ndarray | None = None
+    ws: object = None
+    log: SlackIntervals | None = None
+    traj: Trajectory | None = None  # the finished run of a controller written in Python
+
+    @classmethod
+    def prepare(cls, params: Params, initial: State, controller, *, duration: float, step: float,
+                output_interval: float | None, integrator: str, reference, base_dir, on_slack: str,
+                buffer=Samples.empty) -> _Lane:
+        """Check the run's settings, compile its controller and set aside its buffers (``buffer(N, n, nz)`` gives
+        the samples' buffer: a batch's gives a view of its stacked buffer)."""
+        if initial.n != params.n:
+            raise ValueError(f"initial state has {initial.n} links, parameters {params.n}")
+        output_interval = step if output_interval is None else output_interval
+        n_steps, spo = whole_steps(duration, step, output_interval)
+        if n_steps > MAX_STEPS:
+            raise ValueError(f"{n_steps:.3g} steps; the limit is {tol(MAX_STEPS)}")
+        # Times snapped to whole steps (to MULTIPLE_TOL): samples at k spo step, the run ending at n_steps step.
+        duration = n_steps * step
+        if controller is None:
+            controller = config_classes()[DEFAULT_KIND]()
+        horizon = Horizon(duration=duration, step=step, integrator=integrator,
+                          reference=as_reference(reference, params.n))
+        python_law = getattr(controller, "python_law", None)
+        if python_law is not None:  # a law written in Python (cablequad.control.python): a Python loop over samples
+            if integrator != "rkmk4":
+                raise ScenarioError("simulation.integrator", f"controller kind {controller.kind!r} runs on 'rkmk4' "
+                                    f"only (it is sampled), got {integrator!r}")
+            law = python_law(params, base_dir, horizon)
+            traj = run_sampled(params, initial, law, rate=controller.rate, n_steps=n_steps, step=step,
+                               steps_per_output=spo, rotors=law.rotors, on_slack=on_slack)
+            traj = dataclasses.replace(traj, extra={**traj.extra, **law.outputs(traj.t)})
+            return cls(controller, None, params, n_steps, spo, step, 0, on_slack, traj=traj)
+        ctrl = compile_controller(controller, params, horizon)
+        if ctrl.rate_hz is not None:
+            ctrl_every = int(round(1.0 / (ctrl.rate_hz * step)))
+            if ctrl_every < 1 or abs(ctrl_every * step * ctrl.rate_hz - 1.0) > 1e-9:
+                raise ValueError("the control period must be a multiple of the integrator step")
         else:
-            reason = TerminationReason.CONTROLLER_DOMAIN
-            msg = f"{ctrl.record.message(status)} at t = {t_stop:.6g} s"
-    t_samples = np.arange(count) * output_interval
-    extra = {**_extra(controller, ctrl, t_samples), **wind_record(params, P, t_samples)}
-    if on_slack == "continue":
-        extra["slack_intervals"] = log.close(ws, t_stop if status else duration)
-    return outs.trajectory(count, output_interval, n, termination=reason, message=msg,
-                           t_end=t_stop if status else duration, wall_time=wall, params=params, extra=extra)
+            ctrl_every = 0
+        if ctrl.simplified:  # the simplified model has no attitude dynamics to disturb (eqn:xddot_sim)
+            params = params.with_(moment_disturbance=np.zeros(3))
+        n = params.n
+        lane = cls(controller, ctrl, params, n_steps, spo, step, ctrl_every, on_slack)
+        lane.outs = buffer(n_steps // spo + 1, n, ctrl.nz)
+        lane.y = initial.pack()
+        lane.start = lane.y.copy()
+        lane.z = np.array(ctrl.z0, dtype=float)
+        lane.P = pack_for_run(params, step, n_steps)
+        lane.ws = make_workspace(n, ctrl.nz, ctrl.workspace, on_slack)
+        lane.log = SlackIntervals()
+        return lane
+
+    def finish(self, status: int, k_stop: int, wall: float) -> Trajectory:
+        """The trajectory of a run that ended with ``status`` at step ``k_stop`` after ``wall`` seconds."""
+        ctrl, outs, step, spo, n = self.ctrl, self.outs, self.step, self.spo, self.params.n
+        output_interval, duration = spo * step, self.n_steps * step
+        N = self.n_steps // spo + 1
+        t_stop = k_stop * step
+        if status == 0:
+            reason, msg, count = TerminationReason.COMPLETED, "", N
+        elif status == CABLE_SLACK:  # the state at step k_stop is kept, with its sample if it has one
+            reason, count = TerminationReason.CABLE_SLACK, min(k_stop // spo + 1, N)
+            msg, t_stop = slack_stop(self.ws)
+        else:
+            count = k_stop // spo + 1 if k_stop % spo else k_stop // spo
+            count = min(count, N)
+            if count == 0:  # the law failed at t = 0, before the first sample: keep the initial state, inputs NaN
+                outs.y[0], outs.z[0], outs.work[0] = self.start, ctrl.z0, 0.0
+                outs.f[0], outs.u[0], outs.M[0] = np.nan, np.nan, np.nan
+                count = 1
+            if status == INTERRUPTED:
+                reason, msg = TerminationReason.INTERRUPTED, f"interrupted at t = {t_stop:.6g} s"
+            elif status == NONFINITE:
+                reason, msg = TerminationReason.NONFINITE_STATE, f"non-finite state at t = {t_stop:.6g} s"
+            else:
+                reason = TerminationReason.CONTROLLER_DOMAIN
+                msg = f"{ctrl.record.message(status)} at t = {t_stop:.6g} s"
+        t_samples = np.arange(count) * output_interval
+        extra = {**_extra(self.controller, ctrl, t_samples), **wind_record(self.params, self.P, t_samples)}
+        if self.on_slack == "continue":
+            extra["slack_intervals"] = self.log.close(self.ws, t_stop if status else duration)
+        return outs.trajectory(count, output_interval, n, termination=reason, message=msg,
+                               t_end=t_stop if status else duration, wall_time=wall, params=self.params,
+                               extra=extra)
 
 
 def _extra(controller, ctrl, t) -> dict:

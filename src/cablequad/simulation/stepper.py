@@ -68,24 +68,31 @@ class CableSlackError(FloatingPointError):
     """
 
 
+@njit(cache=True)
+def _advance_held(kind, k, t0, h, y, work, P, n, cp, z, backup, ws):
+    """The body of :func:`advance_for` (its documentation gives the arguments and the result), for kind code
+    ``kind``, a constant at every call site; :class:`cablequad.simulation.batch.BatchSimulator` runs it per lane."""
+    slack, intervals = ws.slack, ws.intervals
+    for i in range(k):
+        for j in range(y.shape[0]):
+            backup[j] = y[j]
+        backup[y.shape[0]] = work[0]
+        if rkmk4_step(t0 + i * h, h, y, z, work, P, n, 0, kind, cp, False, cp, cp, ws) == CABLE_SLACK:
+            return CABLE_SLACK, i
+        if slack[SL_FLAGGED] > 0.0 or slack[SL_OPEN] > 0.0:
+            log_slack(t0 + i * h, n, slack, intervals)
+        for j in range(y.shape[0]):
+            if not np.isfinite(y[j]):
+                for m in range(y.shape[0]):
+                    y[m] = backup[m]
+                work[0] = backup[y.shape[0]]
+                return NONFINITE, i
+    return 0, k
+
+
 def _advance_entry(kind: int):
     def advance(k, t0, h, y, work, P, n, cp, z, backup, ws):
-        slack, intervals = ws.slack, ws.intervals
-        for i in range(k):
-            for j in range(y.shape[0]):
-                backup[j] = y[j]
-            backup[y.shape[0]] = work[0]
-            if rkmk4_step(t0 + i * h, h, y, z, work, P, n, 0, kind, cp, False, cp, cp, ws) == CABLE_SLACK:
-                return CABLE_SLACK, i
-            if slack[SL_FLAGGED] > 0.0 or slack[SL_OPEN] > 0.0:
-                log_slack(t0 + i * h, n, slack, intervals)
-            for j in range(y.shape[0]):
-                if not np.isfinite(y[j]):
-                    for m in range(y.shape[0]):
-                        y[m] = backup[m]
-                    work[0] = backup[y.shape[0]]
-                    return NONFINITE, i
-        return 0, k
+        return _advance_held(kind, k, t0, h, y, work, P, n, cp, z, backup, ws)
 
     return njit(cache=True)(variant(advance, f"advance_{kind}"))
 
