@@ -103,7 +103,7 @@ def _threads(threads: int | None) -> int:
         return numba.get_num_threads()
     if not isinstance(threads, int) or threads < 1:
         raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
-    return min(threads, numba.config.NUMBA_NUM_THREADS)
+    return min(threads, numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
 
 
 class _Threads:
@@ -258,7 +258,7 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
             return _lane(stacked["outs"], b)
         return make
 
-    lanes = []
+    lanes: list[_Lane] = []
     for b in range(B):
         lane = _Lane.prepare(lane_args["params"][b], lane_args["initial"][b], lane_args["controller"][b],
                              duration=duration, step=step, output_interval=output_interval, integrator="rkmk4",
@@ -306,7 +306,7 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
                 steps(k, k1, n_steps, h, Y, Z, WORK, P, n, CP, first.ctrl_every, spo, HOLD, HOLD_DIAG, WS, outs,
                       active, status, k_stop)
                 if on_slack == "continue":
-                    for b in np.flatnonzero(WS.slack[:, SL_COUNT] > 0.0):
+                    for b in map(int, np.flatnonzero(WS.slack[:, SL_COUNT] > 0.0)):
                         lanes[b].log.drain(_lane(WS, b))
                 if bar is not None:
                     bar.update(int(np.sum(np.minimum(k_stop, k1) - k, where=active)))
@@ -600,9 +600,9 @@ class BatchSimulator:
 
     def _advance(self, advance, CP, k: int) -> np.ndarray:
         active = self.status == 0
-        for b in np.flatnonzero(active & (self._k + k > self._wind_steps)):  # a turbulent lane past its table
-            if self.params[b].wind.turbulence is not None:
-                self._pack(int(b), max(2 * int(self._wind_steps[b]), int(self._k[b]) + k))
+        for lane in map(int, np.flatnonzero(active & (self._k + k > self._wind_steps))):  # past its gust table
+            if self.params[lane].wind.turbulence is not None:
+                self._pack(lane, max(2 * int(self._wind_steps[lane]), int(self._k[lane]) + k))
         if self._on_slack == "continue":
             self._ws = _room(self._ws, self.n, k)
         self._done[:] = 0
@@ -611,7 +611,7 @@ class BatchSimulator:
                     active, self.status, self._done)
         self._ws.slack[:, SL_COUNT] = 0.0  # the slack intervals are not collected (class docstring)
         self._k += np.where(active, self._done, 0)
-        for b in np.flatnonzero(active & (self.status != 0)):
+        for b in map(int, np.flatnonzero(active & (self.status != 0))):
             if self.status[b] == CABLE_SLACK:
                 self._messages[b] = slack_stop(_lane(self._ws, b))[0]
             else:

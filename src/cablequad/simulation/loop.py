@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -244,21 +245,23 @@ class _Lane:
     :class:`Trajectory` after it (:meth:`finish`); :func:`run` has one, :func:`cablequad.simulation.batch.run_batch`
     one per sample of the batch."""
 
-    controller: object  # the configuration
-    ctrl: object  # its CompiledController (None for a controller written in Python)
+    controller: Any  # the configuration
+    ctrl: Any  # its CompiledController (None for a controller written in Python)
     params: Params  # the model flown (the simplified model's without the moment disturbance)
     n_steps: int
     spo: int  # steps per output
     step: float  # s
     ctrl_every: int  # steps per controller sample; 0: at every stage
     on_slack: str
-    outs: Samples | None = None
-    y: np.ndarray | None = None
-    start: np.ndarray | None = None
-    z: np.ndarray | None = None
-    P: np.ndarray | None = None
-    ws: object = None
-    log: SlackIntervals | None = None
+    # set by prepare for a compiled law: the samples' buffer, the state (and its start), the controller states,
+    # the packed model, the workspace and the slack log
+    outs: Any = None
+    y: Any = None
+    start: Any = None
+    z: Any = None
+    P: Any = None
+    ws: Any = None
+    log: Any = None
     traj: Trajectory | None = None  # the finished run of a controller written in Python
 
     @classmethod
