@@ -16,7 +16,6 @@ from cablequad.simulation.loop import _Lane, run
 from cablequad.simulation.stepper import Simulator
 from cablequad.studies.campaigns.sampling import draw_samples
 from cablequad.studies.campaigns.spec import parse_montecarlo
-
 from helpers import ROOT
 
 FIELDS = ("t", "x", "v", "R", "Omega", "q", "omega", "f", "u", "M", "z", "work", "diag", "tension")
@@ -79,7 +78,8 @@ def test_open_loop_lanes_with_their_own_models_and_wind_equal_their_single_runs(
     scs = [base.with_overrides(**{"controller": {"kind": "open_loop"}, "environment.turbulence.seed": k,
                                   "cable.link_masses": [0.1 + 0.02 * k] * 5,
                                   "environment.force_disturbance": [0.01 * k, 0.0, 0.0]}) for k in range(4)]
-    scs.append(base.with_overrides(**{"controller": {"kind": "open_loop"}, "environment": {}}))  # a lane without wind: a shorter P
+    # a lane without wind: a shorter packed model
+    scs.append(base.with_overrides(**{"controller": {"kind": "open_loop"}, "environment": {}}))
     timing = dict(duration=0.5, step=1e-3, output_interval=1e-2)
     for a, b in zip(singles(scs, **timing), run_batch(*lanes_of(scs), threads=1, **timing)):
         assert_same_run(a, b)

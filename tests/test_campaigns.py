@@ -287,3 +287,22 @@ def test_shipped_campaign_scenario_draws_valid_samples():
     validate_samples(spec, base, samples)  # every sampled scenario is valid input
     angles = np.array([v["initial.swing_angle_deg"] for v in samples.values])
     assert angles.min() >= 0.0 and angles.max() <= 150.0
+
+
+def test_batched_chunks_give_the_per_sample_outcomes_whatever_the_batch_size():
+    # a chunk's samples run as lanes of one compiled loop; the outcomes are those of each sample run alone
+    from cablequad.studies.campaigns.worker import run_chunk
+
+    d = paper_dict(duration=1.0)
+    d["montecarlo"]["parameters"]["initial.swing_angle_deg"]["high"] = 150.0  # some samples stop: cable_slack
+    sc = scenario_from_dict(d)
+    spec = parse_montecarlo(sc)
+    items = list(enumerate(draw_samples(spec, sc, 7, 4).overrides))
+    items.append((7, {"cable.link_masses": [-0.1] * 5}))  # a sample that fails validation: an "error" row
+    tol = (spec.position_tolerance, spec.deflection_tolerance_deg)
+    alone = run_chunk(sc.raw, tol, items, batch_size=1)
+    assert {o["termination"] for _, o in alone} >= {"completed", "cable_slack", "error"}
+    for size in (None, 3):
+        batched = run_chunk(sc.raw, tol, items, batch_size=size)
+        assert [i for i, _ in batched] == [i for i, _ in alone]
+        assert normalised([o for _, o in batched]) == normalised([o for _, o in alone])

@@ -41,6 +41,7 @@ from .model.params import Params
 from .model.paths import Circle, Lissajous, PythonPath, Waypoints
 from .model.state import State
 from .scenario import Scenario, load_scenario, scenario_from_dict, scenario_from_toml_text
+from .simulation.batch import BatchSimulator, run_batch
 from .simulation.loop import run, simulate, simulate_open_loop
 from .simulation.stepper import Simulator
 from .simulation.trajectory import TerminationReason, Trajectory
@@ -101,10 +102,10 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
-    "CablequadInputError", "Circle", "FlatFeedforward", "Geometric", "GeometricPID", "LinearSimplified", "Lissajous",
-    "OpenLoop", "Params", "PythonPath", "Reference", "Scenario", "ScenarioError", "Simulator", "State",
-    "TerminationReason", "Trajectory", "Waypoints", "__version__", "accelerations", "accelerations_dense", "analyze",
-    "energies", "flat_state", "linearize", "load_experiment", "load_scenario", "lqr_gains", "paper_gains", "reproduce",
-    "run", "run_campaign", "run_cases", "run_experiment", "scenario_from_dict", "scenario_from_toml_text", "simulate",
-    "simulate_open_loop",
+    "BatchSimulator", "CablequadInputError", "Circle", "FlatFeedforward", "Geometric", "GeometricPID",
+    "LinearSimplified", "Lissajous", "OpenLoop", "Params", "PythonPath", "Reference", "Scenario", "ScenarioError",
+    "Simulator", "State", "TerminationReason", "Trajectory", "Waypoints", "__version__", "accelerations",
+    "accelerations_dense", "analyze", "energies", "flat_state", "linearize", "load_experiment", "load_scenario",
+    "lqr_gains", "paper_gains", "reproduce", "run", "run_batch", "run_campaign", "run_cases", "run_experiment",
+    "scenario_from_dict", "scenario_from_toml_text", "simulate", "simulate_open_loop",
 ]

@@ -363,6 +363,12 @@ class BatchSimulator:
     threads : int, optional
         Threads that share the lanes (default Numba's thread count; 1: the calling thread alone).
 
+    Raises
+    ------
+    ValueError
+        Lists of different lengths, lanes with different numbers of links, a step that is not positive, or a
+        ``threads`` below 1.
+
     Attributes
     ----------
     params : list of Params

@@ -135,10 +135,70 @@ def _single_samples(items: list) -> list:
     return [[item] for item in items]
 
 
-def run_chunk(base_raw: dict, tolerances: tuple, items: list) -> list:
-    """Run ``items`` = ``[(index, overrides), ...]``; returns ``[(index, outcome), ...]``."""
+def run_chunk(base_raw: dict, tolerances: tuple, items: list, batch_size: int | None = None) -> list:
+    """Run ``items`` = ``[(index, overrides), ...]``; returns ``[(index, outcome), ...]``.
+
+    The samples that share a chain size, a controller kind and rate and the ``[simulation]`` timing run as lanes
+    of one batched compiled loop (:func:`~cablequad.simulation.batch.run_batch`, at most ``batch_size`` lanes; None:
+    all of them), whose lanes are the single runs bit for bit: the outcomes are those of :func:`run_sample` on
+    each sample (``wall_time_s``: the batch's wall time shared out). ``batch_size = 1`` runs every sample alone. A
+    controller written in Python, the ``dop853`` integrator, and the samples of a batch that raises (one bad sample
+    must not end the others) run alone, so that each failure is recorded as :func:`run_sample` records it.
+    """
     base = _base(base_raw)
-    return [(i, run_sample(base, ov, *tolerances)) for i, ov in items]
+    if batch_size == 1:
+        return [(i, run_sample(base, ov, *tolerances)) for i, ov in items]
+    done: dict = {}
+    groups: dict = {}
+    for i, ov in items:
+        try:
+            sc = base.with_overrides(**ov)
+        except Exception:  # noqa: BLE001  (recorded by run_sample, as every failure of one sample)
+            sc = None
+        key = None if sc is None else _batch_key(sc)
+        if key is None:
+            done[i] = run_sample(base, ov, *tolerances)
+        else:
+            groups.setdefault(key, []).append((i, ov, sc))
+    for members in groups.values():
+        size = batch_size or len(members)
+        for k in range(0, len(members), size):
+            done.update(_run_lanes(base, members[k:k + size], tolerances))
+    return [(i, done[i]) for i, _ in items]
+
+
+def _batch_key(sc):
+    """What the samples of one batch share (None: the sample runs alone)."""
+    sim, ctrl = sc.simulation, sc.controller
+    if sim.integrator != "rkmk4" or getattr(ctrl, "python_law", None) is not None:
+        return None
+    return (sc.params.n, ctrl.kind, getattr(ctrl, "rate", None), sim.duration, sim.step, sim.output_interval,
+            sim.on_slack)
+
+
+def _run_lanes(base, members: list, tolerances: tuple) -> dict:
+    """The outcomes of ``members`` = ``[(index, overrides, scenario), ...]`` run as one batch."""
+    from ...simulation.batch import run_batch
+
+    t0 = time.perf_counter()
+    sim = members[0][2].simulation
+    try:
+        trajs = run_batch([sc.params for *_, sc in members], [sc.initial for *_, sc in members],
+                          [sc.controller for *_, sc in members], reference=[sc.reference for *_, sc in members],
+                          duration=sim.duration, step=sim.step, output_interval=sim.output_interval,
+                          on_slack=sim.on_slack, threads=1)
+    except Exception:  # noqa: BLE001  (a sample the batch refuses: each runs alone and records its own failure)
+        return {i: run_sample(base, ov, *tolerances) for i, ov, _ in members}
+    out = {}
+    for (i, _, _), traj in zip(members, trajs):
+        try:
+            out[i] = evaluate(traj, traj.extra.get("x_desired", np.zeros(3)), *tolerances)
+        except Exception as e:  # noqa: BLE001  (as run_sample records it)
+            out[i] = _failed_outcome("error", f"{type(e).__name__}: {e}")
+    share = (time.perf_counter() - t0) / len(members)
+    for o in out.values():
+        o["wall_time_s"] = share
+    return out
 
 
 def _ignore_sigint():
