@@ -33,7 +33,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..model.dynamics.fast import P_DR, P_DX, P_G, P_INVM, P_J, P_JINV, P_LINKS, P_MASS, _link_offsets, slack_tolerance
+from ..model.dynamics.fast import (
+    P_DR,
+    P_DX,
+    P_G,
+    P_INVM,
+    P_J,
+    P_JINV,
+    P_LINKS,
+    P_MASS,
+    _drag_offsets,
+    _link_offsets,
+    slack_tolerance,
+)
 from ..model.geometry import _SERIES_ANGLE_SQ, _dexpinv_coefficient, _rodrigues_coefficients, cross3
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT
 from .integrators import A_OMEGA, A_PHI, A_THETA, A_V, A_X, CABLE_SLACK
@@ -541,14 +553,15 @@ def stack_params(Ps, n: int) -> np.ndarray:
     Raises
     ------
     ValueError
-        If a model is too short for ``n`` links or has drag.
+        If a model is not a packed model of ``n`` links, or has drag.
     """
-    rows = P_LINKS + 5 * n + 1
+    rows = _model_rows(n)
+    spacing = _drag_offsets(n)[4]  # then the wind table's node count and its nodes (3 floats each)
     cols = []
     for b, P in enumerate(Ps):
         P = np.asarray(P, dtype=float)
-        if P.shape[0] < rows:
-            raise ValueError(f"model {b} has {P.shape[0]} entries, fewer than a packed model of {n} links")
+        if P.ndim != 1 or P.shape[0] < spacing + 2 or P.shape[0] != spacing + 2 + 3 * int(P[spacing + 1]):
+            raise ValueError(f"model {b} is not a packed model of {n} links")
         if P[rows - 1] != 0.0:
             raise ValueError(f"model {b} has drag; the batched step is drag-free")
         cols.append(P[:rows])
