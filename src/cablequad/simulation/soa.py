@@ -56,8 +56,10 @@ BLOCK = 64
 
 # The coefficient functions of geometry.py, compiled inline with IEEE division (no ZeroDivisionError branch), so
 # that a loop calling them with an argument on the series branch vectorises (the closed-form branch folds away).
-_rodrigues = njit(inline="always", error_model="numpy")(_rodrigues_coefficients.py_func)
-_dexpinv_c = njit(inline="always", error_model="numpy")(_dexpinv_coefficient.py_func)
+# (Under NUMBA_DISABLE_JIT the dispatchers are the Python functions themselves.)
+_rodrigues = njit(inline="always", error_model="numpy")(getattr(_rodrigues_coefficients, "py_func",
+                                                                _rodrigues_coefficients))
+_dexpinv_c = njit(inline="always", error_model="numpy")(getattr(_dexpinv_coefficient, "py_func", _dexpinv_coefficient))
 _C_STAGE = (0.0, 0.5, 0.5, 1.0)  # RK4's nodes c_s (integrators.rkmk4_step)
 
 
