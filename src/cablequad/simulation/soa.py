@@ -51,8 +51,10 @@ from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT
 from .integrators import A_OMEGA, A_PHI, A_THETA, A_V, A_X, CABLE_SLACK
 from .stepper import NONFINITE
 
-#: Lanes per block: the workspace of a block (about ``(8 + 5 / n) 6 n`` rows of ``BLOCK`` floats) stays in L2.
-BLOCK = 64
+#: Lanes per block. A block's workspace is ``110 + 35 n`` rows of ``BLOCK`` floats (290 KB at n = 5, 830 KB at
+#: n = 20), within a core's L2 (2 MB here); measured at n = 5, B = 512: 128 lanes run 1.2x faster than 64 (the
+#: loop overhead of each row is spread over more lanes), 16 lanes 1.5x slower, 256 no faster.
+BLOCK = 128
 
 # The coefficient functions of geometry.py, compiled inline with IEEE division (no ZeroDivisionError branch), so
 # that a loop calling them with an argument on the series branch vectorises (the closed-form branch folds away).
