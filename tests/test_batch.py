@@ -11,8 +11,9 @@ import pytest
 from cablequad.control.geometric_pid import GeometricPID
 from cablequad.model.state import State
 from cablequad.scenario import load_scenario
-from cablequad.simulation.batch import BatchSimulator, lane_nbytes, run_batch
+from cablequad.simulation.batch import SOA_MIN_LANES, BatchSimulator, lane_nbytes, run_batch
 from cablequad.simulation.loop import _Lane, run
+from cablequad.simulation.soa import BLOCK
 from cablequad.simulation.stepper import Simulator
 from cablequad.studies.campaigns.sampling import draw_samples
 from cablequad.studies.campaigns.spec import parse_montecarlo
@@ -153,12 +154,14 @@ def test_lane_nbytes_counts_what_a_lane_holds():
     assert counted == held
 
 
-def test_batch_simulator_lanes_step_as_their_simulators():
+@pytest.mark.parametrize("B, threads", [(5, 2), (SOA_MIN_LANES + 4, 1), (2 * BLOCK + 3, 2)])
+def test_batch_simulator_lanes_step_as_their_simulators(B, threads):
+    # below SOA_MIN_LANES the lanes' scalar advance; from it the structure-of-arrays kernel (serial, and parallel
+    # over blocks of lanes, the last block partial): the same states bit for bit
     sc = load_scenario(ROOT / "scenarios/paper_5link.toml")
     rng = np.random.default_rng(0)
-    B = 5
-    params = [sc.params.with_(link_masses=np.full(5, 0.08 + 0.01 * b)) for b in range(B)]
-    batch = BatchSimulator(params, sc.initial, 1e-3, threads=2)
+    params = [sc.params.with_(link_masses=np.full(5, 0.08 + 0.001 * b)) for b in range(B)]
+    batch = BatchSimulator(params, sc.initial, 1e-3, threads=threads)
     sims = [Simulator.of(p, sc.initial, 1e-3) for p in params]
     for it in range(40):
         if it == 20:  # one lane starts a new episode from another state, with another model
@@ -181,19 +184,21 @@ def test_batch_simulator_lanes_step_as_their_simulators():
         assert batch.t[b] == pytest.approx(sims[b].t, abs=0.0)
 
 
-def test_a_stopped_batch_simulator_lane_keeps_its_state_while_the_others_go_on():
+@pytest.mark.parametrize("B", [3, SOA_MIN_LANES])
+def test_a_stopped_batch_simulator_lane_keeps_its_state_while_the_others_go_on(B):
     sc = load_scenario(ROOT / "scenarios/paper_5link.toml")
-    batch = BatchSimulator(sc.params, sc.initial, 1e-3, size=3, threads=1)
+    batch = BatchSimulator(sc.params, sc.initial, 1e-3, size=B, threads=1)
     sim = Simulator.of(sc.params, sc.initial, 1e-3)
-    f = np.array([sc.params.hover_thrust, -5.0, sc.params.hover_thrust])  # lane 1 pushed down: the rods compress
-    status = batch.step(f, np.zeros((3, 3)), 0.05)
-    assert list(status) == [0, 2, 0] and batch.message(1).startswith("cable went slack: link")
+    f = np.full(B, sc.params.hover_thrust)
+    f[1] = -5.0  # lane 1 pushed down: the rods compress
+    status = batch.step(f, np.zeros((B, 3)), 0.05)
+    assert list(status) == [0, 2] + [0] * (B - 2) and batch.message(1).startswith("cable went slack: link")
     with pytest.raises(FloatingPointError) as err:
         sim.step(-5.0, np.zeros(3), 0.05)
     assert batch.message(1) == str(err.value)
     assert np.array_equal(batch.y[1], sim.state.pack()) and batch.t[1] == sim.t
     t_before, y_before = batch.t[1], batch.y[1].copy()
-    batch.step(f * 0 + sc.params.hover_thrust, np.zeros((3, 3)), 0.05)
+    batch.step(f * 0 + sc.params.hover_thrust, np.zeros((B, 3)), 0.05)
     assert batch.t[1] == t_before and np.array_equal(batch.y[1], y_before)  # masked out until reset
     assert batch.t[0] == pytest.approx(0.1)
     batch.reset(1)

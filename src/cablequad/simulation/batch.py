@@ -41,12 +41,14 @@ from .integrators import (
     SL_TIMES,
     Workspace,
     make_workspace,
+    slack_message,
     slack_stop,
 )
 from .kinds import DIAG_SIZE, kind_by_name
 from .loop import HOLD_SIZE, INTERRUPTED, _Lane, _progress_bar, _run_steps
 from .rotors import ROTOR_INPUT, Rotors, command_into
 from .samples import Samples
+from .soa import advance_held, advance_held_parallel, stack_params
 from .stepper import _WIND_STEPS, HELD_KIND, _advance_held
 from .trajectory import Trajectory
 
@@ -337,6 +339,11 @@ def _room(WS, n: int, k: int):
 
 
 # ---- stepping many plants ----------------------------------------------------------------------------------------
+#: The fewest lanes :meth:`BatchSimulator.step` advances by the structure-of-arrays kernel: below about 8 lanes it is
+#: slower than the lanes' scalar advance (``benchmarks/batch_soa.py``: 0.29x at 1 lane, 1.25x at 8, 5.7x at 512).
+SOA_MIN_LANES = 8
+
+
 class BatchSimulator:
     """Step ``B`` plants of one chain size from Python, each call advancing all of them in one compiled call.
 
@@ -392,7 +399,10 @@ class BatchSimulator:
         self._threads = _threads(threads)
         self._on_slack = on_slack
         self._wind_steps = np.full(B, _WIND_STEPS, dtype=np.int64)
-        self._P = _rows([pack_for_run(p, self.h, _WIND_STEPS) for p in self.params])
+        self._packed = [pack_for_run(p, self.h, _WIND_STEPS) for p in self.params]
+        self._P = _rows(self._packed)
+        self._PL: np.ndarray | None = None  # the drag-free lanes' model columns of the SoA advance, when built
+        self._drag = np.array([p.has_drag for p in self.params])
         self._ws = _stack([make_workspace(self.n, 0, 0, on_slack) for _ in range(B)])
         self._slack0 = self._ws.slack[0].copy()  # a fresh lane's slack record
         self._Y = np.stack([s.pack() for s in self.initial])
@@ -444,6 +454,9 @@ class BatchSimulator:
             self._P = np.pad(self._P, ((0, 0), (0, P.size - self._P.shape[1])))
         self._P[lane] = 0.0
         self._P[lane, :P.size] = P
+        self._packed[lane] = P
+        self._PL = None
+        self._drag[lane] = self.params[lane].has_drag
         self._wind_steps[lane] = wind_steps
 
     def reset(self, lanes=None, states: Sequence[State] | None = None) -> None:
@@ -575,6 +588,8 @@ class BatchSimulator:
         self._cp[:, 0] = f
         self._cp[:, 1:4] = M
         self._rotors_on[:] = False
+        if self._on_slack == "stop" and self.size >= SOA_MIN_LANES and not self._drag.any():
+            return self._advance_soa(k)
         return self._advance(self._held, self._cp, k)
 
     def step_rotors(self, T, dt: float) -> np.ndarray:
@@ -603,6 +618,33 @@ class BatchSimulator:
                        self.rotors.thrust_max, active, self._wrench)
         self._rotors_on |= active
         return self._advance(self._rotor, self._rcp, k)
+
+    def _advance_soa(self, k: int) -> np.ndarray:
+        """``k`` steps of the held wrench by the structure-of-arrays advance (:mod:`cablequad.simulation.soa`):
+        the same operations in the same order as the lanes' scalar advance, vectorised across the lanes."""
+        if self._PL is None:
+            self._PL = stack_params(self._packed, self.n)
+        active = self.status == 0
+        Y = np.ascontiguousarray(self._Y.T)
+        W = self._work[:, 0].copy()
+        F = np.ascontiguousarray(self._cp[:, 0])
+        M = np.ascontiguousarray(self._cp[:, 1:4].T)
+        slack_t = np.full(self.size, np.nan)
+        slack_link = np.zeros(self.size, dtype=np.int64)
+        live = active.copy()
+        advance = advance_held_parallel if self._threads > 1 else advance_held
+        with _Threads(self._threads):
+            advance(k, self.h, self._k * self.h, Y, W, F, M, self._PL, self.n, live, self.status, self._done,
+                    slack_t, slack_link)
+        self._Y[:] = Y.T
+        self._work[:, 0] = W
+        self._k += np.where(active, self._done, 0)
+        for b in map(int, np.flatnonzero(active & (self.status != 0))):
+            if self.status[b] == CABLE_SLACK:
+                self._messages[b] = slack_message(int(slack_link[b]), float(slack_t[b]))
+            else:
+                self._messages[b] = f"non-finite state at t = {(self._k[b] + 1) * self.h:.6g} s"
+        return self.status.copy()
 
     def _advance(self, advance, CP, k: int) -> np.ndarray:
         active = self.status == 0

@@ -282,7 +282,25 @@ def slack_stop(ws: Workspace) -> tuple[str, float]:
     n = (ws.slack.size - SL_TIMES) // 2
     times = ws.slack[SL_TIMES:SL_TIMES + n]
     i = int(np.nanargmin(times))
-    return f"cable went slack: link {i + 1} at t = {times[i]:.6g} s", float(times[i])
+    return slack_message(i, float(times[i])), float(times[i])
+
+
+def slack_message(link: int, t: float) -> str:
+    """The message of a run stopped by a compressed rod: ``cable went slack: link i at t = ... s``.
+
+    Parameters
+    ----------
+    link : int
+        The rod, from 0 (the message counts from 1).
+    t : float
+        The time of the stage that found it (s).
+
+    Returns
+    -------
+    str
+        One line.
+    """
+    return f"cable went slack: link {link + 1} at t = {t:.6g} s"
 
 
 @njit(cache=True)

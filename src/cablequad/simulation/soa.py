@@ -31,7 +31,7 @@ of the step's start). Runs under ``"continue"`` (slack intervals logged) stay on
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..model.dynamics.fast import (
     P_DR,
@@ -489,6 +489,42 @@ def advance_held(k, h, t0, Y, W, F, M, PL, n, active, status, done, slack_t, sla
     ValueError
         If the arrays' shapes disagree with ``n`` and ``B``, or an active lane's model has drag.
     """
+    B, ny, npb = _checked(t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link)
+    rows = _layout(n)[-1]
+    Z = np.zeros((rows, BLOCK))
+    yv, Fv, Pv = np.empty(ny), np.empty(3), np.empty(npb)
+    _check_drag(PL, npb, active, done)
+    for b0 in range(0, B, BLOCK):
+        _advance_block(k, h, t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link, b0, Z, yv, Fv, Pv)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def advance_held_parallel(k, h, t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link):
+    """:func:`advance_held` with its blocks of lanes shared among Numba's threads (``prange``; each block has its
+    own workspace, and a lane's results are the same as in the serial call, bit for bit).
+
+    Parameters
+    ----------
+    k, h, t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link
+        As for :func:`advance_held`.
+
+    Raises
+    ------
+    ValueError
+        As :func:`advance_held`.
+    """
+    B, ny, npb = _checked(t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link)
+    rows = _layout(n)[-1]
+    _check_drag(PL, npb, active, done)
+    for block in prange((B + BLOCK - 1) // BLOCK):
+        Z = np.zeros((rows, BLOCK))
+        _advance_block(k, h, t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link, block * BLOCK, Z,
+                       np.empty(ny), np.empty(3), np.empty(npb))
+
+
+@njit(cache=True, error_model="numpy")
+def _checked(t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link):
+    """The batch size, state length and model rows of :func:`advance_held`'s arguments, their shapes checked."""
     B = Y.shape[1]
     ny = LINKS_START + 6 * n
     npb = _model_rows(n)
@@ -497,45 +533,55 @@ def advance_held(k, h, t0, Y, W, F, M, PL, n, active, status, done, slack_t, sla
     if W.shape[0] != B or F.shape[0] != B or t0.shape[0] != B or active.shape[0] != B or status.shape[0] != B \
             or done.shape[0] != B or slack_t.shape[0] != B or slack_link.shape[0] != B:
         raise ValueError("advance_held: every per-lane array must have B entries")
-    yb, _, _, _, _, pb, fm, _, _, _, _, _, _, _, wk, live, _, rows = _layout(n)
-    Z = np.zeros((rows, BLOCK))
-    yv, Fv, Pv = np.empty(ny), np.empty(3), np.empty(npb)
-    for b in range(B):
+    return B, ny, npb
+
+
+@njit(cache=True, error_model="numpy")
+def _check_drag(PL, npb, active, done):
+    for b in range(PL.shape[1]):
         done[b] = 0
         if active[b] and PL[npb - 1, b] != 0.0:
             raise ValueError("advance_held: a lane's model has drag (the batched step is drag-free)")
-    for b0 in range(0, B, BLOCK):
-        nb = min(BLOCK, B - b0)
-        alive = 0
+
+
+@njit(cache=True, error_model="numpy")
+def _advance_block(k, h, t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link, b0, Z, yv, Fv, Pv):
+    """The lanes ``b0 .. b0 + BLOCK - 1`` of :func:`advance_held`, in the workspace ``Z``."""
+    B = Y.shape[1]
+    ny = LINKS_START + 6 * n
+    npb = _model_rows(n)
+    yb, _, _, _, _, pb, fm, _, _, _, _, _, _, _, wk, live, _, _ = _layout(n)
+    nb = min(BLOCK, B - b0)
+    alive = 0
+    for b in range(nb):
+        alive += 1 if active[b0 + b] else 0
+    if alive == 0:
+        return
+    for j in range(ny):
         for b in range(nb):
-            alive += 1 if active[b0 + b] else 0
+            Z[yb + j, b] = Y[j, b0 + b]
+    for j in range(npb):
+        for b in range(nb):
+            Z[pb + j, b] = PL[j, b0 + b]
+    for b in range(nb):
+        Z[fm, b] = F[b0 + b]
+        for a in range(3):
+            Z[fm + 1 + a, b] = M[a, b0 + b]
+        Z[wk, b] = W[b0 + b]
+        Z[live, b] = 1.0 if active[b0 + b] else 0.0
+    for i in range(k):
+        alive = _step_block(Z, nb, n, h, t0, i, b0, status, slack_t, slack_link, yv, Fv, Pv)
+        for b in range(nb):
+            done[b0 + b] += 1 if Z[live, b] != 0.0 else 0
         if alive == 0:
-            continue
-        for j in range(ny):
-            for b in range(nb):
-                Z[yb + j, b] = Y[j, b0 + b]
-        for j in range(npb):
-            for b in range(nb):
-                Z[pb + j, b] = PL[j, b0 + b]
+            break
+    for b in range(nb):
+        active[b0 + b] = Z[live, b] != 0.0
+    for j in range(ny):
         for b in range(nb):
-            Z[fm, b] = F[b0 + b]
-            for a in range(3):
-                Z[fm + 1 + a, b] = M[a, b0 + b]
-            Z[wk, b] = W[b0 + b]
-            Z[live, b] = 1.0 if active[b0 + b] else 0.0
-        for i in range(k):
-            alive = _step_block(Z, nb, n, h, t0, i, b0, status, slack_t, slack_link, yv, Fv, Pv)
-            for b in range(nb):
-                done[b0 + b] += 1 if Z[live, b] != 0.0 else 0
-            if alive == 0:
-                break
-        for b in range(nb):
-            active[b0 + b] = Z[live, b] != 0.0
-        for j in range(ny):
-            for b in range(nb):
-                Y[j, b0 + b] = Z[yb + j, b]
-        for b in range(nb):
-            W[b0 + b] = Z[wk, b]
+            Y[j, b0 + b] = Z[yb + j, b]
+    for b in range(nb):
+        W[b0 + b] = Z[wk, b]
 
 
 def stack_params(Ps, n: int) -> np.ndarray:
