@@ -28,12 +28,11 @@ from ..simulation.kinds import Horizon
 from ..simulation.rotors import Rotors
 from ..simulation.stepper import Simulator
 from ..studies.campaigns import CampaignError, MonteCarloSpec, draw_sample, parse_montecarlo
+from ._outcomes import assess, payload_into
 
 E3 = np.array([0.0, 0.0, 1.0])
 #: Reward weights (1/m^2, s^2/m^2, s^2/rad^2, 1): payload error, its rate, link rates, action change from hover.
 W_ERROR, W_RATE, W_LINK_RATE, W_ACTION = 1.0, 0.1, 0.1, 0.01
-# Components (j + 1, j + 2) mod 3 of each row: (a x b)_j = a_{j+1} b_{j+2} - a_{j+2} b_{j+1}.
-_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]
 #: Draws a tracking episode may refuse as infeasible before :meth:`PayloadTracking.reset` gives up.
 MAX_DRAWS = 20
 #: The scenario tables whose keys a ``[montecarlo]`` table may sample for an environment: the plant and the gains of
@@ -151,8 +150,7 @@ class CableEnv(gym.Env):
         self.action = action
         self.rotors = Rotors() if rotors is None else rotors
         self._T_min, self._T_span = self.rotors.thrust_min, self.rotors.thrust_max - self.rotors.thrust_min
-        if scenario is None or isinstance(scenario, (str, os.PathLike)):
-            scenario = load_scenario(default_scenario() if scenario is None else scenario)
+        scenario = _scenario_of(scenario)
         self.base_scenario = scenario
         self.randomization = _randomization(scenario, randomize)
         self.n = scenario.params.n
@@ -165,23 +163,30 @@ class CableEnv(gym.Env):
         self.box, self.crash_penalty = float(box), float(crash_penalty)
         self.x_d = np.zeros(3)
         self._use(scenario)
+        self.sim = self._simulator()
         self.sim.steps_in(self.dt)  # refuse a dt that is not a whole number of steps
         size = 18 + 6 * self.n + self.extra_size
         high = np.full(size, np.inf, dtype=np.float32)
         high[6:15] = 1.0
         high[18:18 + 3 * self.n] = 1.0
         self._high = high
+        self._rules = np.array([self.dt, self.cos_tilt, self.box, self.crash_penalty, self.max_steps, W_ERROR, W_RATE,
+                                W_LINK_RATE, W_ACTION])  # in the order of cablequad.envs._outcomes
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self._k = 0
+        self._goals = np.zeros((1, 3, 3))  # the task's (x_d, y_d, y_d') per action; each reset draws its own
 
     def _use(self, scenario) -> None:
         """Fly ``scenario``'s plant from now on (the base scenario's, or an episode's draw)."""
         self.scenario, self.params = scenario, scenario.params
-        self.sim = Simulator.of(self.params, scenario.initial, self._step, scenario.simulation.on_slack,
-                                rotors=self.rotors)
         self.lengths = np.asarray(self.params.link_lengths, dtype=float)
         self.a_hover = self.action_of(self.params.hover_thrust, np.zeros(3))
+
+    def _simulator(self) -> Simulator:
+        """A simulator of the episode's plant."""
+        return Simulator.of(self.params, self.scenario.initial, self._step, self.scenario.simulation.on_slack,
+                            rotors=self.rotors)
 
     extra_size = 0  # observation entries after the state's
 
@@ -222,30 +227,52 @@ class CableEnv(gym.Env):
         tuple of ndarray
             ``y = x + sum_i l_i q_i`` (m) and ``y' = v + sum_i l_i omega_i x q_i`` (m/s), inertial frame.
         """
-        w, q = state.omega, state.q
-        w_cross_q = w[:, _NEXT] * q[:, _AFTER] - w[:, _AFTER] * q[:, _NEXT]  # np.cross's rows, at a third the cost
-        return state.x + self.lengths @ q, state.v + self.lengths @ w_cross_q
+        out = np.empty(6)
+        payload_into(state.pack(), self.n, self.lengths, out)
+        return out[:3], out[3:]
 
-    def _targets(self, k: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - every task overrides it
-        """The task's payload target position and velocity at action ``k``."""
+    def _assess(self, Y, lengths, goals, k, a, a_hover, finite):
+        """The outcomes of a step for lanes of flat states ``Y`` (B, 18 + 6 n) with the lanes' link lengths
+        (B, n), goal tables (B, T, 3, 3), action counts (B,), clipped actions (B, 4), hover actions (B, 4, float32)
+        and finiteness (B,): ``(observations, rewards, terminated, truncated, |e|)``
+        (:func:`cablequad.envs._outcomes.assess`, the one definition of the class docstring's arithmetic)."""
+        B = Y.shape[0]
+        obs = np.empty((B, self._high.size), dtype=np.float32)
+        reward, error = np.empty(B), np.empty(B)
+        terminated, truncated = np.empty(B, dtype=np.bool_), np.empty(B, dtype=np.bool_)
+        assess(Y, self.n, lengths, goals, k, a, a_hover, finite, self._rules, self._high, self.extra_size > 0, obs,
+               reward, terminated, truncated, error)
+        return obs, reward, terminated, truncated, error
+
+    def _wrench(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The thrust ``f`` (N) and body moment ``M`` (N m) of clipped wrench actions ``a`` (..., 4)."""
+        return 0.5 * (a[..., 0] + 1.0) * self.f_max, a[..., 1:] * self.moment_max
+
+    def _commands(self, a: np.ndarray) -> np.ndarray:
+        """The rotor thrust commands ``T`` (N) of clipped rotor actions ``a`` (..., 4)."""
+        return self._T_min + 0.5 * (a + 1.0) * self._T_span
+
+    def _start(self) -> tuple[State, np.ndarray]:  # pragma: no cover - every task overrides it
+        """Draw the episode (with ``self.np_random``): its initial state and its goals ``(x_d, y_d, y_d')`` at
+        each action (T, 3, 3), ``T = 1`` for goals that do not move."""
         raise NotImplementedError
 
-    def _start(self) -> State:  # pragma: no cover - every task overrides it
-        """Draw the episode (with ``self.np_random``) and return its initial state."""
-        raise NotImplementedError
+    def _begin(self, seed: int | None) -> tuple[State, dict | None]:
+        """Draw an episode (the plant first when randomising, then the task's start and goals): its initial
+        state and the drawn sample (None when not randomising). The single environment's :meth:`reset` and each
+        lane of :class:`cablequad.envs.vector.CableVectorEnv` start their episodes with it."""
+        super().reset(seed=seed)
+        sample = None
+        if self.randomization is not None:
+            sample, overrides = draw_sample(self.randomization, self.np_random, self.n)
+            self._use(self.base_scenario.with_overrides(**overrides))
+        self._k = 0
+        start, self._goals = self._start()
+        return start, sample
 
-    def _observe(self, state: State, e: np.ndarray, yd_dot: np.ndarray) -> np.ndarray:
-        parts = [state.x - self.x_d, state.v, state.R.ravel(), state.Omega, state.q.ravel(), state.omega.ravel()]
-        if self.extra_size:
-            parts += [e, yd_dot]
-        obs = np.concatenate(parts).astype(np.float32)
-        np.clip(obs, -self._high, self._high, out=obs)
-        return obs
-
-    def _errors(self, state: State):
-        y_d, yd_dot = self._targets(self._k)
-        y, ydot = self.payload(state)
-        return y - y_d, ydot - yd_dot, yd_dot
+    def _aim(self, k: int) -> None:
+        """Make :attr:`x_d` the goal's at action ``k`` (the set point of :meth:`baseline`)."""
+        self.x_d = self._goals[min(k, len(self._goals) - 1), 0]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode drawn with ``self.np_random`` (seeded by ``seed``).
@@ -265,18 +292,17 @@ class CableEnv(gym.Env):
             The observation and ``info`` (``t``, s; ``payload_error``, m; when randomising ``sample``: the drawn
             value of each sampled key, in its unit).
         """
-        super().reset(seed=seed)
-        sample = None
-        if self.randomization is not None:
-            sample, overrides = draw_sample(self.randomization, self.np_random, self.n)
-            self._use(self.base_scenario.with_overrides(**overrides))
-        self._k = 0
-        state = self.sim.reset(self._start())
-        e, _, yd_dot = self._errors(state)
-        info: dict = {"t": 0.0, "payload_error": float(np.linalg.norm(e))}
+        start, sample = self._begin(seed)
+        if sample is not None:
+            self.sim = self._simulator()
+        state = self.sim.reset(start)
+        self._aim(0)
+        obs, *_, error = self._assess(state.pack()[None], self.lengths[None], self._goals[None], np.zeros(1, np.int64),
+                                      self.a_hover[None].astype(float), self.a_hover[None], np.ones(1, np.bool_))
+        info: dict = {"t": 0.0, "payload_error": float(error[0])}
         if sample is not None:
             info["sample"] = sample
-        return self._observe(state, e, yd_dot), info
+        return obs[0], info
 
     def step(self, action):
         """Apply ``action`` over ``dt``.
@@ -296,22 +322,20 @@ class CableEnv(gym.Env):
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
         try:
             if self.action == "rotors":
-                state = self.sim.step_rotors(self._T_min + 0.5 * (a + 1.0) * self._T_span, self.dt)
+                self.sim.step_rotors(self._commands(a), self.dt)
             else:
-                state = self.sim.step(0.5 * (a[0] + 1.0) * self.f_max, a[1:] * self.moment_max, self.dt)
+                f, M = self._wrench(a)
+                self.sim.step(float(f), M, self.dt)
             finite = True
         except FloatingPointError:
-            state, finite = self.sim.state, False
+            finite = False
         self._k += 1
-        e, e_dot, yd_dot = self._errors(state)
-        cost = (W_ERROR * e @ e + W_RATE * e_dot @ e_dot + W_LINK_RATE * np.sum(state.omega ** 2)
-                + W_ACTION * np.sum((a - self.a_hover) ** 2))
-        terminated = not (finite and np.all(state.q[:, 2] > 0.0) and state.R[2, 2] > self.cos_tilt
-                          and np.all(np.abs(state.x - self.x_d) <= self.box))
-        reward = -self.dt * cost - (self.crash_penalty if terminated else 0.0)
-        truncated = self._k >= self.max_steps and not terminated
-        info = {"t": self.sim.t, "payload_error": float(np.linalg.norm(e))}
-        return self._observe(state, e, yd_dot), float(reward), bool(terminated), bool(truncated), info
+        self._aim(self._k)
+        obs, reward, terminated, truncated, error = self._assess(
+            self.sim.state.pack()[None], self.lengths[None], self._goals[None], np.full(1, self._k), a[None],
+            self.a_hover[None], np.full(1, finite))
+        info = {"t": self.sim.t, "payload_error": float(error[0])}
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def baseline(self) -> CompiledPolicy:
         """The scenario's geometric controller for this episode, as a Python object.
@@ -376,18 +400,15 @@ class SwingDamping(CableEnv):
         self.x_d = np.zeros(3) if xd is None else np.asarray(xd, dtype=float)
         self._y_d = self.x_d + self.lengths.sum() * E3
 
-    def _targets(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        return self._y_d, np.zeros(3)
-
-    def _start(self) -> State:
+    def _start(self) -> tuple[State, np.ndarray]:
         rng = self.np_random
         x = self.x_d + rng.uniform(-0.5, 0.5, 3)
         theta = np.radians(rng.uniform(0.0, self.max_swing))
         phi = rng.uniform(0.0, 2.0 * np.pi)
         q = np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
         zeros = np.zeros(3)
-        return State(x=x, v=zeros, R=np.eye(3), Omega=zeros, q=np.tile(q, (self.n, 1)),
-                     omega=np.zeros((self.n, 3)))
+        start = State(x=x, v=zeros, R=np.eye(3), Omega=zeros, q=np.tile(q, (self.n, 1)), omega=np.zeros((self.n, 3)))
+        return start, np.stack([self.x_d, self._y_d, zeros])[None]
 
 
 class PayloadTracking(CableEnv):
@@ -426,10 +447,6 @@ class PayloadTracking(CableEnv):
         super()._use(scenario)
         self._nominal = nominal(self.params)
 
-    def _targets(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        self.x_d = self._path[0, k] - self.lengths.sum() * E3
-        return self._path[0, k], self._path[1, k]
-
     def _draw(self) -> Reference:
         rng = self.np_random
         for _ in range(MAX_DRAWS):
@@ -445,14 +462,22 @@ class PayloadTracking(CableEnv):
             return reference
         raise RuntimeError(f"no feasible Lissajous figure in {MAX_DRAWS} draws")
 
-    def _start(self) -> State:
+    def _start(self) -> tuple[State, np.ndarray]:
         self.reference = self._draw()
         times = np.arange(self.max_steps + 1) * self.dt
-        self._path = self.reference.curve(times, 1)  # (2, T, 3): y_d and y_d'
-        return State.hanging(self.n, x=self._path[0, 0] - self.lengths.sum() * E3)
+        y_d, yd_dot = self.reference.curve(times, 1)  # (T, 3) each
+        x_d = y_d - self.lengths.sum() * E3
+        return State.hanging(self.n, x=x_d[0]), np.stack([x_d, y_d, yd_dot], axis=1)
 
     def _horizon(self) -> Horizon:
         return Horizon(duration=self.max_steps * self.dt, step=self.sim.h, reference=self.reference)
+
+
+def _scenario_of(scenario=None):
+    """The scenario an environment flies: a file loaded, a loaded scenario as it is, None the default one."""
+    if scenario is None or isinstance(scenario, (str, os.PathLike)):
+        return load_scenario(default_scenario() if scenario is None else scenario)
+    return scenario
 
 
 def _randomization(scenario, randomize: bool | None) -> MonteCarloSpec | None:
