@@ -127,9 +127,36 @@ def draw_samples(spec: MonteCarloSpec, base, n: int, seed: int) -> Samples:
     Samples
         The values by column and the overrides of each sample.
     """
+    return draw_indices(spec, base, range(n), seed)
+
+
+def draw_indices(spec: MonteCarloSpec, base, indices, seed: int) -> Samples:
+    """Draw the samples ``indices`` of the campaign of seed ``seed``, each as :func:`draw_samples` draws it.
+
+    Sample ``i`` comes from ``default_rng(SeedSequence(seed, spawn_key=(i,)))``, which is
+    ``SeedSequence(seed).spawn(n)[i]`` for any ``n > i``: a chunk of a campaign is drawn when it is submitted,
+    without drawing the others, and equals the slice of the whole draw bit for bit.
+
+    Parameters
+    ----------
+    spec : MonteCarloSpec
+        The sampled keys and their distributions.
+    base : cablequad.scenario.Scenario
+        The base scenario (its number of links sizes the swing overrides).
+    indices : iterable of int
+        The sample indices, each >= 0, in the order wanted.
+    seed : int
+        The campaign's seed.
+
+    Returns
+    -------
+    Samples
+        The values by column and the overrides of each sample, in the order of ``indices``.
+    """
     values, overrides = [], []
-    for child in np.random.SeedSequence(seed).spawn(n):
-        drawn, ov = draw_sample(spec, np.random.default_rng(child), base.params.n)
+    for i in indices:
+        drawn, ov = draw_sample(spec, np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(i),))),
+                                base.params.n)
         row: dict[str, Any] = {}
         for p in spec.parameters:
             v = drawn[p.key]
