@@ -13,12 +13,14 @@ from __future__ import annotations
 import logging
 import os
 import signal
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 from ...errors import CablequadInputError
 from .worker import _ignore_sigint, run_chunk
 
 log = logging.getLogger("cablequad.studies.campaigns")
+
+IN_FLIGHT_PER_WORKER = 4  # tasks in flight per worker (thread): enough that none waits for the parent
 
 
 # ---- engines -----------------------------------------------------------------------------------------------------
@@ -48,15 +50,41 @@ def _single(task) -> list:
     return [task]
 
 
-def _run_local(tasks, workers, submit_args: tuple, on_chunk, on_lost: Callable | None = None,
-               split: Callable = _single):
+class _Source:
+    """The tasks of a campaign, numbered and pulled one at a time (a list, or a generator that draws each chunk
+    when it is asked for), so that no more tasks exist than the engine has in flight."""
+
+    def __init__(self, tasks: Iterable):
+        self.numbered = enumerate(tasks)
+        self.done = False
+
+    def next(self) -> tuple | None:
+        """The next ``(key, task)``, or None once every task has been pulled."""
+        if not self.done:
+            item = next(self.numbered, None)
+            if item is not None:
+                return item
+            self.done = True
+        return None
+
+
+def _window(workers: int, window: int | None) -> int:
+    """Tasks in flight at most: ``window``, or a few per worker so that none waits for the parent."""
+    return window or IN_FLIGHT_PER_WORKER * workers
+
+
+def _run_local(tasks: Iterable, workers, submit_args: tuple, on_chunk, on_lost: Callable | None = None,
+               split: Callable = _single, window: int | None = None):
     """Run ``tasks`` on a local process pool, handing each chunk's result to ``on_chunk`` as it finishes.
 
-    A broken pool (a worker died) is rebuilt and the unfinished chunks run again; the chunks in flight when it
-    broke are retried once each, ``split(task)`` into smaller tasks, one at a time in a one-worker pool, and a task
-    that breaks that pool too is handed to ``on_lost(task, reason)`` (whose result goes to ``on_chunk``; without
-    ``on_lost``, ``BrokenProcessPool`` is raised). A pool that breaks three times in a row before any chunk
-    started (workers dying as they start) makes every unfinished chunk a suspect, so the campaign always ends.
+    At most ``window`` tasks (default :data:`IN_FLIGHT_PER_WORKER` per worker) are submitted and unfinished at
+    any time; the next is pulled from ``tasks`` (an iterable, which may draw each task when asked) as one
+    finishes. A broken pool (a worker died) is rebuilt and the unfinished chunks run again; the chunks in flight
+    when it broke are retried once each, ``split(task)`` into smaller tasks, one at a time in a one-worker pool,
+    and a task that breaks that pool too is handed to ``on_lost(task, reason)`` (whose result goes to
+    ``on_chunk``; without ``on_lost``, ``BrokenProcessPool`` is raised). A pool that breaks three times in a row
+    before any chunk started (workers dying as they start) makes every unfinished chunk a suspect, so the campaign
+    always ends.
 
     On Ctrl-C the queued chunks are cancelled and the workers still running a chunk are stopped at once (the
     executor has no public way to do that, so each worker reports its pid when it starts, and the key of each
@@ -65,11 +93,13 @@ def _run_local(tasks, workers, submit_args: tuple, on_chunk, on_lost: Callable |
     import multiprocessing
 
     ctx = multiprocessing.get_context()
-    pending = dict(enumerate(tasks))
+    source = _Source(tasks)
+    limit = _window(workers, window)
+    pending: dict = {}  # key -> task: pulled from the source and not finished
     suspects: list = []
     idle_breaks = 0
-    while pending:  # one pass per pool; a pass that breaks leaves the chunks it did not finish
-        broke, running = _pool_pass(ctx, pending, workers, submit_args, on_chunk)
+    while pending or not source.done:  # one pass per pool; a pass that breaks leaves the chunks it did not finish
+        broke, running = _pool_pass(ctx, pending, workers, submit_args, on_chunk, source, limit)
         idle_breaks = idle_breaks + 1 if broke and not running else 0
         if idle_breaks >= 3:
             running = list(pending)
@@ -89,12 +119,14 @@ def _run_local(tasks, workers, submit_args: tuple, on_chunk, on_lost: Callable |
             on_chunk(on_lost(task, reason))
 
 
-def _pool_pass(ctx, pending: dict, workers: int, submit_args: tuple, on_chunk) -> tuple[bool, list]:
-    """Run ``pending`` (key -> task) on one pool, removing each finished task.
+def _pool_pass(ctx, pending: dict, workers: int, submit_args: tuple, on_chunk, source: _Source | None = None,
+               limit: int = 0) -> tuple[bool, list]:
+    """Run ``pending`` (key -> task) on one pool, then tasks pulled from ``source`` while fewer than ``limit``
+    are in flight, removing each finished task.
 
     Returns whether the pool broke and the keys of the unfinished tasks that had started then.
     """
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     started = ctx.SimpleQueue()  # a new one per pool: a worker killed while writing to it may hold its lock
@@ -109,21 +141,32 @@ def _pool_pass(ctx, pending: dict, workers: int, submit_args: tuple, on_chunk) -
                 begun.add(key)
 
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker, initargs=(started,))
-    futures = {ex.submit(_run_task, k, *submit_args, t): k for k, t in pending.items()}
+    live = {ex.submit(_run_task, k, *submit_args, t): k for k, t in pending.items()}  # submitted, not handed on
+
+    def top_up():
+        while source is not None and len(live) < limit and (item := source.next()) is not None:
+            pending[item[0]] = item[1]
+            live[ex.submit(_run_task, item[0], *submit_args, item[1])] = item[0]
+
     broke = False
     try:
-        for fut in as_completed(futures):
-            try:
-                result = fut.result()
-            except BrokenProcessPool:
-                broke = True
-                break
-            del pending[futures[fut]]
-            on_chunk(result)
+        top_up()
+        while live and not broke:
+            done, _ = wait(live, return_when=FIRST_COMPLETED)
+            for fut in done:
+                try:
+                    result = fut.result()
+                except BrokenProcessPool:
+                    broke = True
+                    break
+                del pending[live.pop(fut)]
+                on_chunk(result)
+            if not broke:
+                top_up()
         ex.shutdown(wait=True)
         drain()  # after the shutdown: every report of a started chunk is in the queue
     except KeyboardInterrupt:
-        for f in futures:
+        for f in live:
             f.cancel()
         drain()
         ex.shutdown(wait=False, cancel_futures=True)
@@ -135,14 +178,18 @@ def _pool_pass(ctx, pending: dict, workers: int, submit_args: tuple, on_chunk) -
         raise
     finally:
         started.close()
-    for fut, k in futures.items():  # finished while the pool was breaking
+    for fut, k in live.items():  # finished while the pool was breaking
         if k in pending and fut.exception() is None:
             del pending[k]
             on_chunk(fut.result())
     return broke, [k for k in pending if k in begun]
 
 
-def _run_dask(tasks, workers, submit_args: tuple, on_chunk, scheduler, on_lost: Callable | None = None):
+def _run_dask(tasks: Iterable, workers, submit_args: tuple, on_chunk, scheduler, on_lost: Callable | None = None,
+              window: int | None = None):
+    """Run ``tasks`` on Dask (``scheduler``, or a LocalCluster of ``workers`` processes), handing each chunk's
+    result to ``on_chunk`` as it finishes; at most ``window`` tasks (default :data:`IN_FLIGHT_PER_WORKER` per
+    worker thread) are in flight, the next pulled from ``tasks`` as one finishes (``as_completed(...).add``)."""
     try:
         import dask
         from dask.distributed import Client, LocalCluster, as_completed
@@ -161,19 +208,31 @@ def _run_dask(tasks, workers, submit_args: tuple, on_chunk, scheduler, on_lost: 
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
             raise CablequadInputError(f"--scheduler: cannot connect to {scheduler!r}: {e}") from None
-    futures: dict = {}
+    source = _Source(tasks)
+    limit = _window(workers, window)
+    live: dict = {}  # future -> task, submitted and not handed on
+    flow = as_completed()
+
+    def top_up():
+        while len(live) < limit and (item := source.next()) is not None:
+            fut = client.submit(run_chunk, *submit_args, item[1], pure=False)
+            live[fut] = item[1]
+            flow.add(fut)
+
     try:
-        futures = {client.submit(run_chunk, *submit_args, t, pure=False): t for t in tasks}
-        for fut in as_completed(futures):
+        top_up()
+        for fut in flow:
+            task = live.pop(fut)
             try:
                 result = fut.result()
             except KilledWorker as e:
                 if on_lost is None:
                     raise
-                result = on_lost(futures[fut], f"the Dask worker running this chunk died, more than once ({e})")
+                result = on_lost(task, f"the Dask worker running this chunk died, more than once ({e})")
             on_chunk(result)
+            top_up()
     except KeyboardInterrupt:
-        client.cancel(list(futures))
+        client.cancel(list(live))
         raise
     finally:
         client.close()
