@@ -270,15 +270,17 @@ def _cmd_montecarlo(args) -> int:
     try:
         result = run_campaign(scenario, args.samples, args.seed, workers=args.workers, engine=engine,
                               scheduler=args.scheduler, chunk_size=args.chunk_size, out_dir=folder,
-                              progress=_progress(args), resume=args.resume)
+                              progress=_progress(args), resume=args.resume, stream=args.stream,
+                              partition_rows=args.partition_rows)
     except BaseException:  # refused (nothing was written: the folder made for it goes again) or failed
         folder.discard()
         raise
     s = result.summary
     rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.1f} %"
     slack = f", {s['cable_slack']} with a slack cable" if s["cable_slack"] else ""
+    parts = f" ({s['partitions']} partitions in {out / 'samples'})" if s["streamed"] else ""
     print(f"{s['samples_finished']}/{s['samples_requested']} samples, {s['converged']} converged ({rate}){slack}, "
-          f"{s['wall_time_s']:.1f} s on {s['workers']} workers ({s['engine']}); wrote {out}")
+          f"{s['wall_time_s']:.1f} s on {s['workers']} workers ({s['engine']}); wrote {out}{parts}")
     if result.interrupted:
         print(f"cablequad: interrupted; {s['samples_finished']} finished samples kept in {out}", file=sys.stderr)
         return EXIT_STOPPED
@@ -342,6 +344,13 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--out", required=True, help="output folder (created if needed)")
     mc.add_argument("--resume", default=None, metavar="DIR",
                     help="continue the interrupted campaign in DIR (same scenario and seed): keep its finished samples")
+    mc.add_argument("--stream", dest="stream", action="store_true", default=None,
+                    help="write the rows to Parquet partitions DIR/samples/part-NNNNN.parquet as they finish, holding "
+                         "none in memory (default: from 100000 samples on; then no samples.csv)")
+    mc.add_argument("--no-stream", dest="stream", action="store_false",
+                    help="hold every row and write samples.csv and samples.parquet, however many samples")
+    mc.add_argument("--partition-rows", type=int, default=None, metavar="N",
+                    help="rows per partition of a streamed campaign (default 20000; also written every 30 s)")
     _add_progress(mc)
     mc.set_defaults(func=_cmd_montecarlo)
     ex = sub.add_parser("experiment", help="the paper's Sec. 6 experiment in software: Case I vs Case II")

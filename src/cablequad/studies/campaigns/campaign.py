@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import copy
+import itertools
+import json
 import logging
 import math
 import os
@@ -11,16 +13,29 @@ import shutil
 import time
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Callable
+from pathlib import Path
+from typing import Callable, Iterator
 
 import numpy as np
 
 from ... import __version__
 from ...errors import CablequadInputError
 from ...simulation.io import RunFolder, dumps_json
-from .engines import _chunks, _dask_threads, _run_dask, _run_local
-from .output import _Journal, _read_journals, read_samples, write_campaign
-from .sampling import draw_samples, validate_samples
+from .engines import _dask_threads, _run_dask, _run_local, _window
+from .output import (
+    PARTITION_ROWS,
+    _count_column,
+    _Journal,
+    _partition_rows,
+    _PartitionWriter,
+    _read_column,
+    _read_journals,
+    _read_partitions,
+    _write_summary,
+    read_samples,
+    write_campaign,
+)
+from .sampling import Samples, draw_indices, draw_samples, validate_samples
 from .spec import OUTCOME_COLUMNS, SETTLING_QUANTILES, parse_montecarlo
 from .worker import _lost_chunk, _single_samples
 
@@ -28,6 +43,11 @@ log = logging.getLogger("cablequad.studies.campaigns")
 
 
 # ---- the campaign ------------------------------------------------------------------------------------------------
+STREAM_SAMPLES = 100_000  # campaigns of this many samples or more stream their rows to partitions by default
+CHUNK_CAP = 16  # samples per task at most by default (a campaign held in memory)
+STREAM_CHUNK_CAP = 256  # the same for a streamed campaign: fewer, larger tasks keep the client's share small
+
+
 @dataclass
 class CampaignResult:
     """The finished samples of a campaign and its summary.
@@ -37,17 +57,21 @@ class CampaignResult:
     columns : list of str
         ``sample``, the sampled columns, then the outcome columns.
     rows : list of dict
-        One dict per finished sample, sorted by ``sample``, keys :attr:`columns`.
+        One dict per finished sample, sorted by ``sample``, keys :attr:`columns`; empty for a streamed campaign,
+        whose rows are in :attr:`partitions`.
     summary : dict
         What ``summary.json`` holds: seed, counts, success rate, settling-time quantiles, engine, scenario.
     files : list of pathlib.Path, optional
         The files written (empty unless an output folder was given).
+    partitions : list of pathlib.Path, optional
+        A streamed campaign's Parquet partitions (``samples/part-NNNNN.parquet``), which hold its rows.
     """
 
     columns: list
     rows: list
     summary: dict
     files: list = field(default_factory=list)
+    partitions: list = field(default_factory=list)
 
     @property
     def interrupted(self) -> bool:
@@ -61,7 +85,7 @@ class CampaignResult:
         return bool(self.summary.get("interrupted"))
 
     def column(self, name: str) -> np.ndarray:
-        """One column over the finished samples.
+        """One column over the finished samples (a streamed campaign's read back from its partitions).
 
         Parameters
         ----------
@@ -73,18 +97,47 @@ class CampaignResult:
         numpy.ndarray
             The column's values, in sample order.
         """
+        if self.partitions:
+            return _read_column(self.partitions, name)
         return np.array([r[name] for r in self.rows])
+
+    def counts(self, name: str) -> dict:
+        """How often each value of one column occurs over the finished samples.
+
+        Parameters
+        ----------
+        name : str
+            A name from :attr:`columns`, e.g. ``"termination"``.
+
+        Returns
+        -------
+        dict
+            Value -> count; for rows in memory, in the order of first appearance by sample.
+        """
+        if self.partitions:
+            return dict(_count_column(self.partitions, name))
+        return dict(Counter(r[name] for r in self.rows))
 
 
 def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = None, engine: str = "local",
                  scheduler: str | None = None, chunk_size: int | None = None, out_dir=None, progress: bool = False,
-                 on_chunk: Callable[[int, int], None] | None = None, resume=None) -> CampaignResult:
+                 on_chunk: Callable[[int, int], None] | None = None, resume=None, stream: bool | None = None,
+                 partition_rows: int | None = None, window: int | None = None) -> CampaignResult:
     """Run ``samples`` draws of ``scenario``'s ``[montecarlo]`` table with seed ``seed``.
 
     Ctrl-C (KeyboardInterrupt) stops the pool and keeps the finished samples, with ``summary["interrupted"] = True``.
     A worker process that dies does not end the campaign: its samples are retried once, then recorded with
     ``termination = "worker_lost"`` and the reason (:mod:`~cablequad.studies.campaigns.engines`); every sample has
     a row, and ``summary["samples_failed"]`` counts those and the samples that raised (``"error"``).
+
+    Memory: each chunk's samples are drawn (:func:`draw_indices`) when the chunk is submitted, and at most
+    ``window`` chunks are in flight. A campaign held in memory keeps its rows (``samples.csv``); a *streamed* one
+    writes them to Parquet partitions as chunks finish (:class:`~cablequad.studies.campaigns.output._PartitionWriter`)
+    and keeps none: its summary and plots are computed at the end from the partitions, read back one or two
+    columns at a time, so the client holds O(1) per sample but a bit mask of the finished ones and, at the end,
+    two columns. Samples of a streamed campaign are validated where they run (an invalid one is a row with
+    ``termination = "error"`` and the reason), the first chunk also up front; a campaign in memory validates every
+    sample before anything runs (:func:`validate_samples`).
 
     Parameters
     ----------
@@ -101,7 +154,8 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     scheduler : str, optional
         The address of a Dask scheduler; None: a LocalCluster.
     chunk_size : int, optional
-        Samples per task; default about four tasks per worker (at most 16 samples).
+        Samples per task; default about four tasks per worker (at most :data:`CHUNK_CAP` samples, or
+        :data:`STREAM_CHUNK_CAP` for a streamed campaign).
     out_dir : str or os.PathLike or RunFolder, optional
         Where :func:`write_campaign` writes the results, checked (and made) before anything runs; None: nothing is
         written.
@@ -110,73 +164,119 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     on_chunk : callable, optional
         ``on_chunk(done, total)``, called after each finished task (progress reports, tests).
     resume : str or os.PathLike, optional
-        The folder of an earlier (interrupted) run of the same campaign (same scenario, same seed): its finished
-        samples are kept as they are and only the others run, so the rows are those of an uninterrupted campaign
-        (the ``wall_time_s`` of the new ones aside).
+        The folder of an earlier (interrupted or killed) run of the same campaign (same scenario, same seed): its
+        finished samples are kept as they are and only the others run, so the rows are those of an uninterrupted
+        campaign (the ``wall_time_s`` of the new ones aside).
+    stream : bool, optional
+        Write the rows to ``out_dir/samples/part-NNNNN.parquet`` as they finish instead of holding them; default:
+        when ``samples >= STREAM_SAMPLES`` and ``out_dir`` is given.
+    partition_rows : int, optional
+        Rows per partition of a streamed campaign (default :data:`~.output.PARTITION_ROWS`).
+    window : int, optional
+        Tasks in flight at most (default :data:`~.engines.IN_FLIGHT_PER_WORKER` per worker).
 
     Returns
     -------
     CampaignResult
-        The finished samples, the summary and the files written.
+        The finished samples (or, streamed, the partitions), the summary and the files written.
 
     Raises
     ------
     CablequadInputError
-        When ``samples``, ``engine``, ``workers`` or ``chunk_size`` is out of range, or ``resume`` is not a run of
-        this campaign; the table's and the samples' problems are a :class:`CampaignError`.
+        When ``samples``, ``engine``, ``workers``, ``chunk_size``, ``partition_rows`` or ``window`` is out of
+        range, ``stream`` has no output folder, or ``resume`` is not a run of this campaign; the table's and the
+        samples' problems are a :class:`CampaignError`.
     """
     if not isinstance(samples, int) or samples < 1:
         raise CablequadInputError(f"--samples: must be an integer >= 1, got {samples!r}")
     if engine not in ("local", "dask"):
         raise CablequadInputError(f"engine: must be 'local' or 'dask', got {engine!r}")
-    if workers is not None and workers < 1:
-        raise CablequadInputError(f"--workers: must be >= 1, got {workers}")
-    if chunk_size is not None and chunk_size < 1:
-        raise CablequadInputError(f"--chunk-size: must be >= 1, got {chunk_size}")
+    for name, value in (("--workers", workers), ("--chunk-size", chunk_size), ("--partition-rows", partition_rows),
+                        ("window", window)):
+        if value is not None and value < 1:
+            raise CablequadInputError(f"{name}: must be >= 1, got {value}")
+    if stream and out_dir is None:
+        raise CablequadInputError("--stream: a streamed campaign needs an output folder (--out)")
+    streamed = bool(stream) or (stream is None and out_dir is not None and samples >= STREAM_SAMPLES)
     spec = parse_montecarlo(scenario)
-    drawn = draw_samples(spec, scenario, samples, seed)
-    validate_samples(spec, scenario, drawn)
     if engine == "dask" and scheduler is not None:
         workers = workers or _dask_threads(scheduler)
     workers = workers or os.cpu_count() or 1
-    chunk_size = chunk_size or max(1, min(16, math.ceil(samples / (4 * workers))))
-    columns = ["sample", *drawn.columns, *OUTCOME_COLUMNS]
-    outcomes, killed = ({}, []) if resume is None else _resumed(resume, spec, scenario, seed, drawn, columns)
-    todo = [(i, ov) for i, ov in enumerate(drawn.overrides) if i not in outcomes]
-    tasks = _chunks(todo, chunk_size)
-    submit_args = (copy.deepcopy(scenario.raw), (spec.position_tolerance, spec.deflection_tolerance_deg))
+    chunk_size = chunk_size or max(1, min(STREAM_CHUNK_CAP if streamed else CHUNK_CAP,
+                                          math.ceil(samples / (4 * workers))))
+    drawn = None if streamed else draw_samples(spec, scenario, samples, seed)
+    first = drawn if drawn is not None else draw_indices(spec, scenario, range(min(samples, chunk_size)), seed)
+    validate_samples(spec, scenario, first)
+    columns = ["sample", *spec.columns, *OUTCOME_COLUMNS]
+    header = {"seed": seed, "scenario": _scenario_json(scenario), "columns": columns}
+    finished = np.zeros(samples, dtype=bool)  # the samples with a row (resumed or run here)
+    resumed, killed = ([], []) if resume is None else _resumed(resume, spec, scenario, seed, header, finished)
     folder = out_dir if out_dir is None or isinstance(out_dir, RunFolder) else RunFolder(out_dir, "out_dir")
-    journal = None
-    if folder is not None:  # every finished sample, as it comes: what --resume reads if this run is killed
-        journal = _Journal(folder.stage, {"seed": seed, "scenario": _scenario_json(scenario), "columns": columns})
-        journal.add([{"sample": i, **drawn.values[i], **outcomes[i]} for i in sorted(outcomes)])
+    outcomes: dict = {}  # in memory: sample -> outcome columns
+    journal = writer = None
+    if streamed:  # the rows, as they come, go to partitions in the run's staging folder (committed at the end)
+        assert folder is not None  # stream needs out_dir: checked above
+        writer = _PartitionWriter(folder.stage, spec, columns, header, partition_rows or PARTITION_ROWS)
+    elif folder is not None:  # every finished sample, as it comes: what --resume reads if this run is killed
+        journal = _Journal(folder.stage, header)
+    sink = writer or journal
+
+    def keep(rows: list) -> None:
+        if writer is None:
+            outcomes.update((r["sample"], {c: r[c] for c in OUTCOME_COLUMNS}) for r in rows)
+        if sink is not None:
+            sink.add(rows)
+
+    for rows in resumed:  # checked and drawn a partition at a time (bounded)
+        keep(rows)
+    samples_resumed = int(finished.sum())
+    in_flight: dict = {}  # sample -> drawn values, for the samples submitted and not finished
+    most = [0]  # the most samples in flight at once (the window's bound, measured)
+
+    def tasks():
+        todo = (i for i in range(samples) if not finished[i])
+        while chunk := list(itertools.islice(todo, chunk_size)):
+            d = draw_indices(spec, scenario, chunk, seed) if drawn is None else Samples(
+                drawn.columns, [drawn.values[i] for i in chunk], [drawn.overrides[i] for i in chunk])
+            in_flight.update(zip(chunk, d.values))
+            most[0] = max(most[0], len(in_flight))
+            yield list(zip(chunk, d.overrides))
+
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=samples, unit="run", desc="montecarlo", leave=False)
+        bar = tqdm(total=samples, initial=samples_resumed, unit="run", desc="montecarlo", leave=False)
     last_log = [0.0]
+    done = [samples_resumed]
 
     def collect(chunk_result):
-        for i, out in chunk_result:
-            outcomes[i] = out
-        if journal is not None:
-            journal.add([{"sample": i, **drawn.values[i], **out} for i, out in chunk_result])
+        keep([{"sample": i, **in_flight.pop(i), **out} for i, out in chunk_result])
+        done[0] += len(chunk_result)
         if bar is not None:
             bar.update(len(chunk_result))
-        elif time.monotonic() - last_log[0] > 2.0 or len(outcomes) == samples:
+        elif time.monotonic() - last_log[0] > 2.0 or done[0] == samples:
             last_log[0] = time.monotonic()
-            log.info("%d/%d samples done", len(outcomes), samples)
+            log.info("%d/%d samples done", done[0], samples)
         if on_chunk is not None:
-            on_chunk(len(outcomes), samples)
+            on_chunk(done[0], samples)
 
+    submit_args = (copy.deepcopy(scenario.raw), (spec.position_tolerance, spec.deflection_tolerance_deg))
     t0 = time.perf_counter()
     interrupted = False
+    failure: Exception | None = None
     try:
         if engine == "local":
-            _run_local(tasks, workers, submit_args, collect, _lost_chunk, _single_samples)
+            _run_local(tasks(), workers, submit_args, collect, _lost_chunk, _single_samples, window)
         else:
-            _run_dask(tasks, workers, submit_args, collect, scheduler, _lost_chunk)
+            _run_dask(tasks(), workers, submit_args, collect, scheduler, _lost_chunk, window)
     except KeyboardInterrupt:
+        interrupted = True
+    except Exception as e:
+        if writer is None:  # nothing worth keeping: a campaign in memory is cheap to run again
+            if folder is not None:
+                folder.discard()
+            raise
+        failure = e  # a streamed campaign keeps its finished partitions, resumable, then raises
         interrupted = True
     except BaseException:
         if folder is not None:
@@ -188,17 +288,33 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
         if journal is not None:
             journal.close()
     wall = time.perf_counter() - t0
-    rows = [{"sample": i, **drawn.values[i], **outcomes[i]} for i in sorted(outcomes)]
     engine_name = "local" if engine == "local" else ("dask-local" if scheduler is None else "dask")
-    summary = _summary(scenario, spec, rows, samples, seed, wall, interrupted,
-                       {"engine": engine_name, "scheduler": scheduler, "workers": workers, "chunk_size": chunk_size,
-                        "resumed_from": None if resume is None else str(resume),
-                        "samples_resumed": samples - len(todo)})
-    result = CampaignResult(columns, rows, summary)
-    if folder is not None:
-        result.files = write_campaign(result, spec, folder)
-        for stage in killed:  # the killed runs' staging folders: their samples are in the table now
+    details = {"engine": engine_name, "scheduler": scheduler, "workers": workers, "chunk_size": chunk_size,
+               "window": _window(workers, window), "max_samples_in_flight": most[0], "streamed": streamed,
+               "resumed_from": None if resume is None else str(resume), "samples_resumed": samples_resumed}
+    rows = [{"sample": i, **(drawn.values[i] if drawn else {}), **outcomes[i]} for i in sorted(outcomes)]
+    result = CampaignResult(columns, rows, {})
+    if writer is None:
+        result.summary = _summary(scenario, spec, result, samples, seed, wall, interrupted, details)
+        if folder is not None:
+            result.files = write_campaign(result, spec, folder)
+    else:
+        assert folder is not None
+        with folder.writing() as stage:  # Ctrl-C is held back: the last partition, the summary and the plots
+            writer.flush()
+            result.partitions = writer.paths
+            details["partitions"] = len(writer.paths)
+            result.summary = _summary(scenario, spec, result, samples, seed, wall, interrupted, details)
+            if failure is not None:
+                result.summary["error"] = f"{type(failure).__name__}: {failure}"
+            _write_summary(result, spec, stage, writer.paths)
+        result.files = folder.files
+        result.partitions = [folder.out / p.relative_to(folder.stage) for p in writer.paths]
+    for stage in killed:  # the killed runs' staging folders: their samples are in the table now
+        if folder is not None:
             shutil.rmtree(stage, ignore_errors=True)
+    if failure is not None:
+        raise failure
     return result
 
 
@@ -209,22 +325,18 @@ def _scenario_record(scenario) -> dict:
 
 def _scenario_json(scenario) -> dict:
     """:func:`_scenario_record` as it reads back from ``summary.json``."""
-    import json
-
     return json.loads(dumps_json(_scenario_record(scenario)))
 
 
-def _resumed(folder, spec, scenario, seed: int, drawn, columns: list) -> tuple[dict, list]:
-    """The outcomes (sample -> outcome columns) of the finished samples of an earlier run of this campaign in
-    ``folder`` (its samples.csv, and the journals of runs killed before they wrote one), checked to be that
-    campaign: same seed, same scenario, same columns, same drawn values. Also returns the staging folders of the
-    killed runs read (removed once this run is committed)."""
-    import json
-    from pathlib import Path
-
+def _resumed(folder, spec, scenario, seed: int, header: dict, finished: np.ndarray) -> tuple[Iterator, list]:
+    """The rows of the finished samples of an earlier run of this campaign in ``folder``, a batch at a time, each
+    sample once (marked in ``finished``), checked to be that campaign: same seed, same scenario, same columns,
+    same drawn values. Sources: its ``samples.csv`` or committed partitions, and the journals and partitions of
+    runs killed before they committed. Also returns the staging folders of the killed runs read (removed once
+    this run is committed)."""
     folder = Path(folder)
-    record = _scenario_json(scenario)
-    sources = []
+    columns = header["columns"]
+    sources: list = []  # callables giving a batch of rows each
     if (folder / "summary.json").exists():
         try:
             summary = json.loads((folder / "summary.json").read_text())
@@ -233,38 +345,55 @@ def _resumed(folder, spec, scenario, seed: int, drawn, columns: list) -> tuple[d
         if summary.get("seed") != seed:
             raise CablequadInputError(f"--resume: the campaign in '{folder}' has seed {summary.get('seed')!r}, "
                                       f"not {seed}")
-        if summary.get("scenario") != record:
+        if summary.get("scenario") != header["scenario"]:
             raise CablequadInputError(f"--resume: the campaign in '{folder}' was run with another scenario (its "
                                       "summary.json records it)")
-        old_columns, rows = read_samples(folder / "samples.csv", spec)
-        if old_columns != columns:
-            raise CablequadInputError(f"--resume: the samples.csv in '{folder}' has other columns than this "
-                                      "campaign")
-        sources.append(rows)
-    killed = []
-    for stage, header, rows in _read_journals(folder):
-        if header == {"seed": seed, "scenario": record, "columns": columns}:
-            sources.append(rows)
-            killed.append(stage)
+        if not summary.get("streamed"):
+            old_columns, rows = read_samples(folder / "samples.csv", spec)
+            if old_columns != columns:
+                raise CablequadInputError(f"--resume: the samples.csv in '{folder}' has other columns than this "
+                                          "campaign")
+            sources.append(lambda rows=rows: rows)
+    killed = set()
+    for stage, old, rows in _read_journals(folder):
+        if old == header:
+            sources.append(lambda rows=rows: rows)
+            killed.add(stage)
         else:
             log.warning("--resume: %s is the journal of another campaign; not used", stage)
+    for path, old in _read_partitions(folder):
+        if old == header:
+            sources.append(lambda path=path: _partition_rows(path))
+            if path.parent.parent != folder:
+                killed.add(path.parent.parent)
+        else:
+            log.warning("--resume: %s is a partition of another campaign; not used", path)
     if not sources:
         raise CablequadInputError(f"--resume: '{folder}' holds no campaign to resume (no summary.json, and no "
-                                  "journal of a killed run)")
-    outcomes = {}
-    for r in (r for rows in sources for r in rows):
-        i = r["sample"]
-        if i >= len(drawn.values) or i in outcomes:
-            continue
-        if any(r[c] != drawn.values[i][c] for c in drawn.columns):
-            raise CablequadInputError(f"--resume: sample {i} in '{folder}' has other drawn values than this "
-                                      "campaign's")
-        outcomes[i] = {c: r[c] for c in OUTCOME_COLUMNS}
-    return outcomes, killed
+                                  "journal or partition of a killed run)")
+
+    def batches():
+        for source in sources:
+            rows = []
+            for r in source():
+                i = r["sample"]
+                if i < len(finished) and not finished[i]:
+                    finished[i] = True
+                    rows.append(r)
+            drawn = draw_indices(spec, scenario, [r["sample"] for r in rows], seed)
+            for r, values in zip(rows, drawn.values):
+                if any(r[c] != values[c] for c in drawn.columns):
+                    raise CablequadInputError(f"--resume: sample {r['sample']} in '{folder}' has other drawn "
+                                              "values than this campaign's")
+            if rows:
+                yield rows
+
+    return batches(), sorted(killed)
 
 
 def _quantiles(values) -> dict | None:
-    a = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
+    a = np.asarray(values, dtype=float)
+    a = a[np.isfinite(a)]
     if a.size == 0:
         return None
     out = {f"q{round(q * 100):02d}": float(np.quantile(a, q)) for q in SETTLING_QUANTILES}
@@ -272,10 +401,13 @@ def _quantiles(values) -> dict | None:
     return out
 
 
-def _summary(scenario, spec, rows, samples, seed, wall, interrupted, engine) -> dict:
-    done = len(rows)
-    converged = sum(r["converged"] for r in rows)
-    failed = sum(r["termination"] in ("error", "worker_lost") for r in rows)
+def _summary(scenario, spec, result: CampaignResult, samples, seed, wall, interrupted, engine) -> dict:
+    """``summary.json``: from the finished rows, read a column at a time (a streamed campaign's from its
+    partitions)."""
+    terminations = result.counts("termination")
+    done = sum(terminations.values())
+    converged = result.column("converged").astype(bool)
+    settling = result.column("settling_time_s").astype(float)[converged] if done else []
     return {
         "cablequad_version": __version__,
         "scenario_file": str(scenario.source) if scenario.source else None,
@@ -283,19 +415,17 @@ def _summary(scenario, spec, rows, samples, seed, wall, interrupted, engine) -> 
         "samples_requested": samples,
         "samples_finished": done,
         "interrupted": interrupted,
-        "samples_failed": failed,
-        "converged": converged,
-        "success_rate": converged / done if done else None,
-        "terminations": dict(Counter(r["termination"] for r in rows)),
-        "cable_slack": sum(r["termination"] == "cable_slack" for r in rows),  # stopped: a rod would have pushed
+        "samples_failed": terminations.get("error", 0) + terminations.get("worker_lost", 0),
+        "converged": int(converged.sum()),
+        "success_rate": int(converged.sum()) / done if done else None,
+        "terminations": terminations,
+        "cable_slack": terminations.get("cable_slack", 0),  # stopped: a rod would have pushed
         "convergence": {"position_tolerance_m": spec.position_tolerance,
                         "deflection_tolerance_deg": spec.deflection_tolerance_deg},
-        "settling_time_s": _quantiles(r["settling_time_s"] for r in rows if r["converged"]),
+        "settling_time_s": _quantiles(settling),
         "parameters": [{"key": p.key, "dist": p.dist, "columns": p.columns} for p in spec.parameters],
         **engine,
         "wall_time_s": wall,
         "trajectories_per_minute": 60.0 * done / wall if wall > 0 else None,
         "scenario": _scenario_record(scenario),
     }
-
-

@@ -1,4 +1,5 @@
-"""A campaign's files: ``samples.csv``, ``samples.parquet``, ``summary.json`` and the plots.
+"""A campaign's files: ``samples.csv``, ``samples.parquet`` (or a streamed campaign's Parquet partitions),
+``summary.json`` and the plots.
 """
 
 from __future__ import annotations
@@ -7,6 +8,8 @@ import csv
 import json
 import logging
 import math
+import time
+from collections import Counter
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
@@ -71,22 +74,139 @@ def _write_files(result: CampaignResult, spec: MonteCarloSpec, out: Path) -> Non
             for r in result.rows:
                 w.writerow([_csv_cell(r[c]) for c in result.columns])
     files.append(out / "samples.csv")
-    types = column_types(spec)
     try:
-        import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
         log.info("pyarrow is not installed: samples.parquet skipped (pip install pyarrow)")
     else:
-        pa_types = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
-        schema = pa.schema([(c, pa_types[types[c]]) for c in result.columns])
-        table = pa.Table.from_pydict({c: [r[c] for r in result.rows] for c in result.columns}, schema=schema)
+        table = _arrow_table(spec, result.columns, {c: [r[c] for r in result.rows] for c in result.columns})
         with atomic_path(out / "samples.parquet") as tmp:
             pq.write_table(table, tmp)
         files.append(out / "samples.parquet")
-    files += _plots(result, spec, out)
-    result.summary["files"] = [f.name for f in files] + ["summary.json"]
+    _write_summary(result, spec, out, files)
+
+
+def _write_summary(result: CampaignResult, spec: MonteCarloSpec, out: Path, files: list) -> None:
+    """Write the plots and ``summary.json`` into ``out``, after ``files`` (the table's, already written there);
+    ``result.summary["files"]`` lists them all, relative to ``out``."""
+    files = files + _plots(result, spec, out)
+    result.summary["files"] = [f.relative_to(out).as_posix() for f in files] + ["summary.json"]
     write_json(result.summary, out / "summary.json")
+
+
+def _arrow_table(spec: MonteCarloSpec, columns: list, data: dict, metadata: dict | None = None):
+    """A pyarrow table of ``data`` (column -> list of values), each column of its type (:func:`column_types`)."""
+    import pyarrow as pa
+
+    types = column_types(spec)
+    pa_types = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
+    schema = pa.schema([(c, pa_types[types[c]]) for c in columns], metadata=metadata)
+    return pa.Table.from_pydict(data, schema=schema)
+
+
+# ---- streamed campaigns: the samples table as Parquet partitions -------------------------------------------------
+SAMPLES_DIR = "samples"  # the partitions of a streamed campaign: <out>/samples/part-NNNNN.parquet
+PARTITION_ROWS = 20_000  # rows per partition (a partition is written once it has them, or after PARTITION_SECONDS)
+PARTITION_SECONDS = 30.0  # so that a campaign killed outright loses at most about this much finished work
+_HEADER_KEY = b"cablequad.campaign"  # the partition's metadata: the campaign it belongs to (seed, scenario, columns)
+
+
+class _PartitionWriter:
+    """The finished samples of a streamed campaign, written as Parquet partitions as they come.
+
+    Rows are kept by column until ``rows`` of them have come (or ``seconds`` have passed since the last
+    partition), then written, sorted by ``sample``, as ``<stage>/samples/part-NNNNN.parquet``: a partition holds
+    the rows of a group of finished chunks (not a range of indices), each sample in one partition only. Each file
+    is written under a dot name and renamed (:func:`~cablequad.simulation.io.atomic_path`), so a partition is
+    complete or absent, and only ``part-*.parquet`` names are read back (:func:`_read_partitions`). Each carries
+    ``header`` (the campaign: seed, scenario, columns) in its metadata, for ``--resume``.
+    """
+
+    def __init__(self, stage: Path, spec: MonteCarloSpec, columns: list, header: dict,
+                 rows: int = PARTITION_ROWS, seconds: float = PARTITION_SECONDS):
+        self.folder = Path(stage) / SAMPLES_DIR
+        self.folder.mkdir(exist_ok=True)
+        self.paths: list[Path] = []
+        self._spec, self._columns, self._rows, self._seconds = spec, columns, rows, seconds
+        self._metadata = {_HEADER_KEY: json.dumps(header).encode()}
+        self._data: dict = {c: [] for c in columns}
+        self._since = time.monotonic()
+
+    def add(self, rows: list) -> None:
+        """Keep ``rows`` (dicts: column -> value); write a partition when enough have come."""
+        for r in rows:
+            for c in self._columns:
+                self._data[c].append(r[c])
+        if len(self._data["sample"]) >= self._rows or time.monotonic() - self._since >= self._seconds:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the rows kept so far as the next partition (nothing when there are none); they are dropped once
+        it is written, and kept when the write fails (Ctrl-C, a full disk), for the next try."""
+        import pyarrow.parquet as pq
+
+        if not self._data["sample"]:
+            return
+        table = _arrow_table(self._spec, self._columns, self._data, self._metadata)
+        table = table.take(np.argsort(np.asarray(self._data["sample"]), kind="stable"))
+        path = self.folder / f"part-{len(self.paths):05d}.parquet"
+        with atomic_path(path) as tmp:
+            pq.write_table(table, tmp)
+        self.paths.append(path)
+        self._data = {c: [] for c in self._columns}
+        self._since = time.monotonic()
+
+
+def _read_partitions(folder) -> list:
+    """``[(path, header), ...]`` of the finished partitions of streamed campaigns in ``folder``: committed ones
+    (``folder/samples``) first, then those of runs killed before they committed (in their staging folders).
+
+    Only complete partitions are listed: files named ``part-*.parquet`` (a partition being written has a dot
+    name) whose footer reads; one that does not read is skipped with a warning (its samples run again).
+    """
+    import pyarrow.parquet as pq
+
+    from ...simulation.io import STAGE_PREFIX
+
+    folder = Path(folder)
+    found = []
+    for path in [*sorted((folder / SAMPLES_DIR).glob("part-*.parquet")),
+                 *sorted(folder.glob(f"{STAGE_PREFIX}*/{SAMPLES_DIR}/part-*.parquet"))]:
+        try:
+            header = json.loads((pq.read_schema(path).metadata or {})[_HEADER_KEY])
+        except (OSError, ValueError, KeyError) as e:  # pyarrow's ArrowInvalid is a ValueError
+            log.warning("--resume: %s is not a partition of a campaign (%s); not used", path, e)
+            continue
+        found.append((path, header))
+    return found
+
+
+def _partition_rows(path: Path) -> list:
+    """The rows of one partition, as dicts (column -> ``int``, ``float``, ``bool`` or ``str``; floats exactly)."""
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path).to_pylist()
+
+
+def _read_column(paths: list, name: str) -> np.ndarray:
+    """Column ``name`` of the partitions ``paths``, in sample order (two columns read at a time: bounded)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.concat_tables([pq.read_table(p, columns=["sample", name]) for p in paths])
+    order = np.argsort(table["sample"].to_numpy(), kind="stable")
+    return table[name].to_numpy(zero_copy_only=False)[order]
+
+
+def _count_column(paths: list, name: str) -> Counter:
+    """How often each value of column ``name`` occurs in the partitions ``paths`` (one column read at a time)."""
+    import pyarrow.parquet as pq
+
+    counts: Counter = Counter()
+    for p in paths:
+        for item in pq.read_table(p, columns=[name])[name].value_counts().to_pylist():
+            counts[item["values"]] += item["counts"]
+    return counts
 
 
 def read_samples(path, spec: MonteCarloSpec) -> tuple[list, list]:
@@ -186,7 +306,9 @@ def _bins(x: np.ndarray):
 
 
 def _plots(result: CampaignResult, spec: MonteCarloSpec, out: Path) -> list:
-    if not result.rows:
+    """The success-rate and settling-time figures; columns come from :meth:`CampaignResult.column` (a streamed
+    campaign's are read back from its partitions one at a time)."""
+    if not result.summary["samples_finished"]:
         return []
     try:
         import matplotlib
