@@ -193,7 +193,7 @@ def _read_column(paths: list, name: str) -> np.ndarray:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.concat_tables([pq.read_table(p, columns=["sample", name]) for p in paths])
+    table = pa.concat_tables([pq.read_table(p, columns=list(dict.fromkeys(["sample", name]))) for p in paths])
     order = np.argsort(table["sample"].to_numpy(), kind="stable")
     return table[name].to_numpy(zero_copy_only=False)[order]
 
