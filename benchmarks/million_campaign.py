@@ -6,9 +6,10 @@ The scenario is a one-link open-loop hover of 5 steps of 1 ms (a swing angle and
 run is dominated by the campaign machinery: drawing, validating and building each sample's scenario, Dask's
 per-task cost, shipping the results, writing the partitions. The per-sample cost of the simulation alone (the
 worker's ``run_chunk``, in this process) is measured first and printed. Then the campaign runs on a LocalCluster of
-``--workers`` processes with one thread each, streamed (``stream=True``). Printed: samples/s, the client's peak
-resident memory (VmHWM of this process only, which also hosts the LocalCluster's scheduler; the workers are other
-processes), the partitions written, and a check that every sample has exactly one row. Not part of CI.
+``--workers`` processes with one thread each, streamed (``stream=True``). Printed: samples/s, the client's
+peak resident memory (VmHWM of this process only, which also hosts the LocalCluster's scheduler; the workers are
+other processes) and its RSS at each tenth of the campaign, the partitions written, and a check that every sample
+has exactly one row. Not part of CI.
 """
 
 from __future__ import annotations
@@ -78,9 +79,15 @@ def main(argv=None) -> int:
     rss0 = _vm("VmRSS")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out or Path(tmp) / "mc")
+        tenths: list = []  # the client's RSS (MB) as each tenth of the campaign finishes: flat when bounded
+
+        def sample_rss(done, total):
+            if done >= (len(tenths) + 1) * total / 10:
+                tenths.append(_vm("VmRSS"))
+
         t0 = time.perf_counter()
         r = run_campaign(scenario, args.samples, seed=1, workers=args.workers, engine="dask",
-                         chunk_size=args.chunk_size, out_dir=out, stream=True)
+                         chunk_size=args.chunk_size, out_dir=out, stream=True, on_chunk=sample_rss)
         wall = time.perf_counter() - t0
         s = r.summary
         rows = sum(pq.read_metadata(p).num_rows for p in r.partitions)
@@ -91,6 +98,7 @@ def main(argv=None) -> int:
               f"{s['window']} tasks, at most {s['max_samples_in_flight']} samples in flight")
         print(f"client peak RSS (VmHWM, this process incl. the scheduler): {_vm('VmHWM'):.0f} MB "
               f"(RSS {rss0:.0f} MB before the campaign)")
+        print("client RSS at each tenth of the campaign (MB): " + " ".join(f"{m:.0f}" for m in tenths))
         size = sum(p.stat().st_size for p in r.partitions) / 1e6
         print(f"{len(r.partitions)} partitions, {size:.1f} MB, in {out / 'samples'}; every sample once: "
               f"{'yes' if complete else 'NO'}; terminations {s['terminations']}")
