@@ -140,13 +140,13 @@ def draw_indices(spec: MonteCarloSpec, base, indices, seed: int) -> Samples:
     Parameters
     ----------
     spec : MonteCarloSpec
-        The sampled keys and their distributions.
+        The campaign's ``[montecarlo]`` table.
     base : cablequad.scenario.Scenario
-        The base scenario (its number of links sizes the swing overrides).
+        The scenario sampled (``base.params.n`` links).
     indices : iterable of int
         The sample indices, each >= 0, in the order wanted.
     seed : int
-        The campaign's seed.
+        The seed of the whole campaign.
 
     Returns
     -------
