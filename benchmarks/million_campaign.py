@@ -70,9 +70,9 @@ def main(argv=None) -> int:
     tolerances = (spec.position_tolerance, spec.deflection_tolerance_deg)
     drawn = draw_samples(spec, scenario, 600, seed=1)
     items = list(enumerate(drawn.overrides))
-    run_chunk(copy.deepcopy(scenario.raw), tolerances, items[:100])  # compiled and cached
+    run_chunk(copy.deepcopy(scenario.raw), tolerances, None, items[:100])  # compiled and cached
     t0 = time.perf_counter()
-    run_chunk(copy.deepcopy(scenario.raw), tolerances, items[100:])
+    run_chunk(copy.deepcopy(scenario.raw), tolerances, None, items[100:])
     per_sample = (time.perf_counter() - t0) / 500
     print(f"per-sample cost of run_chunk alone (one process): {1e3 * per_sample:.3f} ms "
           f"(at most {args.workers / per_sample:,.0f} samples/s on {args.workers} workers)")

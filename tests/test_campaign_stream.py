@@ -119,7 +119,7 @@ def test_the_window_bounds_the_tasks_in_flight_of_the_local_pool():
     def collect(result):
         finished[0] += 1
 
-    engines._run_local(tasks(), 2, (cheap_dict(), (1.0, 1.0)), collect, window=3)
+    engines._run_local(tasks(), 2, (cheap_dict(), (1.0, 1.0), None), collect, window=3)
     assert finished[0] == pulled[0] == 30 and most[0] == 3  # reached (two workers keep three busy) and not passed
 
 

@@ -232,6 +232,9 @@ def test_reproducible_across_workers_and_engines():
     one = run_campaign(sc, 6, seed=11, workers=1)
     two = run_campaign(sc, 6, seed=11, workers=2, chunk_size=1)
     assert normalised(one.rows) == normalised(two.rows)
+    for chunk, batch in ((6, None), (6, 1), (4, 3)):  # batched lanes (or each sample alone): the same rows
+        other = run_campaign(sc, 6, seed=11, workers=2, chunk_size=chunk, batch_size=batch)
+        assert normalised(other.rows) == normalised(one.rows) and other.summary["batch_size"] == batch
     assert one.summary["workers"] == 1 and two.summary["workers"] == 2
     pytest.importorskip("dask.distributed")
     dask = run_campaign(sc, 6, seed=11, workers=2, engine="dask")
@@ -300,9 +303,9 @@ def test_batched_chunks_give_the_per_sample_outcomes_whatever_the_batch_size():
     items = list(enumerate(draw_samples(spec, sc, 7, 4).overrides))
     items.append((7, {"cable.link_masses": [-0.1] * 5}))  # a sample that fails validation: an "error" row
     tol = (spec.position_tolerance, spec.deflection_tolerance_deg)
-    alone = run_chunk(sc.raw, tol, items, batch_size=1)
+    alone = run_chunk(sc.raw, tol, 1, items)
     assert {o["termination"] for _, o in alone} >= {"completed", "cable_slack", "error"}
     for size in (None, 3):
-        batched = run_chunk(sc.raw, tol, items, batch_size=size)
+        batched = run_chunk(sc.raw, tol, size, items)
         assert [i for i, _ in batched] == [i for i, _ in alone]
         assert normalised([o for _, o in batched]) == normalised([o for _, o in alone])

@@ -212,7 +212,9 @@ def test_simulate_exits_0_1_or_2_without_a_traceback_and_writes_nothing_on_refus
     COUNTS["cli_tried"] += 1
     out = cablequad("simulate", "f.toml", "--out", "run", "--no-progress", cwd=folder, timeout=300)
     assert out.returncode in (0, 1, 2), out.stderr
-    assert "Traceback" not in out.stderr, out.stderr
+    # a traceback starts a line; the same words inside a quoted key of a one-line refusal are the user's text
+    assert not any(line.startswith("Traceback (most recent call last)") for line in out.stderr.splitlines()), \
+        out.stderr
     if out.returncode == 2:
         lines = out.stderr.splitlines()
         assert len(lines) == 1 and held(lines[0].removeprefix("cablequad: "), "f.toml"), out.stderr

@@ -271,7 +271,7 @@ def _cmd_montecarlo(args) -> int:
         result = run_campaign(scenario, args.samples, args.seed, workers=args.workers, engine=engine,
                               scheduler=args.scheduler, chunk_size=args.chunk_size, out_dir=folder,
                               progress=_progress(args), resume=args.resume, stream=args.stream,
-                              partition_rows=args.partition_rows)
+                              partition_rows=args.partition_rows, batch_size=args.batch_size)
     except BaseException:  # refused (nothing was written: the folder made for it goes again) or failed
         folder.discard()
         raise
@@ -339,6 +339,9 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--seed", type=int, required=True, help="seed of numpy.random.default_rng (reproducible)")
     mc.add_argument("--workers", type=int, default=None, help="worker processes (default: the number of CPUs)")
     mc.add_argument("--chunk-size", type=int, default=None, help="samples per task (default: ~4 tasks per worker)")
+    mc.add_argument("--batch-size", type=int, default=None, metavar="B",
+                    help="lanes of one batched compiled loop in a worker (default: a task's samples of one chain "
+                         "size, kind and timing together; 1: each sample alone); the rows do not depend on it")
     mc.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run on this Dask scheduler")
     mc.add_argument("--local-dask", action="store_true", help="start a Dask LocalCluster of --workers processes")
     mc.add_argument("--out", required=True, help="output folder (created if needed)")

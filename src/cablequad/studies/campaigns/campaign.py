@@ -122,7 +122,8 @@ class CampaignResult:
 def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = None, engine: str = "local",
                  scheduler: str | None = None, chunk_size: int | None = None, out_dir=None, progress: bool = False,
                  on_chunk: Callable[[int, int], None] | None = None, resume=None, stream: bool | None = None,
-                 partition_rows: int | None = None, window: int | None = None) -> CampaignResult:
+                 partition_rows: int | None = None, window: int | None = None,
+                 batch_size: int | None = None) -> CampaignResult:
     """Run ``samples`` draws of ``scenario``'s ``[montecarlo]`` table with seed ``seed``.
 
     Ctrl-C (KeyboardInterrupt) stops the pool and keeps the finished samples, with ``summary["interrupted"] = True``.
@@ -174,6 +175,11 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
         Rows per partition of a streamed campaign (default :data:`~.output.PARTITION_ROWS`).
     window : int, optional
         Tasks in flight at most (default :data:`~.engines.IN_FLIGHT_PER_WORKER` per worker).
+    batch_size : int, optional
+        Lanes of one batched compiled loop (:func:`~cablequad.simulation.batch.run_batch`) in a worker: the
+        samples of a task that share the chain size, the controller kind and rate and the timing run together,
+        at most ``batch_size`` at a time (default: all of them; 1: each alone). The rows do not depend on it
+        (each lane is its sample's run bit for bit), only the speed.
 
     Returns
     -------
@@ -183,16 +189,16 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     Raises
     ------
     CablequadInputError
-        When ``samples``, ``engine``, ``workers``, ``chunk_size``, ``partition_rows`` or ``window`` is out of
-        range, ``stream`` has no output folder, or ``resume`` is not a run of this campaign; the table's and the
-        samples' problems are a :class:`CampaignError`.
+        When ``samples``, ``engine``, ``workers``, ``chunk_size``, ``partition_rows``, ``window`` or
+        ``batch_size`` is out of range, ``stream`` has no output folder, or ``resume`` is not a run of this
+        campaign; the table's and the samples' problems are a :class:`CampaignError`.
     """
     if not isinstance(samples, int) or samples < 1:
         raise CablequadInputError(f"--samples: must be an integer >= 1, got {samples!r}")
     if engine not in ("local", "dask"):
         raise CablequadInputError(f"engine: must be 'local' or 'dask', got {engine!r}")
     for name, value in (("--workers", workers), ("--chunk-size", chunk_size), ("--partition-rows", partition_rows),
-                        ("window", window)):
+                        ("window", window), ("--batch-size", batch_size)):
         if value is not None and value < 1:
             raise CablequadInputError(f"{name}: must be >= 1, got {value}")
     if stream and out_dir is None:
@@ -260,7 +266,7 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
         if on_chunk is not None:
             on_chunk(done[0], samples)
 
-    submit_args = (copy.deepcopy(scenario.raw), (spec.position_tolerance, spec.deflection_tolerance_deg))
+    submit_args = (copy.deepcopy(scenario.raw), (spec.position_tolerance, spec.deflection_tolerance_deg), batch_size)
     t0 = time.perf_counter()
     interrupted = False
     failure: Exception | None = None
@@ -290,6 +296,7 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     wall = time.perf_counter() - t0
     engine_name = "local" if engine == "local" else ("dask-local" if scheduler is None else "dask")
     details = {"engine": engine_name, "scheduler": scheduler, "workers": workers, "chunk_size": chunk_size,
+               "batch_size": batch_size,
                "window": _window(workers, window), "max_samples_in_flight": most[0], "streamed": streamed,
                "resumed_from": None if resume is None else str(resume), "samples_resumed": samples_resumed}
     rows = [{"sample": i, **(drawn.values[i] if drawn else {}), **outcomes[i]} for i in sorted(outcomes)]

@@ -135,7 +135,7 @@ def _single_samples(items: list) -> list:
     return [[item] for item in items]
 
 
-def run_chunk(base_raw: dict, tolerances: tuple, items: list, batch_size: int | None = None) -> list:
+def run_chunk(base_raw: dict, tolerances: tuple, batch_size: int | None, items: list) -> list:
     """Run ``items`` = ``[(index, overrides), ...]``; returns ``[(index, outcome), ...]``.
 
     The samples that share a chain size, a controller kind and rate and the ``[simulation]`` timing run as lanes
