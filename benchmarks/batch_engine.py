@@ -36,13 +36,26 @@ FIELDS = ("x", "v", "R", "Omega", "q", "omega", "f", "M", "z", "work", "tension"
 
 
 def scenarios(count: int, duration: float, seed: int = 1) -> list:
-    """``count`` samples of the campaign scenario, as scenarios."""
+    """The samples among the first ``count`` of the campaign scenario whose controller exists, as scenarios (a
+    drawn mass can make the gains' closed loop not Hurwitz: its integral term has no Lyapunov matrix, and the
+    sample is an ``error`` row of the campaign)."""
+    from cablequad.errors import ScenarioError
     from cablequad.scenario import load_scenario
+    from cablequad.simulation import compile_controller
+    from cablequad.simulation.kinds import Horizon
     from cablequad.studies.campaigns import draw_samples, parse_montecarlo
 
     sc = load_scenario(SCENARIO).with_overrides(**{"simulation.duration": duration})
     drawn = draw_samples(parse_montecarlo(sc), sc, count, seed)
-    return [sc.with_overrides(**ov) for ov in drawn.overrides]
+    out = []
+    for ov in drawn.overrides:
+        s = sc.with_overrides(**ov)
+        try:
+            compile_controller(s.controller, s.params, Horizon(duration=duration, step=s.simulation.step))
+        except ScenarioError:
+            continue
+        out.append(s)
+    return out
 
 
 def in_process(count: int, duration: float) -> list:
@@ -50,6 +63,7 @@ def in_process(count: int, duration: float) -> list:
     import cablequad
 
     scs = scenarios(count, duration)
+    count = len(scs)
     sim = scs[0].simulation
     timing = dict(duration=sim.duration, step=sim.step, output_interval=sim.output_interval)
     lanes = ([s.params for s in scs], [s.initial for s in scs], [s.controller for s in scs])

@@ -102,23 +102,28 @@ def _lanes(B: int | None, **values) -> tuple[int, dict]:
 
 def _threads(threads: int | None) -> int:
     if threads is None:
-        return numba.get_num_threads()
+        return numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
     if not isinstance(threads, int) or threads < 1:
         raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
     return min(threads, numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
 
 
 class _Threads:
-    """Run a parallel variant with ``count`` threads, restoring Numba's setting after."""
+    """Run a parallel variant with ``count`` threads, restoring Numba's setting after; ``count = 1`` (the serial
+    variants) touches nothing, so that a process that runs only those (a forked campaign worker) never starts
+    Numba's thread pool."""
 
     def __init__(self, count: int):
-        self.count, self.before = count, numba.get_num_threads()
+        self.count, self.before = count, 1
 
     def __enter__(self):
-        numba.set_num_threads(self.count)
+        if self.count > 1:
+            self.before = numba.get_num_threads()
+            numba.set_num_threads(self.count)
 
     def __exit__(self, *exc):
-        numba.set_num_threads(self.before)
+        if self.count > 1:
+            numba.set_num_threads(self.before)
 
 
 # ---- the compiled loops ------------------------------------------------------------------------------------------
