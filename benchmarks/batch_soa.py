@@ -118,8 +118,13 @@ def measure(n: int, B: int, lane_steps: int, repeat: int, rng):
     return steps / min(ta), steps / min(tb), ok[0] and bool(np.array_equal(Ya, Yb))
 
 
-def count_flops(n: int) -> dict:
-    """The floating-point operations of one scalar RKMK4 step of the benchmark chain (run as plain Python)."""
+PAPER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scenarios", "paper_5link.toml")
+
+
+def count_flops(n: int, closed_loop: bool = False) -> dict:
+    """The floating-point operations of one scalar RKMK4 step of the benchmark chain (run as plain Python); with
+    ``closed_loop`` of the paper's example (n = 5) under its geometric controller at every stage instead. Writes of
+    counted numbers into float arrays the step allocates itself are not followed, so it is a lower bound there."""
     code = f"""
 import math, numpy as np
 from collections import Counter
@@ -138,6 +143,7 @@ class C:
     def __rmul__(s, o): return s._op(o, "mul", lambda a, b: b * a)
     def __truediv__(s, o): return s._op(o, "div", lambda a, b: a / b)
     def __rtruediv__(s, o): return s._op(o, "div", lambda a, b: b / a)
+    def __pow__(s, o): return s._op(o, "mul", lambda a, b: a ** b)  # the law squares (x ** 2): one multiplication
     def __neg__(s): return C(-s.v)
     def __abs__(s): return C(abs(s.v))
     def __float__(s): return s.v
@@ -158,16 +164,30 @@ class C:
         count["trig"] += 1
         return C(math.cos(s.v))
     def isnan(s): return math.isnan(s.v)
+    def isfinite(s): return math.isfinite(s.v)
+    def arccos(s):
+        count["trig"] += 1
+        return C(math.acos(s.v))
 import sys
 sys.path.insert(0, {os.path.dirname(os.path.abspath(__file__))!r})
 from batch_soa import lanes
 from cablequad.simulation import integrators as I
-Ps, Y, f = lanes({n}, 1, np.random.default_rng(0))
 obj = lambda a: np.array([C(x) for x in np.ravel(a)], dtype=object).reshape(np.shape(a))
-ws = I.make_workspace({n}, 0, 0)
+if {closed_loop!r}:  # the paper's example under its geometric controller, evaluated at every stage
+    from cablequad.model.dynamics.fast import pack_for_run
+    from cablequad.scenario import load_scenario
+    from cablequad.simulation.kinds import Horizon, compile_controller
+    sc = load_scenario({str(PAPER)!r})
+    ctrl = compile_controller(sc.controller, sc.params, Horizon(duration=1.0, step={H}))
+    P, y, nz, kind, cp = pack_for_run(sc.params, {H}, 1), sc.initial.pack(), ctrl.nz, ctrl.kind, ctrl.cp
+    z, law = np.asarray(ctrl.z0, dtype=float) + 1e-3, ctrl.workspace  # integrals off zero: their terms count
+else:
+    Ps, Y, f = lanes({n}, 1, np.random.default_rng(0))
+    P, y, nz, kind, cp, z, law = Ps[0], Y[0], 0, 0, np.r_[f[0], 0.0, 0.0, 0.0], np.zeros(0), 0
+ws = I.make_workspace({n}, nz, law)
 ws = I.Workspace(*[a if name == "slack" else obj(a) for name, a in zip(I.Workspace._fields, ws)])
-cp = obj(np.r_[f[0], 0.0, 0.0, 0.0])
-I.rkmk4_step(0.0, {H}, obj(Y[0]), obj(np.zeros(1)), obj(np.zeros(1)), obj(Ps[0]), {n}, 0, 0, cp, False, cp, cp, ws)
+cp = obj(cp)
+I.rkmk4_step(0.0, {H}, obj(y), obj(z), obj(np.zeros(1)), obj(P), {n}, nz, kind, cp, False, cp, cp, ws)
 print(dict(count))
 """
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
@@ -191,6 +211,9 @@ def main():
         flops[n] = sum(c.values()) + LINKS_START + 6 * n  # + the SoA's non-finite check (one add a component)
         print(f"n = {n}: one step = {c} -> {flops[n]} flops a lane (with the non-finite check)")
     if args.count_flops:
+        c = count_flops(5, closed_loop=True)
+        print(f"the paper's closed loop (n = 5, geometric controller at every stage): one step = {c} -> "
+              f"{sum(c.values())} flops")
         return
     rng = np.random.default_rng(15)
     print(f"\npeak: {PEAK_FMA:.0f} GFLOP/s with FMA (2 cores, AVX-512), {PEAK_FMA / 2:.0f} without; one core at "
