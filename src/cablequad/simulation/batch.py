@@ -49,7 +49,7 @@ from .loop import HOLD_SIZE, INTERRUPTED, _Lane, _progress_bar, _run_steps
 from .rotors import ROTOR_INPUT, Rotors, command_into
 from .samples import Samples
 from .soa import advance_held, advance_held_parallel, stack_params
-from .stepper import _WIND_STEPS, HELD_KIND, _advance_held
+from .stepper import _WIND_STEPS, HELD_KIND, _advance_held, steps_in
 from .trajectory import Trajectory
 
 
@@ -567,10 +567,7 @@ class BatchSimulator:
         ValueError
             If it is not a whole number of steps (to a relative ``1e-9``).
         """
-        k = int(round(dt / self.h))
-        if k < 1 or abs(k * self.h - dt) > 1e-9 * dt:
-            raise ValueError(f"dt = {dt!r} s is not a positive whole number of steps of {self.h!r} s")
-        return k
+        return steps_in(dt, self.h)
 
     def step(self, f, M, dt: float) -> np.ndarray:
         """Hold thrust ``f[b]`` and moment ``M[b]`` on every running lane ``b`` over ``dt``.

@@ -129,6 +129,33 @@ def advance_for(kind: str = HELD_KIND):
     return _ADVANCE[kind]
 
 
+def steps_in(dt: float, h: float) -> int:
+    """The number of RKMK4 steps of ``h`` (s) in ``dt`` (s).
+
+    Parameters
+    ----------
+    dt : float
+        A duration (s), a positive whole number of steps.
+    h : float
+        The step (s).
+
+    Returns
+    -------
+    int
+        ``dt / h``.
+
+    Raises
+    ------
+    ValueError
+        If ``dt`` is not a positive whole number of steps (to a relative ``1e-9``, which forgives the round-off of
+        decimal times).
+    """
+    k = int(round(dt / h))
+    if k < 1 or abs(k * h - dt) > 1e-9 * dt:
+        raise ValueError(f"dt = {dt!r} s is not a positive whole number of steps of {h!r} s")
+    return k
+
+
 def _view(y: np.ndarray, n: int) -> State:
     """A :class:`State` of read-only views into one copy of ``y`` (no per-field copies: cheap enough per step)."""
     c = y.copy()
@@ -300,10 +327,7 @@ class Simulator:
             If ``dt`` is not a positive whole number of steps (to a relative ``1e-9``, which forgives the
             round-off of decimal times).
         """
-        k = int(round(dt / self.h))
-        if k < 1 or abs(k * self.h - dt) > 1e-9 * dt:
-            raise ValueError(f"dt = {dt!r} s is not a positive whole number of steps of {self.h!r} s")
-        return k
+        return steps_in(dt, self.h)
 
     def step(self, f: float, M, dt: float) -> State:
         """Hold thrust ``f`` and moment ``M`` over ``dt`` and return the state at ``t + dt``.
