@@ -294,7 +294,8 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
     WORK = np.zeros((B, 1))
     HOLD = np.zeros((B, HOLD_SIZE))
     HOLD_DIAG = np.full((B, DIAG_SIZE), np.nan)
-    steps = _compiled("run", first.ctrl.kind, count > 1 and B > 1)
+    parallel = count > 1 and B > 1
+    steps = _compiled("run", first.ctrl.kind, parallel)
     outs = stacked["outs"]
     active = np.ones(B, dtype=np.bool_)
     status = np.zeros(B, dtype=np.int64)
@@ -305,7 +306,7 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
     t0 = time.perf_counter()
     k = 0
     try:
-        with _Threads(count):
+        with _Threads(count if parallel else 1):
             while True:
                 k1 = min(k + chunk, n_steps)
                 if on_slack == "continue":
@@ -422,9 +423,9 @@ class BatchSimulator:
         self.status = np.zeros(B, dtype=np.int64)
         self._messages = [""] * B
         self._z = np.zeros(0)
-        parallel = self._threads > 1 and B > 1
-        self._held = _compiled("advance", kind_by_name(HELD_KIND).code, parallel)
-        self._rotor = _compiled("advance", ROTOR_INPUT.code, parallel)
+        self._parallel = self._threads > 1 and B > 1
+        self._held = _compiled("advance", kind_by_name(HELD_KIND).code, self._parallel)
+        self._rotor = _compiled("advance", ROTOR_INPUT.code, self._parallel)
         self._done = np.zeros(B, dtype=np.int64)
 
     def _which(self, lanes) -> np.ndarray:
@@ -634,8 +635,8 @@ class BatchSimulator:
         slack_t = np.full(self.size, np.nan)
         slack_link = np.zeros(self.size, dtype=np.int64)
         live = active.copy()
-        advance = advance_held_parallel if self._threads > 1 else advance_held
-        with _Threads(self._threads):
+        advance = advance_held_parallel if self._parallel else advance_held
+        with _Threads(self._threads if self._parallel else 1):
             advance(k, self.h, self._k * self.h, Y, W, F, M, self._PL, self.n, live, self.status, self._done,
                     slack_t, slack_link)
         self._Y[:] = Y.T
@@ -656,7 +657,7 @@ class BatchSimulator:
         if self._on_slack == "continue":
             self._ws = _room(self._ws, self.n, k)
         self._done[:] = 0
-        with _Threads(self._threads):
+        with _Threads(self._threads if self._parallel else 1):
             advance(k, self._k, self.h, self._Y, self._work, self._P, self.n, CP, self._z, self._backup, self._ws,
                     active, self.status, self._done)
         self._ws.slack[:, SL_COUNT] = 0.0  # the slack intervals are not collected (class docstring)
