@@ -213,16 +213,29 @@ def _accelerations(Z, nb, n):
     """``fast.accelerations_ws`` at the stage point under ``Fth = -f R e3`` and ``M``, into the slope rows.
 
     Writes ``Fth`` (the open-loop law), then ``ddx`` (``eqn:xddot``), ``dOmega`` (``eqn:Wdot``) and
-    ``domega_i`` (``eqn:qidot``) into the ``A_V``, ``A_OMEGA`` and omega_i rows of the last-slope block: the
-    tridiagonal tension system of Prop. 1 by the Thomas algorithm, the recurrence along the links and the lanes
-    in the inner loop."""
+    ``domega_i`` (``eqn:qidot``) into the ``A_V``, ``A_OMEGA`` and omega_i rows of the last-slope block
+    (:func:`_accelerations_rows`)."""
     _, ys, kp, _, _, pb, fm, ft, ap, ee, rr, tt, ep, _, _, _, _, _ = _layout(n)
-    _, ll0, im0, il0, dd0 = _link_offsets(n)
-    q0 = ys + LINKS_START
-    for b in range(nb):  # open_loop_law: Fth = -f R e3; then r_1's force term
+    for b in range(nb):  # open_loop_law: Fth = -f R e3
         f = Z[fm, b]
         for k in range(3):
             Z[ft + k, b] = -f * Z[ys + R_AT + 2 + 3 * k, b]
+    _accelerations_rows(Z, nb, n, ys, pb, ft, fm + 1, kp + A_V, kp + A_OMEGA, kp + A_PHI + 3 * n, ap, ee, rr, tt,
+                       ep)
+
+
+@njit(cache=True, error_model="numpy")
+def _accelerations_rows(Z, nb, n, ys, pb, ft, mo, ox, oO, ow, ap, ee, rr, tt, ep):
+    """``fast.accelerations_ws`` for the lanes ``0 .. nb - 1`` of a block workspace ``Z``.
+
+    The state at rows ``ys``, the drag-free packed model at rows ``pb``, ``Fth`` (N, inertial) at rows ``ft`` and
+    the body moment ``M`` (N m) at rows ``mo``; writes ``ddx`` (``eqn:xddot``) into rows ``ox``, ``dOmega``
+    (``eqn:Wdot``) into ``oO`` and ``domega_i`` (``eqn:qidot``) into ``ow + 3 i``: the tridiagonal tension
+    system of Prop. 1 by the Thomas algorithm (rows ``ee, rr, tt`` of ``n`` and ``ep`` of one; the tensions are
+    left in ``tt``), the recurrence along the links and the lanes in the inner loop; ``ap`` (3 rows) is
+    scratch."""
+    _, ll0, im0, il0, dd0 = _link_offsets(n)
+    q0 = ys + LINKS_START
     for i in range(n):  # the system d_i T_i - e_i T_{i+1} - e_{i-1} T_{i-1} = r_i
         j = q0 + 3 * i
         for b in range(nb):
@@ -261,10 +274,10 @@ def _accelerations(Z, nb, n):
         Z[ap + 2, b] = (Z[ft + 2, b] + Z[pb + P_DX + 2, b] + Z[pb + P_MASS, b] * Z[pb + P_G, b]
                         + Z[tt, b] * Z[q0 + 2, b]) * inv_m
         for k in range(3):
-            Z[kp + A_V + k, b] = Z[ap + k, b]
+            Z[ox + k, b] = Z[ap + k, b]
     for i in range(n):  # a_i = g e3 + (-T_i q_i + T_{i+1} q_{i+1}) / m_i, ddq_i = (a_i - a_{i-1}) / l_i
         j = q0 + 3 * i
-        o = kp + A_PHI + 3 * n + 3 * i
+        o = ow + 3 * i
         tn = tt + i + 1  # T_{i+1} (none past the last link: T_{n+1} = 0)
         for b in range(nb):
             inv_mi = Z[pb + im0 + i, b]
@@ -288,12 +301,12 @@ def _accelerations(Z, nb, n):
               Z[J + 3, b] * Om[0] + Z[J + 4, b] * Om[1] + Z[J + 5, b] * Om[2],
               Z[J + 6, b] * Om[0] + Z[J + 7, b] * Om[1] + Z[J + 8, b] * Om[2])
         g3 = cross3(Om, JO)
-        tx = Z[fm + 1, b] + Z[pb + P_DR, b] - g3[0]
-        ty = Z[fm + 2, b] + Z[pb + P_DR + 1, b] - g3[1]
-        tz = Z[fm + 3, b] + Z[pb + P_DR + 2, b] - g3[2]
+        tx = Z[mo, b] + Z[pb + P_DR, b] - g3[0]
+        ty = Z[mo + 1, b] + Z[pb + P_DR + 1, b] - g3[1]
+        tz = Z[mo + 2, b] + Z[pb + P_DR + 2, b] - g3[2]
         Ji = pb + P_JINV
         for a in range(3):
-            Z[kp + A_OMEGA + a, b] = Z[Ji + 3 * a, b] * tx + Z[Ji + 3 * a + 1, b] * ty + Z[Ji + 3 * a + 2, b] * tz
+            Z[oO + a, b] = Z[Ji + 3 * a, b] * tx + Z[Ji + 3 * a + 1, b] * ty + Z[Ji + 3 * a + 2, b] * tz
 
 
 @njit(cache=True, error_model="numpy")
