@@ -1,0 +1,487 @@
+"""Internal: the geometric set-point law of Sec. 4 for a block of lanes, structure of arrays (docs/batch.md).
+
+:func:`law_block` is :func:`~cablequad.control.geometric.geometric_law` without a reference and not simplified
+(``eqn:A`` with the hover term's sign fixed, ``eqn:exterm``, ``eqn:b3c``, ``eqn:fi``, ``eqn:Mi``,
+``eqn:integralterm``) evaluated for the lanes ``0 .. nb - 1`` of a block workspace ``Z[rows, BLOCK]``
+(:mod:`cablequad.simulation.soa`'s layout idea: every row a component, the lanes along a row). Each lane has its
+own controller parameters (its ``cp`` as a column: gains, set point, ``(P BB)^T`` rows, flags, the model behind
+``dA/dt``), its own state ``y`` and integral states ``z = [e_x, e_I]``.
+
+Equality with the scalar law: every lane performs the same IEEE operations in the same order (the sums of
+``_gain_terms`` and ``_rate_pb`` accumulate in the same order from the same ``0.0``; ``x - 0.0`` and ``0.0 + x``
+are kept where the scalar law subtracts a zero derivative of the set point or adds a zero feed-forward, since they
+turn ``-0.0`` into ``0.0``; no fast-math), the model's accelerations are
+:func:`~cablequad.simulation.soa._accelerations_rows` (``fast.accelerations_ws``'s order) and their time derivative
+:func:`_tangent_rows` (``fast.accelerations_tangent``'s), and the attitude half calls the scalar tuple kernels
+(``_commanded_s``, ``_errors_s``, ``_moment_s``, ``stop_outward``) lane by lane. The flags (``use_ex``,
+``use_ei``, ``anti_windup``) are per lane (selects). The statuses are the scalar law's: a lane with a link up
+beyond ``max_link_angle`` gets ``STATUS_LINK_UP`` with ``f = 0`` and none of its outputs written; the attitude
+statuses (thrust vanishing, ``b1d`` parallel, ``Psi`` bound) leave what the scalar law leaves (the moment and
+``de_I/dt`` untouched, and for the first two the attitude diagnostics too).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..model.dynamics.fast import P_DX, P_G, P_INVM, P_MASS, _link_offsets
+from ..model.geometry import dot3, link_acceleration, link_jerk, link_velocity
+from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT
+from ..simulation.kinds import DIAG_A, DIAG_DOMEGA_C, DIAG_E_OMEGA, DIAG_E_R, DIAG_OMEGA_C, DIAG_PSI, DIAG_SIZE
+from ..simulation.soa import BLOCK, _accelerations_rows, _model_rows, _v3
+from .attitude import STATUS_PSI_BOUND, _commanded_s, _errors_s, _moment_s, stop_outward
+from .geometric import (
+    H_ANTIWINDUP,
+    H_B1D,
+    H_C2,
+    H_COS_LINK,
+    H_EI_MAX,
+    H_J,
+    H_KI,
+    H_KR,
+    H_KW,
+    H_KZ,
+    H_M00G,
+    H_PSI_MAX,
+    H_SIGMA,
+    H_THRUST,
+    H_USE_EI,
+    H_USE_EX,
+    H_XD,
+    STATUS_LINK_UP,
+    _offsets,
+)
+
+# Indices into the tuple of row offsets of :func:`law_layout`.
+(L_XS, L_XD, L_XDD, L_XDDD, L_ACC, L_JERK, L_AP, L_E, L_R, L_T, L_EP, L_DE, L_DR, L_DT, L_DEP, L_DAP, L_ZERO, L_A,
+ L_AD, L_ADD, L_S, L_IN, L_DF, L_RATE, L_T1, L_T2, L_ZDOT, L_FTH, L_M, L_F, L_DIAG, L_STATUS, L_UP, L_END) = range(34)
+
+
+@njit(inline="always")
+def law_layout(n, L):
+    """Row offsets of the law's rows from row ``L`` of a block workspace (indices ``L_*``), the last one the end.
+
+    The linear state ``x = [x - x_d; C^T(e3 x q_i)]`` and its three derivatives (``N = 2 n + 3`` rows each), the
+    model's accelerations and jerk (``6 + 3 n`` each, ``fast.accelerations_ws``'s layout), the tension solve's
+    rows and its tangent's, a zero moment, ``A, dA/dt, d2A/dt2``, ``sat_sigma(e_x)`` (then its rates),
+    ``inside``, ``dFth/dt``, ``(P BB)^T z1`` and two accumulators; then the outputs ``zdot (6), Fth (3), M (3),
+    f, diag, status`` and the link-up mark."""
+    N = 2 * n + 3
+    na = 6 + 3 * n
+    sizes = (N, N, N, N, na, na, 3, n, n, n, 1, n, n, n, 1, 3, 3, 3, 3, 3, 3, 3, 3, 3, 1, 1, 6, 3, 3, 1, DIAG_SIZE,
+             1, 1)
+    out = [L]
+    for s in sizes:
+        out.append(out[-1] + s)
+    return (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9], out[10], out[11],
+            out[12], out[13], out[14], out[15], out[16], out[17], out[18], out[19], out[20], out[21], out[22],
+            out[23], out[24], out[25], out[26], out[27], out[28], out[29], out[30], out[31], out[32], out[33])
+
+
+@njit(cache=True, error_model="numpy")
+def _rate_rows(Z, nb, o_pb, N, u, v, out):
+    """``_rate_pb``: rows ``out .. out + 2`` get the first three components of ``(P BB)^T [u; v]`` (the rows of
+    ``(P BB)^T`` at rows ``o_pb`` of the lanes' ``cp``; ``u, v`` rows of ``N``)."""
+    for a in range(3):
+        for b in range(nb):
+            Z[out + a, b] = 0.0
+    for j in range(N):
+        for a in range(3):
+            k1, k2 = o_pb + 2 * a * N + j, o_pb + (2 * a + 1) * N + j
+            for b in range(nb):
+                Z[out + a, b] += Z[k1, b] * Z[u + j, b] + Z[k2, b] * Z[v + j, b]
+
+
+@njit(cache=True, error_model="numpy")
+def _gain_rows(Z, nb, n, cpb, u, v, s, hover, out, t1, t2):
+    """``_gain_terms`` plus the feed-forward: rows ``out .. out + 2`` get ``F + (-K_x u - K_xd v - k_z s)`` with
+    ``F = (0, 0, -M00 g)`` when ``hover`` (``eqn:A``), else 0 (its derivatives); ``t1, t2`` are accumulators."""
+    N, o_kx, o_kxd, _, _ = _offsets(n)
+    for a in range(3):
+        for b in range(nb):
+            Z[t1, b] = 0.0
+            Z[t2, b] = 0.0
+        for j in range(N):
+            k1, k2 = cpb + o_kx + a * N + j, cpb + o_kxd + a * N + j
+            for b in range(nb):
+                Z[t1, b] += Z[k1, b] * Z[u + j, b]
+                Z[t2, b] += Z[k2, b] * Z[v + j, b]
+        for b in range(nb):
+            val = -Z[t1, b] - Z[t2, b] - Z[cpb + H_KZ, b] * Z[s + a, b]
+            c = -Z[cpb + H_M00G, b] if hover and a == 2 else 0.0
+            Z[out + a, b] = c + val
+
+
+@njit(cache=True, error_model="numpy")
+def _coordinate_rows(Z, nb, n, ys, cpb, order, acc, jerk, out):
+    """Derivative ``order`` (0..3) of the linear state into rows ``out .. out + N - 1``: ``x - x_d`` (or the
+    velocity, the model's acceleration, its jerk) and each link's ``C^T(e3 x q_i^(order))`` (``_plain``), ``q_i``'s
+    derivatives by ``link_velocity``, ``link_acceleration`` and ``link_jerk`` from ``omega_i``'s (rows ``acc``,
+    ``jerk``)."""
+    for k in range(3):
+        for b in range(nb):
+            if order == 0:
+                Z[out + k, b] = Z[ys + X_AT + k, b] - Z[cpb + H_XD + k, b]
+            elif order == 1:
+                Z[out + k, b] = Z[ys + V_AT + k, b] - 0.0
+            elif order == 2:
+                Z[out + k, b] = Z[acc + k, b] - 0.0
+            else:
+                Z[out + k, b] = Z[jerk + k, b] - 0.0
+    for i in range(n):
+        jq = ys + LINKS_START + 3 * i
+        jw = jq + 3 * n
+        for b in range(nb):
+            q, w = _v3(Z, jq, b), _v3(Z, jw, b)
+            dq = link_velocity(q, w)
+            d = q if order == 0 else dq
+            if order >= 2:
+                dw = _v3(Z, acc + 6 + 3 * i, b)
+                ddq = link_acceleration(q, w, dw, dq)
+                d = ddq if order == 2 else link_jerk(q, w, dw, _v3(Z, jerk + 6 + 3 * i, b), dq, ddq)
+            Z[out + 3 + 2 * i, b] = -d[1]
+            Z[out + 4 + 2 * i, b] = d[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _tangent_rows(Z, nb, n, ys, pb, ft, dF, acc, out, lay):
+    """``fast.accelerations_tangent`` for the lanes of a block: the jerk of the drag-free model (rows ``pb``) at
+    the state (rows ``ys``) under ``Fth`` (rows ``ft``) along the motion (``dq_i/dt = omega_i x q_i``,
+    ``domega_i/dt`` from rows ``acc``, ``dFth/dt`` from rows ``dF``) into rows ``out`` (``dout[3:6]`` zeroed): the
+    Thomas algorithm and its tangent, step by step in the scalar code's order, on the law's solve rows."""
+    _, ll0, im0, il0, dd0 = _link_offsets(n)
+    e, r, T, ep, de, dr, dT, dep = (lay[L_E], lay[L_R], lay[L_T], lay[L_EP], lay[L_DE], lay[L_DR], lay[L_DT],
+                                    lay[L_DEP])
+    ap, dap = lay[L_AP], lay[L_DAP]
+    qb = ys + LINKS_START
+    wb = qb + 3 * n
+    for i in range(n):
+        j, k, v = qb + 3 * i, wb + 3 * i, acc + 6 + 3 * i
+        for b in range(nb):
+            qx, qy, qz = _v3(Z, j, b)
+            wx, wy, wz = _v3(Z, k, b)
+            vx, vy, vz = _v3(Z, v, b)
+            cx = wy * qz - wz * qy
+            cy = wz * qx - wx * qz
+            cz = wx * qy - wy * qx
+            dcx = vy * qz - vz * qy + wy * cz - wz * cy
+            dcy = vz * qx - vx * qz + wz * cx - wx * cz
+            dcz = vx * qy - vy * qx + wx * cy - wy * cx
+            li = Z[pb + ll0 + i, b]
+            Z[r + i, b] = li * (cx * cx + cy * cy + cz * cz)
+            Z[dr + i, b] = li * (2.0 * (cx * dcx + cy * dcy + cz * dcz))
+            if i + 1 < n:
+                inv_mi = Z[pb + im0 + i, b]
+                px, py, pz = _v3(Z, j + 3, b)
+                ux, uy, uz = _v3(Z, k + 3, b)
+                dpx = uy * pz - uz * py
+                dpy = uz * px - ux * pz
+                dpz = ux * py - uy * px
+                Z[e + i, b] = (qx * px + qy * py + qz * pz) * inv_mi
+                Z[de + i, b] = (cx * px + cy * py + cz * pz + qx * dpx + qy * dpy + qz * dpz) * inv_mi
+            else:
+                Z[e + i, b] = 0.0
+                Z[de + i, b] = 0.0
+    for b in range(nb):
+        g, inv_m = Z[pb + P_G, b], Z[pb + P_INVM, b]
+        F0x = Z[ft, b] + Z[pb + P_DX, b]
+        F0y = Z[ft + 1, b] + Z[pb + P_DX + 1, b]
+        F0z = Z[ft + 2, b] + Z[pb + P_DX + 2, b] + Z[pb + P_MASS, b] * Z[pb + P_G, b]
+        q1x, q1y, q1z = _v3(Z, qb, b)
+        w1x, w1y, w1z = _v3(Z, wb, b)
+        d1x = w1y * q1z - w1z * q1y
+        d1y = w1z * q1x - w1x * q1z
+        d1z = w1x * q1y - w1y * q1x
+        Z[r, b] += g * q1z - (q1x * F0x + q1y * F0y + q1z * F0z) * inv_m
+        Z[dr, b] += g * d1z - (d1x * F0x + d1y * F0y + d1z * F0z + q1x * Z[dF, b] + q1y * Z[dF + 1, b]
+                               + q1z * Z[dF + 2, b]) * inv_m
+        iden = 1.0 / Z[pb + dd0, b]
+        Z[T, b] = Z[r, b] * iden
+        Z[dT, b] = Z[dr, b] * iden
+        Z[ep, b] = Z[e, b]
+        Z[dep, b] = Z[de, b]
+        Z[e, b] = -Z[e, b] * iden
+        Z[de, b] = -Z[de, b] * iden
+    for i in range(1, n):
+        for b in range(nb):
+            iden = 1.0 / (Z[pb + dd0 + i, b] + Z[ep, b] * Z[e + i - 1, b])
+            ddenom = Z[dep, b] * Z[e + i - 1, b] + Z[ep, b] * Z[de + i - 1, b]
+            Ti = (Z[r + i, b] + Z[ep, b] * Z[T + i - 1, b]) * iden
+            Z[T + i, b] = Ti
+            Z[dT + i, b] = (Z[dr + i, b] + Z[dep, b] * Z[T + i - 1, b] + Z[ep, b] * Z[dT + i - 1, b]
+                            - Ti * ddenom) * iden
+            epn, depn = Z[e + i, b], Z[de + i, b]
+            Z[ep, b] = epn
+            Z[dep, b] = depn
+            ei = -epn * iden
+            Z[e + i, b] = ei
+            Z[de + i, b] = (-depn - ei * ddenom) * iden
+    for i in range(n - 2, -1, -1):
+        for b in range(nb):
+            Z[dT + i, b] -= Z[de + i, b] * Z[T + i + 1, b] + Z[e + i, b] * Z[dT + i + 1, b]
+            Z[T + i, b] -= Z[e + i, b] * Z[T + i + 1, b]
+    for b in range(nb):
+        inv_m = Z[pb + P_INVM, b]
+        F0x = Z[ft, b] + Z[pb + P_DX, b]
+        F0y = Z[ft + 1, b] + Z[pb + P_DX + 1, b]
+        F0z = Z[ft + 2, b] + Z[pb + P_DX + 2, b] + Z[pb + P_MASS, b] * Z[pb + P_G, b]
+        q1x, q1y, q1z = _v3(Z, qb, b)
+        w1x, w1y, w1z = _v3(Z, wb, b)
+        d1x = w1y * q1z - w1z * q1y
+        d1y = w1z * q1x - w1x * q1z
+        d1z = w1x * q1y - w1y * q1x
+        T0, dT0 = Z[T, b], Z[dT, b]
+        Z[ap, b] = (F0x + T0 * q1x) * inv_m
+        Z[ap + 1, b] = (F0y + T0 * q1y) * inv_m
+        Z[ap + 2, b] = (F0z + T0 * q1z) * inv_m
+        Z[dap, b] = (Z[dF, b] + dT0 * q1x + T0 * d1x) * inv_m
+        Z[dap + 1, b] = (Z[dF + 1, b] + dT0 * q1y + T0 * d1y) * inv_m
+        Z[dap + 2, b] = (Z[dF + 2, b] + dT0 * q1z + T0 * d1z) * inv_m
+        for a in range(3):
+            Z[out + a, b] = Z[dap + a, b]
+            Z[out + 3 + a, b] = 0.0
+    for i in range(n):
+        j, k = qb + 3 * i, wb + 3 * i
+        for b in range(nb):
+            inv_mi = Z[pb + im0 + i, b]
+            g = Z[pb + P_G, b]
+            qx, qy, qz = _v3(Z, j, b)
+            wx, wy, wz = _v3(Z, k, b)
+            cx = wy * qz - wz * qy
+            cy = wz * qx - wx * qz
+            cz = wx * qy - wy * qx
+            Ti, dTi = Z[T + i, b], Z[dT + i, b]
+            aix = -Ti * qx * inv_mi
+            aiy = -Ti * qy * inv_mi
+            aiz = -Ti * qz * inv_mi + g
+            daix = (-dTi * qx - Ti * cx) * inv_mi
+            daiy = (-dTi * qy - Ti * cy) * inv_mi
+            daiz = (-dTi * qz - Ti * cz) * inv_mi
+            if i + 1 < n:
+                px, py, pz = _v3(Z, j + 3, b)
+                ux, uy, uz = _v3(Z, k + 3, b)
+                dpx = uy * pz - uz * py
+                dpy = uz * px - ux * pz
+                dpz = ux * py - uy * px
+                Tn, dTn = Z[T + i + 1, b], Z[dT + i + 1, b]
+                aix += Tn * px * inv_mi
+                aiy += Tn * py * inv_mi
+                aiz += Tn * pz * inv_mi
+                daix += (dTn * px + Tn * dpx) * inv_mi
+                daiy += (dTn * py + Tn * dpy) * inv_mi
+                daiz += (dTn * pz + Tn * dpz) * inv_mi
+            inv_l = Z[pb + il0 + i, b]
+            ddx = (aix - Z[ap, b]) * inv_l
+            ddy = (aiy - Z[ap + 1, b]) * inv_l
+            ddz = (aiz - Z[ap + 2, b]) * inv_l
+            dddx = (daix - Z[dap, b]) * inv_l
+            dddy = (daiy - Z[dap + 1, b]) * inv_l
+            dddz = (daiz - Z[dap + 2, b]) * inv_l
+            o = out + 6 + 3 * i
+            Z[o, b] = cy * ddz - cz * ddy + qy * dddz - qz * dddy
+            Z[o + 1, b] = cz * ddx - cx * ddz + qz * dddx - qx * dddz
+            Z[o + 2, b] = cx * ddy - cy * ddx + qx * dddy - qy * dddx
+            Z[ap, b], Z[ap + 1, b], Z[ap + 2, b] = aix, aiy, aiz
+            Z[dap, b], Z[dap + 1, b], Z[dap + 2, b] = daix, daiy, daiz
+
+
+@njit(cache=True, error_model="numpy")
+def _integral_rows(Z, nb, cpb, zr, lay):
+    """``e_x``'s part (``eqn:exterm``): ``sat_sigma(e_x)``, ``inside`` and ``de_x/dt`` (stopped outward beyond
+    ``sigma`` with anti-windup) from the rate at rows ``L_RATE``, per lane as the scalar law (``use_ex`` a
+    select); a lane marked link-up keeps its ``zdot``."""
+    s, ins, rt, zd, up = lay[L_S], lay[L_IN], lay[L_RATE], lay[L_ZDOT], lay[L_UP]
+    for b in range(nb):
+        sigma = Z[cpb + H_SIGMA, b]
+        use_ex = Z[cpb + H_USE_EX, b] > 0.5
+        antiwindup = Z[cpb + H_ANTIWINDUP, b] > 0.5
+        keep = Z[up, b] != 0.0
+        for k in range(3):
+            zk, rk = Z[zr + k, b], Z[rt + k, b]
+            if use_ex:
+                Z[s + k, b] = min(sigma, max(-sigma, zk))
+                Z[ins + k, b] = 1.0 if -sigma < zk < sigma else 0.0
+                v = stop_outward(zk, rk, sigma) if antiwindup else rk
+            else:
+                Z[s + k, b] = 0.0
+                Z[ins + k, b] = 0.0
+                v = 0.0
+            Z[zd + k, b] = Z[zd + k, b] if keep else v
+
+
+@njit(cache=True, error_model="numpy")
+def _thrust_rows(Z, nb, ys, lay):
+    """``diag``'s ``A``, the thrust ``f = -A . R e3`` (``eqn:fi``) and ``Fth = -f R e3``, for the lanes not marked
+    link-up (whose ``Fth`` and ``diag`` are kept; their ``f`` is 0, the scalar law's return)."""
+    A, ft, fr, dg, up = lay[L_A], lay[L_FTH], lay[L_F], lay[L_DIAG], lay[L_UP]
+    for b in range(nb):
+        keep = Z[up, b] != 0.0
+        Av = _v3(Z, A, b)
+        b3 = (Z[ys + R_AT + 2, b], Z[ys + R_AT + 5, b], Z[ys + R_AT + 8, b])
+        f = -dot3(Av, b3)
+        Z[fr, b] = 0.0 if keep else f
+        for k in range(3):
+            Z[dg + DIAG_A + k, b] = Z[dg + DIAG_A + k, b] if keep else Av[k]
+            Z[ft + k, b] = Z[ft + k, b] if keep else -f * b3[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _thrust_rate_rows(Z, nb, ys, lay):
+    """``dFth/dt = -(df/dt) R e3 - f d(R e3)/dt`` with ``df/dt = -dA/dt . R e3 - A . d(R e3)/dt``."""
+    A, Ad, dF, fr = lay[L_A], lay[L_AD], lay[L_DF], lay[L_F]
+    for b in range(nb):
+        b3 = (Z[ys + R_AT + 2, b], Z[ys + R_AT + 5, b], Z[ys + R_AT + 8, b])
+        Ox, Oy = Z[ys + OMEGA_AT, b], Z[ys + OMEGA_AT + 1, b]
+        b3d = (Z[ys + R_AT, b] * Oy - Z[ys + R_AT + 1, b] * Ox, Z[ys + R_AT + 3, b] * Oy - Z[ys + R_AT + 4, b] * Ox,
+               Z[ys + R_AT + 6, b] * Oy - Z[ys + R_AT + 7, b] * Ox)
+        f = -dot3(_v3(Z, A, b), b3)
+        fd = -dot3(_v3(Z, Ad, b), b3) - dot3(_v3(Z, A, b), b3d)
+        for k in range(3):
+            Z[dF + k, b] = -fd * b3[k] - f * b3d[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _attitude_rows(Z, nb, ys, zr, cpb, lay):
+    """``attitude_loop`` lane by lane (the scalar tuple kernels): ``R_c`` and its exact rates, the errors, the
+    moment of ``eqn:Mi`` and ``de_I/dt`` (``eqn:integralterm``), the attitude diagnostics and the status."""
+    A, Ad, Add, zd, mo, dg, st, up = (lay[L_A], lay[L_AD], lay[L_ADD], lay[L_ZDOT], lay[L_M], lay[L_DIAG],
+                                      lay[L_STATUS], lay[L_UP])
+    for b in range(nb):
+        if Z[up, b] != 0.0:
+            Z[st, b] = STATUS_LINK_UP
+            continue
+        b1d = _v3(Z, cpb + H_B1D, b)
+        status, b1, b2, b3, Wc, Wcd = _commanded_s(_v3(Z, A, b), _v3(Z, Ad, b), _v3(Z, Add, b), b1d,
+                                                   Z[cpb + H_THRUST, b])
+        Z[st, b] = status
+        if status != 0:
+            continue
+        o = ys + R_AT
+        R = (Z[o, b], Z[o + 1, b], Z[o + 2, b], Z[o + 3, b], Z[o + 4, b], Z[o + 5, b], Z[o + 6, b], Z[o + 7, b],
+             Z[o + 8, b])
+        Om = _v3(Z, ys + OMEGA_AT, b)
+        eR, eW, psi, ab = _errors_s(R, Om, b1, b2, b3, Wc)
+        Z[dg + DIAG_PSI, b] = psi
+        for k in range(3):
+            Z[dg + DIAG_E_R + k, b] = eR[k]
+            Z[dg + DIAG_E_OMEGA + k, b] = eW[k]
+            Z[dg + DIAG_OMEGA_C + k, b] = Wc[k]
+            Z[dg + DIAG_DOMEGA_C + k, b] = Wcd[k]
+        psi_max = Z[cpb + H_PSI_MAX, b]
+        if psi_max > 0.0 and psi >= psi_max:
+            Z[st, b] = STATUS_PSI_BOUND
+            continue
+        use_i = Z[cpb + H_USE_EI, b] > 0.5
+        antiwindup = Z[cpb + H_ANTIWINDUP, b] > 0.5
+        eI = (Z[zr + 3, b], Z[zr + 4, b], Z[zr + 5, b]) if use_i else (0.0, 0.0, 0.0)
+        j = cpb + H_J
+        J = (Z[j, b], Z[j + 1, b], Z[j + 2, b], Z[j + 3, b], Z[j + 4, b], Z[j + 5, b], Z[j + 6, b], Z[j + 7, b],
+             Z[j + 8, b])
+        kI = Z[cpb + H_KI, b]
+        Mv = _moment_s(R, Om, b1, b2, b3, ab, Wcd, J, Z[cpb + H_KR, b], Z[cpb + H_KW, b], kI if use_i else 0.0, eI,
+                       eR, eW)
+        c2, eI_max = Z[cpb + H_C2, b], Z[cpb + H_EI_MAX, b]
+        for k in range(3):
+            Z[mo + k, b] = Mv[k]
+            r = (eW[k] + c2 * eR[k]) if use_i else 0.0
+            Z[zd + 3 + k, b] = stop_outward(Z[zr + 3 + k, b], r, eI_max) if antiwindup else r
+
+
+@njit(cache=True, error_model="numpy")
+def law_block(Z, nb, n, ys, zr, cpb, L):
+    """The geometric set-point law for the lanes ``0 .. nb - 1`` of the block workspace ``Z``.
+
+    The state at rows ``ys`` (:mod:`cablequad.model.state`'s flat layout), ``z = [e_x, e_I]`` at rows ``zr``,
+    the lanes' ``cp`` (``control.geometric._pack``'s layout, at least its first ``o_p + P_LINKS + 5 n + 1``
+    entries) at rows ``cpb``, the law's rows from ``L`` (:func:`law_layout`). Writes the outputs rows (``zdot,
+    Fth, M, f, diag, status``) as :func:`~cablequad.control.geometric.geometric_law` writes its outputs and
+    returns, lane by lane."""
+    lay = law_layout(n, L)
+    N, _, _, o_pb, o_p = _offsets(n)
+    up = lay[L_UP]
+    xs, xd, xdd, xddd, acc, jerk = lay[L_XS], lay[L_XD], lay[L_XDD], lay[L_XDDD], lay[L_ACC], lay[L_JERK]
+    for b in range(nb):
+        Z[up, b] = 0.0
+    for i in range(n):  # the links' domain (max_link_angle): cos of q_i's angle to e3
+        for b in range(nb):
+            Z[up, b] = 1.0 if Z[ys + LINKS_START + 3 * i + 2, b] < Z[cpb + H_COS_LINK, b] else Z[up, b]
+    _coordinate_rows(Z, nb, n, ys, cpb, 0, acc, jerk, xs)
+    _coordinate_rows(Z, nb, n, ys, cpb, 1, acc, jerk, xd)
+    _rate_rows(Z, nb, cpb + o_pb, N, xs, xd, lay[L_RATE])
+    _integral_rows(Z, nb, cpb, zr, lay)
+    _gain_rows(Z, nb, n, cpb, xs, xd, lay[L_S], True, lay[L_A], lay[L_T1], lay[L_T2])
+    _thrust_rows(Z, nb, ys, lay)
+    z3 = lay[L_ZERO]
+    for k in range(3):
+        for b in range(nb):
+            Z[z3 + k, b] = 0.0
+    _accelerations_rows(Z, nb, n, ys, cpb + o_p, lay[L_FTH], z3, acc, acc + 3, acc + 6, lay[L_AP], lay[L_E],
+                        lay[L_R], lay[L_T], lay[L_EP])
+    _coordinate_rows(Z, nb, n, ys, cpb, 2, acc, jerk, xdd)
+    s, ins, zd = lay[L_S], lay[L_IN], lay[L_ZDOT]
+    for k in range(3):  # d sat(e_x)/dt = inside de_x/dt
+        for b in range(nb):
+            Z[s + k, b] = Z[ins + k, b] * Z[zd + k, b]
+    _gain_rows(Z, nb, n, cpb, xd, xdd, s, False, lay[L_AD], lay[L_T1], lay[L_T2])
+    _thrust_rate_rows(Z, nb, ys, lay)
+    _tangent_rows(Z, nb, n, ys, cpb + o_p, lay[L_FTH], lay[L_DF], acc, jerk, lay)
+    _coordinate_rows(Z, nb, n, ys, cpb, 3, acc, jerk, xddd)
+    rt = lay[L_RATE]
+    _rate_rows(Z, nb, cpb + o_pb, N, xd, xdd, rt)
+    for k in range(3):  # d2 sat(e_x)/dt2 = inside d2e_x/dt2 (zero without e_x)
+        for b in range(nb):
+            Z[s + k, b] = Z[ins + k, b] * Z[rt + k, b] if Z[cpb + H_USE_EX, b] > 0.5 else 0.0
+    _gain_rows(Z, nb, n, cpb, xdd, xddd, s, False, lay[L_ADD], lay[L_T1], lay[L_T2])
+    _attitude_rows(Z, nb, ys, zr, cpb, lay)
+
+
+def cp_rows(n: int) -> int:
+    """Rows of a lane's ``cp`` the block law reads: the header, gains, ``(P BB)^T`` and the drag-free model."""
+    return int(_offsets(n)[4]) + int(_model_rows(n))
+
+
+@njit(cache=True, error_model="numpy")
+def geometric_law_soa(CP, Y, Zs, n, ZDOT, FTH, MOM, F, DIAG, STATUS):
+    """The geometric set-point law for ``B`` lanes, component-major arrays (column ``b`` is lane ``b``).
+
+    ``CP`` (at least :func:`cp_rows` rows), ``Y`` (``18 + 6 n``), ``Zs`` (6) are read; ``ZDOT`` (6), ``FTH``
+    (3), ``MOM`` (3), ``DIAG`` (``DIAG_SIZE``) are written where the scalar law writes (their other entries
+    kept), ``F`` and ``STATUS`` always: lane ``b`` as ``geometric_law(CP[:, b], t, Y[:, b], Zs[:, b], n, ...,
+    False, ...)``, bit for bit, in blocks of ``BLOCK`` lanes."""
+    B = Y.shape[1]
+    ny = Y.shape[0]
+    ncp = CP.shape[0]
+    zr, cpb = ny, ny + 6
+    L = cpb + ncp
+    lay = law_layout(n, L)
+    Z = np.zeros((lay[L_END], BLOCK))
+    zd, ft, mo, fr, dg, st = lay[L_ZDOT], lay[L_FTH], lay[L_M], lay[L_F], lay[L_DIAG], lay[L_STATUS]
+    for b0 in range(0, B, BLOCK):
+        nb = min(BLOCK, B - b0)
+        for j in range(ny):
+            for b in range(nb):
+                Z[j, b] = Y[j, b0 + b]
+        for j in range(ncp):
+            for b in range(nb):
+                Z[cpb + j, b] = CP[j, b0 + b]
+        for b in range(nb):
+            for k in range(6):
+                Z[zr + k, b] = Zs[k, b0 + b]
+                Z[zd + k, b] = ZDOT[k, b0 + b]
+            for k in range(3):
+                Z[ft + k, b] = FTH[k, b0 + b]
+                Z[mo + k, b] = MOM[k, b0 + b]
+            for k in range(DIAG_SIZE):
+                Z[dg + k, b] = DIAG[k, b0 + b]
+        law_block(Z, nb, n, 0, zr, cpb, L)
+        for b in range(nb):
+            for k in range(6):
+                ZDOT[k, b0 + b] = Z[zd + k, b]
+            for k in range(3):
+                FTH[k, b0 + b] = Z[ft + k, b]
+                MOM[k, b0 + b] = Z[mo + k, b]
+            for k in range(DIAG_SIZE):
+                DIAG[k, b0 + b] = Z[dg + k, b]
+            F[b0 + b] = Z[fr, b]
+            STATUS[b0 + b] = int(Z[st, b])

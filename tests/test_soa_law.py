@@ -1,0 +1,127 @@
+"""The geometric set-point law across lanes (cablequad.control._soa_geometric): every lane is the scalar law.
+
+The reference is :func:`cablequad.control.geometric.geometric_law` (not simplified, no reference) on each lane's
+own ``cp``, state and integral states, with the same prior contents of its output buffers (the law leaves some of
+them untouched when it returns a status). The block law performs the same IEEE operations in the same order, so
+the bound on the difference is zero: equality bit for bit (``assert_array_equal``; NaN equals NaN).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cablequad.control import _soa_geometric as sg
+from cablequad.control.attitude import STATUS_PSI_BOUND
+from cablequad.control.geometric import (
+    H_ANTIWINDUP,
+    H_COS_LINK,
+    H_PSI_MAX,
+    H_USE_EI,
+    H_USE_EX,
+    STATUS_LINK_UP,
+    geometric_law,
+    workspace_size,
+)
+from cablequad.model.geometry import so3_exp
+from cablequad.model.state import State
+from cablequad.simulation.kinds import DIAG_SIZE
+from cablequad.simulation.soa import BLOCK
+from conftest import random_state
+
+SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "montecarlo_swing.toml"
+
+
+@lru_cache(maxsize=1)
+def campaign_cps(count: int = 24) -> tuple:
+    """The compiled ``cp`` of the first ``count`` draws of the campaign scenario whose controller exists."""
+    from cablequad.errors import ScenarioError
+    from cablequad.scenario import load_scenario
+    from cablequad.simulation import compile_controller
+    from cablequad.simulation.kinds import Horizon
+    from cablequad.studies.campaigns import draw_samples, parse_montecarlo
+
+    sc = load_scenario(SCENARIO)
+    out = []
+    for ov in draw_samples(parse_montecarlo(sc), sc, count, 3).overrides:
+        s = sc.with_overrides(**ov)
+        try:
+            cc = compile_controller(s.controller, s.params, Horizon(duration=2.0, step=1e-3))
+        except ScenarioError:
+            continue
+        out.append(cc.cp)
+    return tuple(out)
+
+
+def lane_state(n, rng) -> State:
+    """A random state: near hover most of the time, sometimes far from it (tilted, fast, links anywhere)."""
+    s = random_state(n, rng, spin=rng.choice([0.3, 1.0, 3.0]))
+    if rng.random() < 0.7:
+        q = np.array([0.0, 0.0, 1.0]) + 0.5 * rng.normal(size=(n, 3))
+        q /= np.linalg.norm(q, axis=1)[:, None]
+        w = s.omega - np.sum(s.omega * q, axis=1)[:, None] * q
+        s = State(x=s.x, v=s.v, R=so3_exp(0.3 * rng.normal(size=3)), Omega=s.Omega, q=q, omega=w)
+    return s
+
+
+def lanes(B, rng):
+    """``B`` lanes: campaign cps (with per-lane flags and bounds varied), states and integral states beyond and
+    within ``sigma``, and random prior output buffers."""
+    cps = campaign_cps()
+    n = 5
+    rows = sg.cp_rows(n)
+    CP = np.empty((rows, B))
+    Y = np.empty((18 + 6 * n, B))
+    for b in range(B):
+        cp = cps[rng.integers(len(cps))][:rows].copy()
+        u = rng.random()
+        if u < 0.1:
+            cp[H_USE_EX] = 0.0
+        elif u < 0.2:
+            cp[H_USE_EI] = 0.0
+        elif u < 0.3:
+            cp[H_ANTIWINDUP] = 0.0
+        elif u < 0.4:
+            cp[H_PSI_MAX] = 0.05  # a tight domain D1: some lanes stop at the Psi bound
+        elif u < 0.5:
+            cp[H_COS_LINK] = np.cos(np.radians(60.0))  # some lanes have a link "up" beyond 60 degrees
+        CP[:, b] = cp
+        Y[:, b] = lane_state(n, rng).pack()
+    Zs = rng.normal(scale=0.3, size=(6, B))  # e_x, e_I: some beyond sigma = 0.3 and integral_R_max = 0.1
+    prior = dict(ZDOT=rng.normal(size=(6, B)), FTH=rng.normal(size=(3, B)), MOM=rng.normal(size=(3, B)),
+                 DIAG=rng.normal(size=(DIAG_SIZE, B)))
+    return n, CP, Y, Zs, prior
+
+
+def scalar(cp, y, z, n, prior_b):
+    zdot, Fth, M, diag = (prior_b[k].copy() for k in ("ZDOT", "FTH", "MOM", "DIAG"))
+    status, f = geometric_law(cp, 0.0, y, z, n, zdot, Fth, M, False, diag, np.empty(workspace_size(n)))
+    return status, f, zdot, Fth, M, diag
+
+
+@pytest.mark.parametrize("B", [1, 7, 2 * BLOCK + 45])
+def test_every_lane_of_the_block_law_is_the_scalar_geometric_law_bit_for_bit(B):
+    """Random states, integral states and campaign cps (flags varied per lane), several blocks incl. a partial
+    one: outputs, statuses and the buffers the law leaves untouched all equal the scalar law's."""
+    rng = np.random.default_rng(B)
+    n, CP, Y, Zs, prior = lanes(B, rng)
+    out = {k: v.copy() for k, v in prior.items()}
+    F = np.full(B, np.nan)
+    STATUS = np.full(B, -1, dtype=np.int64)
+    sg.geometric_law_soa(CP, Y, Zs, n, out["ZDOT"], out["FTH"], out["MOM"], F, out["DIAG"], STATUS)
+    seen = set()
+    for b in range(B):
+        status, f, zdot, Fth, M, diag = scalar(CP[:, b].copy(), Y[:, b].copy(), Zs[:, b].copy(), n,
+                                               {k: v[:, b] for k, v in prior.items()})
+        seen.add(int(status))
+        assert STATUS[b] == status, b
+        assert F[b] == f or (np.isnan(F[b]) and np.isnan(f)), b
+        np.testing.assert_array_equal(out["ZDOT"][:, b], zdot, err_msg=f"zdot, lane {b}")
+        np.testing.assert_array_equal(out["FTH"][:, b], Fth, err_msg=f"Fth, lane {b}")
+        np.testing.assert_array_equal(out["MOM"][:, b], M, err_msg=f"M, lane {b}")
+        np.testing.assert_array_equal(out["DIAG"][:, b], diag, err_msg=f"diag, lane {b}")
+    if B > BLOCK:  # the draw reaches the law's statuses, so their branches are compared too
+        assert {0, STATUS_LINK_UP, STATUS_PSI_BOUND} <= seen, seen
