@@ -329,7 +329,7 @@ def _thrust_rows(Z, nb, ys, lay):
 @njit(cache=True, error_model="numpy")
 def _thrust_rate_rows(Z, nb, ys, lay):
     """``dFth/dt = -(df/dt) R e3 - f d(R e3)/dt`` with ``df/dt = -dA/dt . R e3 - A . d(R e3)/dt``."""
-    A, Ad, dF, fr = lay[L_A], lay[L_AD], lay[L_DF], lay[L_F]
+    A, Ad, dF = lay[L_A], lay[L_AD], lay[L_DF]
     for b in range(nb):
         b3 = (Z[ys + R_AT + 2, b], Z[ys + R_AT + 5, b], Z[ys + R_AT + 8, b])
         Ox, Oy = Z[ys + OMEGA_AT, b], Z[ys + OMEGA_AT + 1, b]
