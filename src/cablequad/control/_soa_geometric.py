@@ -23,15 +23,31 @@ statuses (thrust vanishing, ``b1d`` parallel, ``Psi`` bound) leave what the scal
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from ..model.dynamics.fast import P_DX, P_G, P_INVM, P_MASS, _link_offsets
+from .._numba_cache import variant
+from ..model.dynamics.fast import P_DX, P_G, P_INVM, P_MASS, _link_offsets, _solve_tensions
 from ..model.geometry import dot3, link_acceleration, link_jerk, link_velocity
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT
+from ..simulation.integrators import A_OMEGA, A_PHI, A_V, CABLE_SLACK, SL_FLAGGED, SL_TIMES
 from ..simulation.kinds import DIAG_A, DIAG_DOMEGA_C, DIAG_E_OMEGA, DIAG_E_R, DIAG_OMEGA_C, DIAG_PSI, DIAG_SIZE
-from ..simulation.soa import BLOCK, _accelerations_rows, _model_rows, _v3
+from ..simulation.soa import (
+    _C_STAGE,
+    BLOCK,
+    CLOSED_LOOPS,
+    _accelerations_rows,
+    _finish,
+    _layout,
+    _model_rows,
+    _retract,
+    _slack_check,
+    _slopes,
+    _v3,
+)
+from ..simulation.stepper import NONFINITE
 from .attitude import STATUS_PSI_BOUND, _commanded_s, _errors_s, _moment_s, stop_outward
 from .geometric import (
+    GEOMETRIC,
     H_ANTIWINDUP,
     H_B1D,
     H_C2,
@@ -436,9 +452,14 @@ def law_block(Z, nb, n, ys, zr, cpb, L):
     _attitude_rows(Z, nb, ys, zr, cpb, lay)
 
 
+@njit(inline="always")
+def _cp_rows(n):
+    return _offsets(n)[4] + _model_rows(n)
+
+
 def cp_rows(n: int) -> int:
     """Rows of a lane's ``cp`` the block law reads: the header, gains, ``(P BB)^T`` and the drag-free model."""
-    return int(_offsets(n)[4]) + int(_model_rows(n))
+    return int(_cp_rows(n))
 
 
 @njit(cache=True, error_model="numpy")
@@ -485,3 +506,215 @@ def geometric_law_soa(CP, Y, Zs, n, ZDOT, FTH, MOM, F, DIAG, STATUS):
                 DIAG[k, b0 + b] = Z[dg + k, b]
             F[b0 + b] = Z[fr, b]
             STATUS[b0 + b] = int(Z[st, b])
+
+
+# ---- the closed loop: RKMK4 with the law at every stage, and the run loop of simulation.loop._run_steps -------------
+@njit(inline="always")
+def closed_layout(n, ncp):
+    """Rows after the plant's (:func:`cablequad.simulation.soa._layout`): ``z`` at the step's start, the stage's
+    ``z``, its last slope and the slopes' sum (6 each), the first stage's tensions (``n``), the lanes' ``cp``
+    (``ncp``), then the law's rows (:func:`law_layout`) and the end."""
+    zb = _layout(n)[-1]
+    zs, kz, kzs, t0r = zb + 6, zb + 12, zb + 18, zb + 24
+    cpb = t0r + n
+    L = cpb + ncp
+    return zb, zs, kz, kzs, t0r, cpb, L, law_layout(n, L)[L_END]
+
+
+@njit(cache=True, error_model="numpy")
+def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, Fv, Pv):
+    """One RKMK4 step (``integrators.rkmk4_step`` with the law at every stage, ``z`` and the work integrated with
+    the plant) of the block's live lanes from ``t = k h``. A lane whose law returns a status at a stage, or whose
+    stage finds a compressed rod (``stop``), stops there with its state, ``z`` and work those of the step's start
+    (``status``, and for slack ``slack_t, slack_link``); the others take the step (a non-finite result too: the
+    caller checks)."""
+    yb, ys, kp, ks, _, pb, fm, ft, ap, ee, rr, tt, ep, _, wk, live, _, _ = _layout(n)
+    zb, zs, kz, kzs, t0r, cpb, L, _ = closed_layout(n, ncp)
+    lay = law_layout(n, L)
+    lzd, lft, lmo, lst = lay[L_ZDOT], lay[L_FTH], lay[L_M], lay[L_STATUS]
+    ny = LINKS_START + 6 * n
+    na = A_PHI + 6 * n + 1
+    for s in range(4):
+        ch = _C_STAGE[s] * h
+        if s == 0:
+            for j in range(ny):
+                for b in range(nb):
+                    Z[ys + j, b] = Z[yb + j, b]
+        else:
+            _retract(Z, nb, n, kp, ch)
+        for j in range(6):  # retract's z0 + th (th = 0 at the first stage)
+            for b in range(nb):
+                Z[zs + j, b] = Z[zb + j, b] + (0.0 if s == 0 else ch * Z[kz + j, b])
+        law_block(Z, nb, n, ys, zs, cpb, L)
+        for b in range(nb):
+            if Z[live, b] != 0.0 and Z[lst, b] != 0.0:  # the law left its domain: the step is not taken
+                Z[live, b] = 0.0
+                status[b0 + b] = int(Z[lst, b])
+            for j in range(3):
+                Z[ft + j, b] = Z[lft + j, b]
+                Z[fm + 1 + j, b] = Z[lmo + j, b]
+        _accelerations_rows(Z, nb, n, ys, pb, ft, fm + 1, kp + A_V, kp + A_OMEGA, kp + A_PHI + 3 * n, ap, ee, rr, tt,
+                            ep)
+        if s == 0:  # stage 1's tensions: those of a sample taken at t
+            for i in range(n):
+                for b in range(nb):
+                    Z[t0r + i, b] = Z[tt + i, b]
+        _slack_check(Z, nb, n, t0, k, h, ch, b0, status, slack_t, slack_link, yv, Fv, Pv)
+        _slopes(Z, nb, n, s == 0)
+        w = 1.0 if s == 3 else 2.0
+        for j in range(6):
+            for b in range(nb):
+                Z[kz + j, b] = Z[lzd + j, b]
+                Z[kzs + j, b] = Z[kz + j, b] if s == 0 else Z[kzs + j, b] + w * Z[kz + j, b]
+        for j in range(na):
+            if s == 0:
+                for b in range(nb):
+                    Z[ks + j, b] = Z[kp + j, b]
+            else:
+                for b in range(nb):
+                    Z[ks + j, b] = Z[ks + j, b] + w * Z[kp + j, b]
+    _finish(Z, nb, n, h)
+    for j in range(ny):  # the live lanes take the new state, the others keep theirs
+        for b in range(nb):
+            Z[yb + j, b] = Z[ys + j, b] if Z[live, b] != 0.0 else Z[yb + j, b]
+    for j in range(6):
+        for b in range(nb):
+            Z[zb + j, b] = Z[zb + j, b] + h / 6.0 * Z[kzs + j, b] if Z[live, b] != 0.0 else Z[zb + j, b]
+    for b in range(nb):
+        Z[wk, b] = Z[wk, b] + h / 6.0 * Z[ks + na - 1, b] if Z[live, b] != 0.0 else Z[wk, b]
+
+
+@njit(cache=True, error_model="numpy")
+def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, active, status,
+               k_stop, slack, b0, Z, yv, Fv, Pv, tws):
+    """``simulation.loop._run_steps`` with ``ctrl_every = 0`` for the lanes ``b0 .. b0 + BLOCK - 1`` (rows of the
+    batch's arrays, lane-major as :func:`~cablequad.simulation.batch.run_batch` stacks them)."""
+    B, ny, npb, ncp = Y.shape[0], Y.shape[1], _model_rows(n), _cp_rows(n)
+    yb, _, _, _, _, pb, _, _, _, _, _, _, _, _, wk, live, _, _ = _layout(n)
+    zb, _, _, _, t0r, cpb, L, _ = closed_layout(n, ncp)
+    lay = law_layout(n, L)
+    lft, lmo, lf, ldg, lst = lay[L_FTH], lay[L_M], lay[L_F], lay[L_DIAG], lay[L_STATUS]
+    nb = min(BLOCK, B - b0)
+    for b in range(nb):
+        Z[live, b] = 1.0 if active[b0 + b] else 0.0
+        for j in range(ny):
+            Z[yb + j, b] = Y[b0 + b, j]
+        for j in range(6):
+            Z[zb + j, b] = ZC[b0 + b, j]
+        for j in range(npb):
+            Z[pb + j, b] = PL[b0 + b, j]
+        for j in range(ncp):
+            Z[cpb + j, b] = CP[b0 + b, j]
+        Z[wk, b] = WORK[b0 + b, 0]
+    slack_t = np.full(B, np.nan)
+    slack_link = np.full(B, -1)
+    t0 = np.zeros(B)
+    pending = -1
+    last = min(k1, k_final)
+    for b in range(nb):
+        if active[b0 + b]:
+            k_stop[b0 + b] = last
+    was = np.empty(nb)
+    for k in range(k0, last + 1):
+        alive = 0
+        for b in range(nb):
+            alive += 1 if Z[live, b] != 0.0 else 0
+        if alive == 0:
+            break
+        if k % spo == 0:
+            law_block(Z, nb, n, yb, zb, cpb, L)
+            i = k // spo
+            for b in range(nb):
+                if Z[live, b] == 0.0:
+                    continue
+                if Z[lst, b] != 0.0:
+                    Z[live, b] = 0.0
+                    status[b0 + b], k_stop[b0 + b] = int(Z[lst, b]), k
+                    continue
+                for j in range(ny):
+                    oy[b0 + b, i, j] = Z[yb + j, b]
+                for j in range(DIAG_SIZE):
+                    od[b0 + b, i, j] = Z[ldg + j, b]
+                ow[b0 + b, i] = Z[wk, b]
+                for j in range(6):
+                    oz[b0 + b, i, j] = Z[zb + j, b]
+                of[b0 + b, i] = Z[lf, b]
+                for j in range(3):
+                    ou[b0 + b, i, j] = Z[lft + j, b]
+                    oM[b0 + b, i, j] = Z[lmo + j, b]
+            pending = i
+        if k == k1 or k == k_final:
+            if pending >= 0:  # no step follows in this call: the tensions by the dynamics' own solve
+                for b in range(nb):
+                    if Z[live, b] != 0.0:
+                        for j in range(ny):
+                            yv[j] = Z[yb + j, b]
+                        for j in range(npb):
+                            Pv[j] = Z[pb + j, b]
+                        for j in range(3):
+                            Fv[j] = Z[lft + j, b]
+                        _, T = _solve_tensions(yv, Fv, Pv, n, tws)
+                        for j in range(n):
+                            oT[b0 + b, pending, j] = T[j]
+            break
+        for b in range(nb):
+            was[b] = Z[live, b]
+        _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, Fv, Pv)
+        for b in range(nb):
+            if was[b] == 0.0:
+                continue
+            if pending >= 0:
+                for j in range(n):
+                    oT[b0 + b, pending, j] = Z[t0r + j, b]
+            if Z[live, b] == 0.0:  # stopped in this step (law or slack), at its start
+                k_stop[b0 + b] = k
+                if status[b0 + b] == CABLE_SLACK:
+                    slack[b0 + b, SL_TIMES + slack_link[b0 + b]] = slack_t[b0 + b]
+                    slack[b0 + b, SL_FLAGGED] = 1.0
+                continue
+            finite = True
+            for j in range(ny):
+                finite &= np.isfinite(Z[yb + j, b])
+            for j in range(6):
+                finite &= np.isfinite(Z[zb + j, b])
+            if not finite:
+                Z[live, b] = 0.0
+                status[b0 + b], k_stop[b0 + b] = NONFINITE, k + 1
+        pending = -1
+    for b in range(nb):
+        for j in range(ny):
+            Y[b0 + b, j] = Z[yb + j, b]
+        for j in range(6):
+            ZC[b0 + b, j] = Z[zb + j, b]
+        WORK[b0 + b, 0] = Z[wk, b]
+
+
+def _closed_entry(parallel: bool):
+    def run(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, active, status,
+            k_stop, slack):
+        B = Y.shape[0]
+        rows = closed_layout(n, _cp_rows(n))[-1]
+        ny = Y.shape[1]
+        for block in prange((B + BLOCK - 1) // BLOCK):
+            _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, active,
+                       status, k_stop, slack, block * BLOCK, np.zeros((rows, BLOCK)), np.empty(ny), np.empty(3),
+                       np.empty(_model_rows(n)), np.empty(3 * n))
+
+    name = f"soa_geometric_run{'_parallel' if parallel else ''}"
+    return njit(cache=True, parallel=parallel, error_model="numpy")(variant(run, name))
+
+
+_RUNS = {False: _closed_entry(False), True: _closed_entry(True)}
+
+
+def run_lanes(k0, k1, k_final, h, spo, n, Y, ZC, WORK, P, CP, outs, active, status, k_stop, slack, parallel):
+    """Internal: steps ``k0 .. k1`` of :func:`~cablequad.simulation.batch.run_batch`'s loop for every active lane
+    of the geometric set-point law (``ctrl_every = 0``, drag-free, ``on_slack = "stop"``), structure of arrays,
+    each lane as ``simulation.loop._run_steps`` (the recorded samples, tensions, statuses, stop steps and slack
+    records). ``P`` and ``CP`` are the stacked lane-major models and parameters (at least ``P_LINKS + 5 n + 1``
+    and :func:`cp_rows` columns)."""
+    _RUNS[bool(parallel)](k0, k1, k_final, h, spo, n, Y, ZC, WORK, P, CP, outs.y, outs.z, outs.work, outs.f, outs.u,
+                          outs.M, outs.diag, outs.tension, active, status, k_stop, slack)
+
+
+CLOSED_LOOPS[GEOMETRIC.code] = run_lanes

@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba_cache import variant
-from ..model.dynamics.fast import pack_for_run
+from ..model.dynamics.fast import has_drag, pack_for_run
 from ..model.params import Params
 from ..model.state import LINKS_START, State
 from .integrators import (
@@ -48,7 +48,7 @@ from .kinds import DIAG_SIZE, kind_by_name
 from .loop import HOLD_SIZE, INTERRUPTED, _Lane, _progress_bar, _run_steps
 from .rotors import ROTOR_INPUT, Rotors, command_into
 from .samples import Samples
-from .soa import advance_held, advance_held_parallel, stack_params
+from .soa import CLOSED_LOOPS, advance_held, advance_held_parallel, stack_params
 from .stepper import _WIND_STEPS, HELD_KIND, _advance_held
 from .trajectory import Trajectory
 
@@ -294,7 +294,8 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
     WORK = np.zeros((B, 1))
     HOLD = np.zeros((B, HOLD_SIZE))
     HOLD_DIAG = np.full((B, DIAG_SIZE), np.nan)
-    steps = _compiled("run", first.ctrl.kind, count > 1 and B > 1)
+    soa_run = _soa_run(lanes, on_slack)
+    steps = soa_run if soa_run is not None else _compiled("run", first.ctrl.kind, count > 1 and B > 1)
     outs = stacked["outs"]
     active = np.ones(B, dtype=np.bool_)
     status = np.zeros(B, dtype=np.int64)
@@ -310,8 +311,12 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
                 k1 = min(k + chunk, n_steps)
                 if on_slack == "continue":
                     WS = _room(WS, n, k1 - k)
-                steps(k, k1, n_steps, h, Y, Z, WORK, P, n, CP, first.ctrl_every, spo, HOLD, HOLD_DIAG, WS, outs,
-                      active, status, k_stop)
+                if soa_run is not None:
+                    steps(k, k1, n_steps, h, spo, n, Y, Z, WORK, P, CP, outs, active, status, k_stop, WS.slack,
+                          count > 1 and B > 1)
+                else:
+                    steps(k, k1, n_steps, h, Y, Z, WORK, P, n, CP, first.ctrl_every, spo, HOLD, HOLD_DIAG, WS,
+                          outs, active, status, k_stop)
                 if on_slack == "continue":
                     for b in map(int, np.flatnonzero(WS.slack[:, SL_COUNT] > 0.0)):
                         lanes[b].log.drain(_lane(WS, b))
@@ -332,6 +337,23 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
         lane.ws = _lane(WS, b)
         out.append(lane.finish(int(status[b]), int(k_stop[b]), wall))
     return out
+
+
+#: The fewest lanes :func:`run_batch` runs through a kind's structure-of-arrays closed loop
+#: (:data:`~cablequad.simulation.soa.CLOSED_LOOPS`); below it the lanes run the scalar loop.
+SOA_RUN_MIN_LANES = 8
+
+
+def _soa_run(lanes: list, on_slack: str):
+    """The structure-of-arrays run of the lanes' kind when they qualify (its kind has one, the law evaluated at
+    every stage, drag-free models, ``on_slack = "stop"``, at least :data:`SOA_RUN_MIN_LANES` lanes), else None."""
+    first = lanes[0]
+    run = CLOSED_LOOPS.get(first.ctrl.kind)
+    n = first.params.n
+    if run is None or first.ctrl_every != 0 or on_slack != "stop" or len(lanes) < SOA_RUN_MIN_LANES \
+            or any(has_drag(lane.P, n) for lane in lanes):
+        return None
+    return run
 
 
 def _room(WS, n: int, k: int):

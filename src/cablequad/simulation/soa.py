@@ -64,6 +64,12 @@ _rodrigues = njit(inline="always", error_model="numpy")(getattr(_rodrigues_coeff
 _dexpinv_c = njit(inline="always", error_model="numpy")(getattr(_dexpinv_coefficient, "py_func", _dexpinv_coefficient))
 _C_STAGE = (0.0, 0.5, 0.5, 1.0)  # RK4's nodes c_s (integrators.rkmk4_step)
 
+#: Kind code -> the structure-of-arrays run of that kind's closed loop (``run_lanes(k0, k1, k_final, h, spo, n,
+#: Y, Z, WORK, P, CP, outs, active, status, k_stop, slack, parallel)``, :func:`~cablequad.simulation.batch.run_batch`'s
+#: loop for continuous, drag-free lanes under ``on_slack = "stop"``), filled in by the layer that defines the law
+#: (``control._soa_geometric`` for the geometric set-point law); simulation cannot import control.
+CLOSED_LOOPS: dict = {}
+
 
 @njit(inline="always")
 def _model_rows(n):

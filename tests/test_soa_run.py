@@ -1,0 +1,73 @@
+"""The geometric closed loop across lanes (run_batch's structure-of-arrays path): lane b is ``run`` of its sample.
+
+For a batch of the geometric set-point law evaluated at every stage, drag-free lanes and ``on_slack = "stop"``,
+:func:`cablequad.run_batch` runs ``control._soa_geometric`` (the law and the RKMK4 step with the same IEEE
+operations in the same order as the scalar code). The reference is :func:`cablequad.simulation.loop.run` of each
+sample alone; every recorded array is compared with ``np.array_equal`` (no tolerance), and the end, reason and
+message too.
+"""
+
+import pytest
+
+import cablequad.control._soa_geometric  # noqa: F401  (registers the geometric law's SoA run)
+from cablequad.simulation import batch
+from cablequad.simulation.batch import SOA_RUN_MIN_LANES, _soa_run, run_batch
+from cablequad.simulation.loop import _Lane
+from cablequad.simulation.soa import BLOCK
+from test_batch import assert_same_run, drawn, lanes_of, singles
+
+
+def flyable(scenarios):
+    """The samples whose controller exists (a drawn mass can leave the gains' closed loop not Hurwitz: no
+    Lyapunov matrix for the integral term; the campaign records such a sample as an error row)."""
+    from cablequad.errors import ScenarioError
+    from cablequad.simulation import compile_controller
+    from cablequad.simulation.kinds import Horizon
+
+    out = []
+    for s in scenarios:
+        try:
+            compile_controller(s.controller, s.params, Horizon(duration=1.0, step=1e-3))
+        except ScenarioError:
+            continue
+        out.append(s)
+    return out
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_soa_closed_loop_lanes_equal_their_single_runs_slack_stops_included(threads):
+    """Campaign draws (random swings, masses, disturbances) over 1.5 s: some lanes complete, some stop slack."""
+    scs = drawn("scenarios/montecarlo_swing.toml", 24, seed=5)
+    timing = dict(duration=1.5, step=1e-3, output_interval=1e-2)
+    alone = singles(scs, **timing)
+    for a, b in zip(alone, run_batch(*lanes_of(scs), threads=threads, **timing)):
+        assert_same_run(a, b)
+    assert {a.termination.name for a in alone} >= {"COMPLETED", "CABLE_SLACK"}
+
+
+def test_soa_closed_loop_over_several_blocks_equals_the_single_runs():
+    """More lanes than a block (a partial block last), a sample every 20 ms (the chunks end between samples)."""
+    scs = flyable(drawn("scenarios/montecarlo_swing.toml", BLOCK + 20, seed=7))
+    assert len(scs) > BLOCK
+    timing = dict(duration=0.3, step=1e-3, output_interval=2e-2)
+    alone = singles(scs, **timing)
+    for a, b in zip(alone, run_batch(*lanes_of(scs), threads=2, **timing)):
+        assert_same_run(a, b)
+
+
+def test_run_batch_takes_the_soa_path_only_for_the_batches_it_supports():
+    scs = drawn("scenarios/montecarlo_swing.toml", SOA_RUN_MIN_LANES, seed=5)
+
+    def lanes(scenarios, **changes):
+        return [_Lane.prepare(s.params, s.initial, s.controller, duration=0.1, step=1e-3, output_interval=1e-2,
+                              integrator="rkmk4", reference=None, base_dir=None, on_slack="stop", **changes)
+                for s in scenarios]
+
+    assert _soa_run(lanes(scs), "stop") is not None
+    assert _soa_run(lanes(scs), "continue") is None
+    assert _soa_run(lanes(scs[1:]), "stop") is None  # too few lanes
+    sampled = [s.with_overrides(**{"controller.rate": 200.0}) for s in scs]
+    assert _soa_run(lanes(sampled), "stop") is None  # zero-order hold: the scalar loop
+    dragged = [s.with_overrides(**{"vehicle.drag": [0.1, 0.1, 0.0]}) for s in scs]
+    assert _soa_run(lanes(dragged), "stop") is None
+    assert batch.CLOSED_LOOPS  # the geometric law registered its run
