@@ -2,6 +2,8 @@
 
 Run:  python benchmarks/batch_soa.py [--n 1 5 20] [--batch 1 8 64 512 4096] [--lane-steps N] [--repeat K]
       python benchmarks/batch_soa.py --count-flops   (the floating-point operations of one step, then exits)
+      python benchmarks/batch_soa.py --closed-loop [--batch 1 4 8 16 64 128 256] [--duration 2] [--repeat K]
+      (the paper's closed loop through ``run_batch``, one thread: the lanes' scalar loop vs the SoA closed loop)
 
 (a) ``scalar``: one compiled loop ``for b in range(B)`` calling the stepping simulator's held advance
 (:func:`cablequad.simulation.stepper.advance_for`: ``rkmk4_step`` with the open-loop kind, its backup and
@@ -197,6 +199,36 @@ print(dict(count))
     return json.loads(out.stdout.strip().splitlines()[-1].replace("'", '"'))
 
 
+def closed_loop(batches, duration: float, repeat: int) -> None:
+    """Trajectories/s of ``run_batch`` on the first B campaign draws (``scenarios/montecarlo_swing.toml``, n = 5,
+    ``duration`` s at 1 ms, a sample every 10 ms), one thread: the lanes' scalar loop against the SoA closed loop
+    (``control._soa_geometric``), best of ``repeat``; the lanes of both checked equal."""
+    from batch_engine import FIELDS, scenarios
+
+    import cablequad
+    import cablequad.control._soa_geometric  # noqa: F401  (registers the geometric law's SoA run)
+    from cablequad.simulation import batch
+
+    scs = scenarios(max(batches), duration)
+    print(f"\nthe paper's closed loop, run_batch on 1 thread, {duration:g} s at 1 ms ({len(scs)} draws)")
+    print(f"{'B':>5} {'scalar lanes traj/s':>20} {'SoA traj/s':>11} {'ratio':>6} {'equal':>6}")
+    for B in batches:
+        lanes = ([s.params for s in scs[:B]], [s.initial for s in scs[:B]], [s.controller for s in scs[:B]])
+        best, out = {}, {}
+        for path, minimum in (("scalar", 10 ** 9), ("soa", 1)):
+            batch.SOA_RUN_MIN_LANES = minimum
+            cablequad.run_batch(*lanes, duration=0.01, threads=1)  # compiled or loaded before timing
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                out[path] = cablequad.run_batch(*lanes, duration=duration, threads=1)
+                best[path] = min(best.get(path, np.inf), time.perf_counter() - t0)
+        equal = all(np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True)
+                    for a, b in zip(out["scalar"], out["soa"]) for f in FIELDS)
+        n = len(lanes[0])
+        print(f"{n:>5} {n / best['scalar']:>20.1f} {n / best['soa']:>11.1f} {best['scalar'] / best['soa']:>6.2f} "
+              f"{str(equal):>6}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, nargs="+", default=[5, 1, 20])
@@ -204,7 +236,13 @@ def main():
     ap.add_argument("--lane-steps", type=int, default=400_000, help="lane-steps per timed run (k = this / B)")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--count-flops", action="store_true", help="only count the operations of one step")
+    ap.add_argument("--closed-loop", action="store_true", help="only the closed loop through run_batch")
+    ap.add_argument("--duration", type=float, default=2.0, help="closed loop: simulated time (s)")
     args = ap.parse_args()
+    if args.closed_loop:
+        closed_loop(args.batch if args.batch != [1, 8, 64, 512, 4096] else [1, 4, 8, 16, 64, 128, 256],
+                    args.duration, args.repeat)
+        return
     flops = {}
     for n in args.n:
         c = count_flops(n)

@@ -22,6 +22,7 @@ statuses (thrust vanishing, ``b1d`` parallel, ``Psi`` bound) leave what the scal
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -586,62 +587,66 @@ def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, F
 
 @njit(cache=True, error_model="numpy")
 def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, active, status,
-               k_stop, slack, b0, Z, yv, Fv, Pv, tws):
-    """``simulation.loop._run_steps`` with ``ctrl_every = 0`` for the lanes ``b0 .. b0 + BLOCK - 1`` (rows of the
-    batch's arrays, lane-major as :func:`~cablequad.simulation.batch.run_batch` stacks them)."""
+               k_stop, slack, b0, size, Z, yv, Fv, Pv, tws):
+    """``simulation.loop._run_steps`` with ``ctrl_every = 0`` for the lanes ``b0 .. b0 + size - 1`` (``size <=
+    BLOCK``; rows of the batch's arrays, lane-major as :func:`~cablequad.simulation.batch.run_batch` stacks them).
+
+    The block's slots hold its running lanes only: when lanes stop, the others move down to fill the gaps (their
+    columns copied whole), so that a stopped lane costs nothing in the steps after (``slot`` maps a slot to its
+    lane)."""
     B, ny, npb, ncp = Y.shape[0], Y.shape[1], _model_rows(n), _cp_rows(n)
     yb, _, _, _, _, pb, _, _, _, _, _, _, _, _, wk, live, _, _ = _layout(n)
-    zb, _, _, _, t0r, cpb, L, _ = closed_layout(n, ncp)
+    zb, _, _, _, t0r, cpb, L, rows = closed_layout(n, ncp)
     lay = law_layout(n, L)
     lft, lmo, lf, ldg, lst = lay[L_FTH], lay[L_M], lay[L_F], lay[L_DIAG], lay[L_STATUS]
-    nb = min(BLOCK, B - b0)
-    for b in range(nb):
-        Z[live, b] = 1.0 if active[b0 + b] else 0.0
+    nb = 0
+    slot = np.empty(BLOCK, dtype=np.int64)
+    for c in range(min(size, B - b0)):  # the active lanes of the block, in order
+        g = b0 + c
+        if not active[g]:
+            continue
+        slot[nb] = g
+        Z[live, nb] = 1.0
         for j in range(ny):
-            Z[yb + j, b] = Y[b0 + b, j]
+            Z[yb + j, nb] = Y[g, j]
         for j in range(6):
-            Z[zb + j, b] = ZC[b0 + b, j]
+            Z[zb + j, nb] = ZC[g, j]
         for j in range(npb):
-            Z[pb + j, b] = PL[b0 + b, j]
+            Z[pb + j, nb] = PL[g, j]
         for j in range(ncp):
-            Z[cpb + j, b] = CP[b0 + b, j]
-        Z[wk, b] = WORK[b0 + b, 0]
-    slack_t = np.full(B, np.nan)
-    slack_link = np.full(B, -1)
-    t0 = np.zeros(B)
+            Z[cpb + j, nb] = CP[g, j]
+        Z[wk, nb] = WORK[g, 0]
+        k_stop[g] = min(k1, k_final)
+        nb += 1
+    st = np.zeros(BLOCK, dtype=np.int64)  # the step's stops, by slot
+    slack_t = np.full(BLOCK, np.nan)
+    slack_link = np.full(BLOCK, -1)
+    t0 = np.zeros(BLOCK)
+    was = np.empty(BLOCK)
     pending = -1
-    last = min(k1, k_final)
-    for b in range(nb):
-        if active[b0 + b]:
-            k_stop[b0 + b] = last
-    was = np.empty(nb)
-    for k in range(k0, last + 1):
-        alive = 0
-        for b in range(nb):
-            alive += 1 if Z[live, b] != 0.0 else 0
-        if alive == 0:
+    for k in range(k0, min(k1, k_final) + 1):
+        if nb == 0:
             break
         if k % spo == 0:
             law_block(Z, nb, n, yb, zb, cpb, L)
             i = k // spo
             for b in range(nb):
-                if Z[live, b] == 0.0:
-                    continue
+                g = slot[b]
                 if Z[lst, b] != 0.0:
                     Z[live, b] = 0.0
-                    status[b0 + b], k_stop[b0 + b] = int(Z[lst, b]), k
+                    status[g], k_stop[g] = int(Z[lst, b]), k
                     continue
                 for j in range(ny):
-                    oy[b0 + b, i, j] = Z[yb + j, b]
+                    oy[g, i, j] = Z[yb + j, b]
                 for j in range(DIAG_SIZE):
-                    od[b0 + b, i, j] = Z[ldg + j, b]
-                ow[b0 + b, i] = Z[wk, b]
+                    od[g, i, j] = Z[ldg + j, b]
+                ow[g, i] = Z[wk, b]
                 for j in range(6):
-                    oz[b0 + b, i, j] = Z[zb + j, b]
-                of[b0 + b, i] = Z[lf, b]
+                    oz[g, i, j] = Z[zb + j, b]
+                of[g, i] = Z[lf, b]
                 for j in range(3):
-                    ou[b0 + b, i, j] = Z[lft + j, b]
-                    oM[b0 + b, i, j] = Z[lmo + j, b]
+                    ou[g, i, j] = Z[lft + j, b]
+                    oM[g, i, j] = Z[lmo + j, b]
             pending = i
         if k == k1 or k == k_final:
             if pending >= 0:  # no step follows in this call: the tensions by the dynamics' own solve
@@ -655,22 +660,23 @@ def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, 
                             Fv[j] = Z[lft + j, b]
                         _, T = _solve_tensions(yv, Fv, Pv, n, tws)
                         for j in range(n):
-                            oT[b0 + b, pending, j] = T[j]
+                            oT[slot[b], pending, j] = T[j]
             break
         for b in range(nb):
             was[b] = Z[live, b]
-        _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, Fv, Pv)
+        _closed_step(Z, nb, n, ncp, h, k, 0, st, slack_t, slack_link, t0, yv, Fv, Pv)
         for b in range(nb):
+            g = slot[b]
             if was[b] == 0.0:
                 continue
             if pending >= 0:
                 for j in range(n):
-                    oT[b0 + b, pending, j] = Z[t0r + j, b]
+                    oT[g, pending, j] = Z[t0r + j, b]
             if Z[live, b] == 0.0:  # stopped in this step (law or slack), at its start
-                k_stop[b0 + b] = k
-                if status[b0 + b] == CABLE_SLACK:
-                    slack[b0 + b, SL_TIMES + slack_link[b0 + b]] = slack_t[b0 + b]
-                    slack[b0 + b, SL_FLAGGED] = 1.0
+                status[g], k_stop[g] = st[b], k
+                if st[b] == CABLE_SLACK:
+                    slack[g, SL_TIMES + slack_link[b]] = slack_t[b]
+                    slack[g, SL_FLAGGED] = 1.0
                 continue
             finite = True
             for j in range(ny):
@@ -679,25 +685,51 @@ def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, 
                 finite &= np.isfinite(Z[zb + j, b])
             if not finite:
                 Z[live, b] = 0.0
-                status[b0 + b], k_stop[b0 + b] = NONFINITE, k + 1
+                status[g], k_stop[g] = NONFINITE, k + 1
         pending = -1
+        nb = _compact(Z, nb, rows, live, slot, yb, zb, wk, ny, Y, ZC, WORK)
+    _compact(Z, nb, rows, live, slot, yb, zb, wk, ny, Y, ZC, WORK)
     for b in range(nb):
-        for j in range(ny):
-            Y[b0 + b, j] = Z[yb + j, b]
-        for j in range(6):
-            ZC[b0 + b, j] = Z[zb + j, b]
-        WORK[b0 + b, 0] = Z[wk, b]
+        _store(Z, b, slot[b], yb, zb, wk, ny, Y, ZC, WORK)
+
+
+@njit(inline="always")
+def _store(Z, b, g, yb, zb, wk, ny, Y, ZC, WORK):
+    """Slot ``b``'s state, ``z`` and work into lane ``g``'s rows of the batch's arrays."""
+    for j in range(ny):
+        Y[g, j] = Z[yb + j, b]
+    for j in range(6):
+        ZC[g, j] = Z[zb + j, b]
+    WORK[g, 0] = Z[wk, b]
+
+
+@njit(cache=True, error_model="numpy")
+def _compact(Z, nb, rows, live, slot, yb, zb, wk, ny, Y, ZC, WORK):
+    """Store the stopped lanes of slots ``0 .. nb - 1`` and move the running ones down over them (whole columns,
+    in order); returns the running lanes' count."""
+    p = 0
+    for b in range(nb):
+        if Z[live, b] == 0.0:
+            _store(Z, b, slot[b], yb, zb, wk, ny, Y, ZC, WORK)
+            continue
+        if p != b:
+            for j in range(rows):
+                Z[j, p] = Z[j, b]
+            slot[p] = slot[b]
+        p += 1
+    return p
 
 
 def _closed_entry(parallel: bool):
     def run(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, active, status,
-            k_stop, slack):
+            k_stop, slack, threads):
         B = Y.shape[0]
         rows = closed_layout(n, _cp_rows(n))[-1]
         ny = Y.shape[1]
-        for block in prange((B + BLOCK - 1) // BLOCK):
+        size = min(BLOCK, (B + threads - 1) // threads)  # at least one block a thread
+        for block in prange((B + size - 1) // size):
             _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, active,
-                       status, k_stop, slack, block * BLOCK, np.zeros((rows, BLOCK)), np.empty(ny), np.empty(3),
+                       status, k_stop, slack, block * size, size, np.zeros((rows, BLOCK)), np.empty(ny), np.empty(3),
                        np.empty(_model_rows(n)), np.empty(3 * n))
 
     name = f"soa_geometric_run{'_parallel' if parallel else ''}"
@@ -713,8 +745,9 @@ def run_lanes(k0, k1, k_final, h, spo, n, Y, ZC, WORK, P, CP, outs, active, stat
     each lane as ``simulation.loop._run_steps`` (the recorded samples, tensions, statuses, stop steps and slack
     records). ``P`` and ``CP`` are the stacked lane-major models and parameters (at least ``P_LINKS + 5 n + 1``
     and :func:`cp_rows` columns)."""
+    threads = numba.get_num_threads() if parallel else 1
     _RUNS[bool(parallel)](k0, k1, k_final, h, spo, n, Y, ZC, WORK, P, CP, outs.y, outs.z, outs.work, outs.f, outs.u,
-                          outs.M, outs.diag, outs.tension, active, status, k_stop, slack)
+                          outs.M, outs.diag, outs.tension, active, status, k_stop, slack, threads)
 
 
 CLOSED_LOOPS[GEOMETRIC.code] = run_lanes
