@@ -295,7 +295,6 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
     HOLD = np.zeros((B, HOLD_SIZE))
     HOLD_DIAG = np.full((B, DIAG_SIZE), np.nan)
     soa_run = _soa_run(lanes, on_slack)
-    steps = soa_run if soa_run is not None else _compiled("run", first.ctrl.kind, count > 1 and B > 1)
     outs = stacked["outs"]
     active = np.ones(B, dtype=np.bool_)
     status = np.zeros(B, dtype=np.int64)
@@ -311,10 +310,11 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
                 k1 = min(k + chunk, n_steps)
                 if on_slack == "continue":
                     WS = _room(WS, n, k1 - k)
-                if soa_run is not None:
-                    steps(k, k1, n_steps, h, spo, n, Y, Z, WORK, P, CP, outs, active, status, k_stop, WS.slack,
-                          count > 1 and B > 1)
-                else:
+                if soa_run is not None and np.count_nonzero(active) >= SOA_RUN_MIN_LANES:
+                    soa_run(k, k1, n_steps, h, spo, n, Y, Z, WORK, P, CP, outs, active, status, k_stop, WS.slack,
+                            count > 1 and B > 1)
+                else:  # the scalar lanes (also once too few lanes of an SoA batch are left: the same results)
+                    steps = _compiled("run", first.ctrl.kind, count > 1 and B > 1)
                     steps(k, k1, n_steps, h, Y, Z, WORK, P, n, CP, first.ctrl_every, spo, HOLD, HOLD_DIAG, WS,
                           outs, active, status, k_stop)
                 if on_slack == "continue":
@@ -339,9 +339,11 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
     return out
 
 
-#: The fewest lanes :func:`run_batch` runs through a kind's structure-of-arrays closed loop
-#: (:data:`~cablequad.simulation.soa.CLOSED_LOOPS`); below it the lanes run the scalar loop.
-SOA_RUN_MIN_LANES = 8
+#: The fewest running lanes :func:`run_batch` steps through a kind's structure-of-arrays closed loop
+#: (:data:`~cablequad.simulation.soa.CLOSED_LOOPS`); with fewer (from the start, or once lanes have stopped: checked
+#: at every chunk) the lanes run the scalar loop, with the same results. The loops' time per lane-step, SoA against
+#: scalar, for the paper's closed loop on one thread: 0.47x at 4 lanes, 0.92x at 8, 1.41x at 16, 1.99x at 64.
+SOA_RUN_MIN_LANES = 16
 
 
 def _soa_run(lanes: list, on_slack: str):
