@@ -28,7 +28,7 @@ from numba import njit, prange
 
 from .._numba_cache import variant
 from ..model.dynamics.fast import P_DX, P_G, P_INVM, P_MASS, _link_offsets, _solve_tensions
-from ..model.geometry import dot3, link_acceleration, link_jerk, link_velocity
+from ..model.geometry import cross3, dot3, link_acceleration, link_jerk, link_velocity
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT
 from ..simulation.integrators import A_OMEGA, A_PHI, A_V, CABLE_SLACK, SL_FLAGGED, SL_TIMES
 from ..simulation.kinds import DIAG_A, DIAG_DOMEGA_C, DIAG_E_OMEGA, DIAG_E_R, DIAG_OMEGA_C, DIAG_PSI, DIAG_SIZE
@@ -37,6 +37,7 @@ from ..simulation.soa import (
     BLOCK,
     CLOSED_LOOPS,
     _accelerations_rows,
+    _accumulate,
     _finish,
     _layout,
     _model_rows,
@@ -161,6 +162,17 @@ def _coordinate_rows(Z, nb, n, ys, cpb, order, acc, jerk, out):
             Z[out + 4 + 2 * i, b] = d[0]
 
 
+@njit(inline="always")
+def _first_link(Z, b, pb, ft, qb, wb):
+    """Lane ``b``'s non-rod force on the quadrotor ``F0 = Fth + m g e3 + Delta_x`` (N, ``fast._quadrotor_force``),
+    ``q_1`` and ``dq_1/dt = omega_1 x q_1`` (tuples; ``Fth`` at rows ``ft``, the model at ``pb``, ``q_1`` at
+    ``qb``, ``omega_1`` at ``wb``)."""
+    F0 = (Z[ft, b] + Z[pb + P_DX, b], Z[ft + 1, b] + Z[pb + P_DX + 1, b],
+          Z[ft + 2, b] + Z[pb + P_DX + 2, b] + Z[pb + P_MASS, b] * Z[pb + P_G, b])
+    q1 = _v3(Z, qb, b)
+    return F0, q1, link_velocity(q1, _v3(Z, wb, b))
+
+
 @njit(cache=True, error_model="numpy")
 def _tangent_rows(Z, nb, n, ys, pb, ft, dF, acc, out, lay):
     """``fast.accelerations_tangent`` for the lanes of a block: the jerk of the drag-free model (rows ``pb``) at
@@ -176,15 +188,13 @@ def _tangent_rows(Z, nb, n, ys, pb, ft, dF, acc, out, lay):
     for i in range(n):
         j, k, v = qb + 3 * i, wb + 3 * i, acc + 6 + 3 * i
         for b in range(nb):
-            qx, qy, qz = _v3(Z, j, b)
-            wx, wy, wz = _v3(Z, k, b)
-            vx, vy, vz = _v3(Z, v, b)
-            cx = wy * qz - wz * qy
-            cy = wz * qx - wx * qz
-            cz = wx * qy - wy * qx
-            dcx = vy * qz - vz * qy + wy * cz - wz * cy
-            dcy = vz * qx - vx * qz + wz * cx - wx * cz
-            dcz = vx * qy - vy * qx + wx * cy - wy * cx
+            q, w = _v3(Z, j, b), _v3(Z, k, b)
+            qx, qy, qz = q
+            cx, cy, cz = link_velocity(q, w)  # dq/dt = omega x q
+            a = cross3(_v3(Z, v, b), q)  # d2q/dt2 = domega x q + omega x dq/dt, in the scalar code's order
+            dcx = a[0] + w[1] * cz - w[2] * cy
+            dcy = a[1] + w[2] * cx - w[0] * cz
+            dcz = a[2] + w[0] * cy - w[1] * cx
             li = Z[pb + ll0 + i, b]
             Z[r + i, b] = li * (cx * cx + cy * cy + cz * cz)
             Z[dr + i, b] = li * (2.0 * (cx * dcx + cy * dcy + cz * dcz))
@@ -202,14 +212,10 @@ def _tangent_rows(Z, nb, n, ys, pb, ft, dF, acc, out, lay):
                 Z[de + i, b] = 0.0
     for b in range(nb):
         g, inv_m = Z[pb + P_G, b], Z[pb + P_INVM, b]
-        F0x = Z[ft, b] + Z[pb + P_DX, b]
-        F0y = Z[ft + 1, b] + Z[pb + P_DX + 1, b]
-        F0z = Z[ft + 2, b] + Z[pb + P_DX + 2, b] + Z[pb + P_MASS, b] * Z[pb + P_G, b]
-        q1x, q1y, q1z = _v3(Z, qb, b)
-        w1x, w1y, w1z = _v3(Z, wb, b)
-        d1x = w1y * q1z - w1z * q1y
-        d1y = w1z * q1x - w1x * q1z
-        d1z = w1x * q1y - w1y * q1x
+        F0, q1, d1 = _first_link(Z, b, pb, ft, qb, wb)
+        F0x, F0y, F0z = F0
+        q1x, q1y, q1z = q1
+        d1x, d1y, d1z = d1
         Z[r, b] += g * q1z - (q1x * F0x + q1y * F0y + q1z * F0z) * inv_m
         Z[dr, b] += g * d1z - (d1x * F0x + d1y * F0y + d1z * F0z + q1x * Z[dF, b] + q1y * Z[dF + 1, b]
                                + q1z * Z[dF + 2, b]) * inv_m
@@ -240,14 +246,10 @@ def _tangent_rows(Z, nb, n, ys, pb, ft, dF, acc, out, lay):
             Z[T + i, b] -= Z[e + i, b] * Z[T + i + 1, b]
     for b in range(nb):
         inv_m = Z[pb + P_INVM, b]
-        F0x = Z[ft, b] + Z[pb + P_DX, b]
-        F0y = Z[ft + 1, b] + Z[pb + P_DX + 1, b]
-        F0z = Z[ft + 2, b] + Z[pb + P_DX + 2, b] + Z[pb + P_MASS, b] * Z[pb + P_G, b]
-        q1x, q1y, q1z = _v3(Z, qb, b)
-        w1x, w1y, w1z = _v3(Z, wb, b)
-        d1x = w1y * q1z - w1z * q1y
-        d1y = w1z * q1x - w1x * q1z
-        d1z = w1x * q1y - w1y * q1x
+        F0, q1, d1 = _first_link(Z, b, pb, ft, qb, wb)
+        F0x, F0y, F0z = F0
+        q1x, q1y, q1z = q1
+        d1x, d1y, d1z = d1
         T0, dT0 = Z[T, b], Z[dT, b]
         Z[ap, b] = (F0x + T0 * q1x) * inv_m
         Z[ap + 1, b] = (F0y + T0 * q1y) * inv_m
@@ -562,18 +564,11 @@ def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, F
                     Z[t0r + i, b] = Z[tt + i, b]
         _slack_check(Z, nb, n, t0, k, h, ch, b0, status, slack_t, slack_link, yv, Fv, Pv)
         _slopes(Z, nb, n, s == 0)
-        w = 1.0 if s == 3 else 2.0
         for j in range(6):
             for b in range(nb):
                 Z[kz + j, b] = Z[lzd + j, b]
-                Z[kzs + j, b] = Z[kz + j, b] if s == 0 else Z[kzs + j, b] + w * Z[kz + j, b]
-        for j in range(na):
-            if s == 0:
-                for b in range(nb):
-                    Z[ks + j, b] = Z[kp + j, b]
-            else:
-                for b in range(nb):
-                    Z[ks + j, b] = Z[ks + j, b] + w * Z[kp + j, b]
+        _accumulate(Z, nb, s, kz, kzs, 6)
+        _accumulate(Z, nb, s, kp, ks, na)
     _finish(Z, nb, n, h)
     for j in range(ny):  # the live lanes take the new state, the others keep theirs
         for b in range(nb):

@@ -412,6 +412,20 @@ def _finish(Z, nb, n, h):
             Z[chk, b] += Z[ys + j, b] * 0.0
 
 
+@njit(inline="always")
+def _accumulate(Z, nb, s, src, dst, rows):
+    """RK4's slope sum at stage ``s``: rows ``dst .. dst + rows - 1`` get rows ``src`` at the first stage, then
+    ``dst + w src`` with the weights ``w`` = 2, 2, 1 of the later stages."""
+    w = 1.0 if s == 3 else 2.0
+    for j in range(rows):
+        if s == 0:
+            for b in range(nb):
+                Z[dst + j, b] = Z[src + j, b]
+        else:
+            for b in range(nb):
+                Z[dst + j, b] = Z[dst + j, b] + w * Z[src + j, b]
+
+
 @njit(cache=True, error_model="numpy")
 def _step_block(Z, nb, n, h, t0, i, b0, status, slack_t, slack_link, yv, Fv, Pv):
     """One RKMK4 step (``integrators.rkmk4_step``) of the block's live lanes, step ``i`` of the call (lane b's time
@@ -430,14 +444,7 @@ def _step_block(Z, nb, n, h, t0, i, b0, status, slack_t, slack_link, yv, Fv, Pv)
         _accelerations(Z, nb, n)
         _slack_check(Z, nb, n, t0, i, h, ch, b0, status, slack_t, slack_link, yv, Fv, Pv)
         _slopes(Z, nb, n, s == 0)
-        w = 1.0 if s == 3 else 2.0  # RK4's weights 1, 2, 2, 1 (the first stage starts the sum)
-        for j in range(na):
-            if s == 0:
-                for b in range(nb):
-                    Z[ks + j, b] = Z[kp + j, b]
-            else:
-                for b in range(nb):
-                    Z[ks + j, b] = Z[ks + j, b] + w * Z[kp + j, b]
+        _accumulate(Z, nb, s, kp, ks, na)
     _finish(Z, nb, n, h)
     alive = 0
     for b in range(nb):
