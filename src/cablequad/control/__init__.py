@@ -1,6 +1,7 @@
 """Controllers: each kind turns its configuration into a :class:`CompiledController` for the simulator."""
 
 from ..simulation.kinds import config_classes
+from . import _soa_geometric  # noqa: F401  (registers the geometric law's SoA run for run_batch)
 from .base import CompiledController, ControllerConfig, compile_controller
 from .flat_feedforward import FlatFeedforward
 from .geometric import Geometric, LinearSimplified

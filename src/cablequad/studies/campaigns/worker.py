@@ -176,6 +176,20 @@ def _batch_key(sc):
             sim.on_slack)
 
 
+def _prepares(sc) -> bool:
+    """Whether a batch can set up ``sc``'s run (its controller exists, its reference is feasible, ...)."""
+    from ...simulation.loop import _Lane
+
+    sim = sc.simulation
+    try:
+        _Lane.prepare(sc.params, sc.initial, sc.controller, duration=sim.duration, step=sim.step,
+                      output_interval=sim.output_interval, integrator=sim.integrator, reference=sc.reference,
+                      base_dir=None, on_slack=sim.on_slack, buffer=lambda N, n, nz: None)
+    except Exception:  # noqa: BLE001  (any reason: the sample runs alone and records it)
+        return False
+    return True
+
+
 def _run_lanes(base, members: list, tolerances: tuple) -> dict:
     """The outcomes of ``members`` = ``[(index, overrides, scenario), ...]`` run as one batch."""
     from ...simulation.batch import run_batch
@@ -187,8 +201,13 @@ def _run_lanes(base, members: list, tolerances: tuple) -> dict:
                           [sc.controller for *_, sc in members], reference=[sc.reference for *_, sc in members],
                           duration=sim.duration, step=sim.step, output_interval=sim.output_interval,
                           on_slack=sim.on_slack, threads=1)
-    except Exception:  # noqa: BLE001  (a sample the batch refuses: each runs alone and records its own failure)
-        return {i: run_sample(base, ov, *tolerances) for i, ov, _ in members}
+    except Exception:  # noqa: BLE001  (a sample the batch refuses: it runs alone and records its own failure)
+        ok = [_prepares(sc) for *_, sc in members]
+        if all(ok):  # refused for no lane's own reason: every sample alone
+            return {i: run_sample(base, ov, *tolerances) for i, ov, _ in members}
+        out = {i: run_sample(base, ov, *tolerances) for (i, ov, _), good in zip(members, ok) if not good}
+        fit = [m for m, good in zip(members, ok) if good]
+        return {**out, **(_run_lanes(base, fit, tolerances) if fit else {})}
     out = {}
     for (i, _, _), traj in zip(members, trajs):
         try:
