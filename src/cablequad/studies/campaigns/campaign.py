@@ -44,7 +44,10 @@ log = logging.getLogger("cablequad.studies.campaigns")
 
 # ---- the campaign ------------------------------------------------------------------------------------------------
 STREAM_SAMPLES = 100_000  # campaigns of this many samples or more stream their rows to partitions by default
-CHUNK_CAP = 16  # samples per task at most by default (a campaign held in memory)
+# Samples per task at most by default (a campaign held in memory). A task's samples are the lanes of one batch, and
+# the vectorised closed loop pays from 16 running lanes on (docs/batch.md); 128 keeps what a dead worker or Ctrl-C
+# costs to a few seconds of work.
+CHUNK_CAP = 128
 STREAM_CHUNK_CAP = 256  # the same for a streamed campaign: fewer, larger tasks keep the client's share small
 
 
