@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from cablequad import cli
-from cablequad.scenario import scenario_from_dict
+from cablequad.scenario import load_scenario, scenario_from_dict
 from cablequad.studies.campaigns import (
     OUTCOME_COLUMNS,
     CampaignError,
@@ -26,7 +26,7 @@ from cablequad.studies.campaigns import (
     validate_samples,
 )
 from cablequad.studies.paper import paper_scenario_path
-from helpers import CLI, ENV
+from helpers import CLI, ENV, ROOT
 
 MC = {
     "parameters": {
@@ -309,3 +309,25 @@ def test_batched_chunks_give_the_per_sample_outcomes_whatever_the_batch_size():
         batched = run_chunk(sc.raw, tol, size, items)
         assert [i for i, _ in batched] == [i for i, _ in alone]
         assert normalised([o for _, o in batched]) == normalised([o for _, o in alone])
+
+
+def test_a_sample_the_batch_refuses_runs_alone_and_the_others_stay_batched(monkeypatch):
+    # sample 114 of the shipped campaign's seed 1 has no controller (a drawn mass leaves the paper's gains' closed
+    # loop not Hurwitz); in a task of 30 samples it is an error row, and the other 29 still run as one batch (of the
+    # vectorised closed loop: >= 16 lanes) to the rows each gives alone
+    from cablequad.simulation import batch
+    from cablequad.studies.campaigns import draw_indices
+    from cablequad.studies.campaigns.worker import run_chunk
+
+    sc = load_scenario(ROOT / "scenarios" / "montecarlo_swing.toml").with_overrides(**{"simulation.duration": 0.2})
+    spec = parse_montecarlo(sc)
+    items = list(zip(range(100, 130), draw_indices(spec, sc, range(100, 130), 1).overrides))
+    tol = (spec.position_tolerance, spec.deflection_tolerance_deg)
+    alone = run_chunk(sc.raw, tol, 1, items)
+    assert [i for i, o in alone if o["termination"] == "error"] == [114]
+    sizes = []
+    real = batch.run_batch
+    monkeypatch.setattr(batch, "run_batch", lambda p, *a, **k: sizes.append(len(p)) or real(p, *a, **k))
+    batched = run_chunk(sc.raw, tol, None, items)
+    assert sizes == [30, 29]  # refused once, then the 29 others together
+    assert normalised([o for _, o in batched]) == normalised([o for _, o in alone])
