@@ -42,3 +42,14 @@ def report_fuzz_counts(module: str, counts) -> None:
     if path:
         with open(path, "a") as fh:
             fh.write(json.dumps({"module": module, "profile": "long" if FUZZ_LONG else "ci", **counts}) + "\n")
+
+
+def resume_after_kill(cmd: list, out: Path) -> dict:
+    """After a CLI campaign ``cmd`` writing to ``out`` was killed: check nothing was committed, run it again with
+    ``--resume out``, check it succeeds and leaves no staging folder; its ``summary.json``."""
+    assert not (out / "summary.json").exists()  # nothing was committed
+    r = subprocess.run([*cmd, "--resume", str(out)], capture_output=True, text=True, env=ENV, timeout=600)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []  # the killed run's stage is gone
+    return summary

@@ -14,7 +14,7 @@ from cablequad import cli
 from cablequad.scenario import scenario_from_dict
 from cablequad.studies.campaigns import engines, run_campaign
 from cablequad.studies.campaigns.worker import _lost_chunk, _single_samples
-from helpers import CLI, ENV
+from helpers import CLI, ENV, resume_after_kill
 from test_campaigns import normalised, paper_dict, write_toml
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc; kills with SIGKILL")
@@ -200,11 +200,7 @@ def test_a_campaign_killed_outright_resumes_from_its_journal_bit_for_bit(tmp_pat
         proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert not (out / "summary.json").exists()  # nothing was committed
-    r = subprocess.run([*cmd, "--resume", str(out)], capture_output=True, text=True, env=ENV, timeout=600)
-    assert r.returncode == 0, r.stderr
-    summary = json.loads((out / "summary.json").read_text())
+    summary = resume_after_kill(cmd, out)
     assert 1 <= summary["samples_resumed"] < 10 and summary["samples_finished"] == 10
-    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []  # the killed run's stage is gone
     run_campaign(scenario_from_dict(paper_dict(duration=1.0)), 10, seed=6, workers=2, out_dir=tmp_path / "full")
     assert _csv_without_wall_time(out / "samples.csv") == _csv_without_wall_time(tmp_path / "full" / "samples.csv")

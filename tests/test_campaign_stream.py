@@ -25,7 +25,7 @@ from cablequad.studies.campaigns import (
     run_campaign,
 )
 from cablequad.studies.campaigns.sampling import draw_sample
-from helpers import CLI, ENV, ROOT
+from helpers import CLI, ENV, ROOT, resume_after_kill
 from test_campaigns import normalised, paper_dict, write_toml
 
 pq = pytest.importorskip("pyarrow.parquet")
@@ -196,12 +196,8 @@ def test_a_streamed_campaign_killed_outright_resumes_to_the_rows_of_an_uninterru
         proc.wait(timeout=60)
     finally:
         proc.kill()
-    assert not (out / "summary.json").exists()  # nothing was committed
-    r = subprocess.run([*cmd, "--resume", str(out)], capture_output=True, text=True, env=ENV, timeout=600)
-    assert r.returncode == 0, r.stderr
-    summary = json.loads((out / "summary.json").read_text())
+    summary = resume_after_kill(cmd, out)
     assert 200 <= summary["samples_resumed"] < n and summary["samples_finished"] == n
-    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []  # the killed run's stage is gone
     rows = partition_rows(sorted((out / "samples").glob("part-*.parquet")))
     full = run_campaign(scenario_from_dict(d), n, seed=6, workers=2)
     assert normalised(rows) == normalised(full.rows)
