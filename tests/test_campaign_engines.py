@@ -1,8 +1,11 @@
-"""The local campaign engine: Ctrl-C stops the chunks in flight, by public means only."""
+"""The local campaign engine: Ctrl-C stops the chunks in flight, by public means only, raised where the engine
+can clean up (never inside the pool's own code)."""
 
 import ast
+import multiprocessing
 import inspect
 import os
+import signal
 import sys
 import time
 
@@ -54,3 +57,48 @@ def test_the_engines_use_no_private_attribute_of_the_standard_library():
     private += [n.args[1].value for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "")
                 == "getattr" and isinstance(n.args[1], ast.Constant) and str(n.args[1].value).startswith("_")]
     assert private == []
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to this process")
+def test_ctrl_c_while_the_parent_waits_is_raised_at_its_own_check_not_inside_the_pool_code():
+    before = signal.getsignal(signal.SIGINT)
+    with engines._DeferredInterrupt() as interrupt:
+        os.kill(os.getpid(), signal.SIGINT)  # the handler runs at the next bytecode boundary of this thread
+        time.sleep(0.05)
+        assert interrupt.pending  # noted, not raised: nothing above was interrupted
+        with pytest.raises(KeyboardInterrupt):
+            interrupt.check()
+        interrupt.check()  # raised once per Ctrl-C
+    assert signal.getsignal(signal.SIGINT) is before  # the default handler is back
+
+
+def test_a_callers_own_sigint_handler_is_left_in_place():
+    seen = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: seen.append(signum))
+    try:
+        with engines._DeferredInterrupt() as interrupt:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+            assert seen == [signal.SIGINT] and not interrupt.pending
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc; the pool's fork start method")
+def test_a_real_ctrl_c_stops_the_pool_and_every_worker_it_started(tmp_path, monkeypatch):
+    monkeypatch.setattr(engines, "run_chunk", _chunk)
+
+    def press_ctrl_c(result):  # a SIGINT delivered while the parent waits on the pool (not raised by a callback)
+        while not (tmp_path / "1.pid").exists():
+            time.sleep(0.01)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    others = set(multiprocessing.active_children())  # children that are not the pool's (other tests')
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        engines._run_local([0, 1, 2, 3], 2, (tmp_path,), press_ctrl_c)
+    assert time.perf_counter() - t0 < 60.0  # the 120 s chunks were not waited for
+    deadline = time.time() + 10.0  # SIGTERM is delivered asynchronously
+    while set(multiprocessing.active_children()) - others and time.time() < deadline:
+        time.sleep(0.05)
+    assert not set(multiprocessing.active_children()) - others  # no worker of the pool is left running

@@ -11,8 +11,9 @@ reschedules a lost worker's tasks itself (a LocalCluster started here allows one
 from __future__ import annotations
 
 import logging
-import os
 import signal
+import threading
+import time
 from typing import Any, Callable, Iterable
 
 from ...errors import CablequadInputError
@@ -21,6 +22,44 @@ from .worker import _ignore_sigint, run_chunk
 log = logging.getLogger("cablequad.studies.campaigns")
 
 IN_FLIGHT_PER_WORKER = 4  # tasks in flight per worker (thread): enough that none waits for the parent
+POLL_S = 0.1  # s: how often the parent looks for a Ctrl-C while it waits for a chunk (the user's wait at most)
+
+
+class _DeferredInterrupt:
+    """While the parent waits on its workers, Ctrl-C is noted and raised by :meth:`check`, never inside the pool's
+    own code.
+
+    A KeyboardInterrupt raised asynchronously inside ``concurrent.futures.wait`` (or Dask's ``as_completed``) can
+    leave a future's lock held; the pool's manager thread then blocks on it forever and the process never exits,
+    though it has written its results (seen in CI on CPython 3.11). So the handler only sets a flag, the parent
+    waits in steps of :data:`POLL_S` and raises at a point of its own choosing. The handler is installed only in
+    the main thread and only over Python's default one (a caller's own handler is left alone), and restored after.
+    """
+
+    def __init__(self):
+        self.pending = False
+        self.previous = None
+
+    def __enter__(self):
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            self.previous = signal.signal(signal.SIGINT, self.note)
+        return self
+
+    def note(self, signum, frame):
+        self.pending = True
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if Ctrl-C was pressed since :meth:`__enter__`."""
+        if self.pending:
+            self.pending = False
+            raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+            self.previous = None
+        return False
 
 
 # ---- engines -----------------------------------------------------------------------------------------------------
@@ -28,21 +67,19 @@ def _chunks(items: list, size: int) -> list:
     return [items[k:k + size] for k in range(0, len(items), size)]
 
 
-_STARTED: Any = None  # in a pool worker: the queue on which it reports (its pid, the task it starts)
+_STARTED: Any = None  # in a pool worker: the queue on which it reports the key of each task it starts
 
 
 def _start_worker(started) -> None:
-    """Pool initializer: the worker leaves Ctrl-C to the parent, reports its pid and keeps the queue for
-    :func:`_run_task`."""
+    """Pool initializer: the worker leaves Ctrl-C to the parent and keeps the queue for :func:`_run_task`."""
     global _STARTED
     _ignore_sigint()
     _STARTED = started
-    started.put((os.getpid(), None))
 
 
 def _run_task(key, *args):
-    """In a pool worker: report ``(pid, key)`` (see :func:`_run_local`), then run the chunk."""
-    _STARTED.put((os.getpid(), key))
+    """In a pool worker: report ``key`` (see :func:`_run_local`), then run the chunk."""
+    _STARTED.put(key)
     return run_chunk(*args)
 
 
@@ -86,9 +123,10 @@ def _run_local(tasks: Iterable, workers, submit_args: tuple, on_chunk, on_lost: 
     before any chunk started (workers dying as they start) makes every unfinished chunk a suspect, so the campaign
     always ends.
 
-    On Ctrl-C the queued chunks are cancelled and the workers still running a chunk are stopped at once (the
-    executor has no public way to do that, so each worker reports its pid when it starts, and the key of each
-    chunk it starts).
+    Each worker reports the key of each chunk it starts, so that a broken pool knows which chunks were running.
+    On Ctrl-C (see :class:`_DeferredInterrupt`) the queued chunks are cancelled and the pool's processes are
+    terminated at once rather than waited for (the executor has no public way to do that; they are the children
+    this process gained with the pool).
     """
     import multiprocessing
 
@@ -130,54 +168,53 @@ def _pool_pass(ctx, pending: dict, workers: int, submit_args: tuple, on_chunk, s
     from concurrent.futures.process import BrokenProcessPool
 
     started = ctx.SimpleQueue()  # a new one per pool: a worker killed while writing to it may hold its lock
-    pids: set = set()
     begun: set = set()
 
     def drain():
         while not started.empty():
-            pid, key = started.get()
-            pids.add(pid)
-            if key is not None:
-                begun.add(key)
+            begun.add(started.get())
 
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker, initargs=(started,))
-    live = {ex.submit(_run_task, k, *submit_args, t): k for k, t in pending.items()}  # submitted, not handed on
+    # Ctrl-C is noted from the pool's creation to its shutdown and raised where this code can clean up
+    with _DeferredInterrupt() as interrupt:
+        others = set(ctx.active_children())  # child processes that are not this pool's
+        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_start_worker, initargs=(started,))
+        live = {ex.submit(_run_task, k, *submit_args, t): k for k, t in pending.items()}  # submitted, not handed on
 
-    def top_up():
-        while source is not None and len(live) < limit and (item := source.next()) is not None:
-            pending[item[0]] = item[1]
-            live[ex.submit(_run_task, item[0], *submit_args, item[1])] = item[0]
+        def top_up():
+            while source is not None and len(live) < limit and (item := source.next()) is not None:
+                pending[item[0]] = item[1]
+                live[ex.submit(_run_task, item[0], *submit_args, item[1])] = item[0]
 
-    broke = False
-    try:
-        top_up()
-        while live and not broke:
-            done, _ = wait(live, return_when=FIRST_COMPLETED)
-            for fut in done:
-                try:
-                    result = fut.result()
-                except BrokenProcessPool:
-                    broke = True
-                    break
-                del pending[live.pop(fut)]
-                on_chunk(result)
-            if not broke:
-                top_up()
-        ex.shutdown(wait=True)
-        drain()  # after the shutdown: every report of a started chunk is in the queue
-    except KeyboardInterrupt:
-        for f in live:
-            f.cancel()
-        drain()
-        ex.shutdown(wait=False, cancel_futures=True)
-        for pid in pids:  # stop the chunks in flight now rather than waiting for them
-            try:
-                os.kill(pid, signal.SIGTERM)
-            except ProcessLookupError:  # already gone
-                pass
-        raise
-    finally:
-        started.close()
+        broke = False
+        try:
+            top_up()
+            while live and not broke:
+                interrupt.check()
+                done, _ = wait(live, timeout=POLL_S, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool:
+                        broke = True
+                        break
+                    del pending[live.pop(fut)]
+                    on_chunk(result)
+                if not broke:
+                    top_up()
+            interrupt.check()
+            ex.shutdown(wait=True)
+            drain()  # after the shutdown: every report of a started chunk is in the queue
+        except KeyboardInterrupt:
+            for f in live:
+                f.cancel()
+            ex.shutdown(wait=False, cancel_futures=True)
+            # stop the chunks in flight now rather than waiting for them: every process this pool started,
+            # whether or not it has reported yet
+            for proc in set(ctx.active_children()) - others:
+                proc.terminate()
+            raise
+        finally:
+            started.close()
     for fut, k in live.items():  # finished while the pool was breaking
         if k in pending and fut.exception() is None:
             del pending[k]
@@ -219,18 +256,26 @@ def _run_dask(tasks: Iterable, workers, submit_args: tuple, on_chunk, scheduler,
             live[fut] = item[1]
             flow.add(fut)
 
+    interrupt = _DeferredInterrupt()
     try:
-        top_up()
-        for fut in flow:
-            task = live.pop(fut)
-            try:
-                result = fut.result()
-            except KilledWorker as e:
-                if on_lost is None:
-                    raise
-                result = on_lost(task, f"the Dask worker running this chunk died, more than once ({e})")
-            on_chunk(result)
+        with interrupt:
             top_up()
+            while live:
+                interrupt.check()
+                batch = flow.next_batch(block=False)
+                if not batch:
+                    time.sleep(POLL_S)
+                for fut in batch:
+                    task = live.pop(fut)
+                    try:
+                        result = fut.result()
+                    except KilledWorker as e:
+                        if on_lost is None:
+                            raise
+                        result = on_lost(task, f"the Dask worker running this chunk died, more than once ({e})")
+                    on_chunk(result)
+                    top_up()
+            interrupt.check()
     except KeyboardInterrupt:
         client.cancel(list(live))
         raise
