@@ -2,8 +2,8 @@
 can clean up (never inside the pool's own code)."""
 
 import ast
-import multiprocessing
 import inspect
+import multiprocessing
 import os
 import signal
 import sys
