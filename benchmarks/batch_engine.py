@@ -1,7 +1,8 @@
 """The batched engine against the per-trajectory path, side by side in one run; and its memory per trajectory.
 
-Run:  python benchmarks/batch_engine.py [--samples 32] [--workers 2] [--duration 10] [--memory-lanes 10000]
-                                        [--memory-duration 10] [--memory-output 0.1] [--skip campaign memory]
+Run:  python benchmarks/batch_engine.py [--samples 32] [--workers 2] [--duration 10] [--chunk-size K] [--repeat R]
+                                        [--memory-lanes 10000] [--memory-duration 10] [--memory-output 0.1]
+                                        [--skip campaign memory]
 
 1. In one process: ``--samples`` flights of the paper's closed loop (``scenarios/montecarlo_swing.toml``, random
    swings, masses and disturbances, ``--duration`` s at the 1 ms step) run one at a time by
@@ -9,8 +10,9 @@ Run:  python benchmarks/batch_engine.py [--samples 32] [--workers 2] [--duration
    :func:`cablequad.run_batch` with 1 and 2 threads; the trajectories are compared bit for bit, and the rates
    printed with their ratios.
 2. The campaign: the same samples through :func:`cablequad.run_campaign` on ``--workers`` local processes, each
-   sample alone (``batch_size = 1``, today's path) and batched (the samples of a task as the lanes of one loop);
-   the rows are compared (wall time aside) and the throughputs printed with their ratio.
+   sample alone (``batch_size = 1``, today's path) and batched (the samples of a task as the lanes of one loop),
+   in tasks of ``--chunk-size`` samples (0: the campaign's default, as the CLI), best of ``--repeat`` runs each,
+   alternating; the rows are compared (wall time aside) and the throughputs printed with their ratio.
 3. Memory: a batch of ``--memory-lanes`` lanes of the same closed loop (``--memory-duration`` s, a sample every
    ``--memory-output`` s) in a fresh process; its peak resident memory (VmHWM) against the interpreter's before
    the batch, per lane, and :func:`cablequad.simulation.lane_nbytes`'s count.
@@ -84,19 +86,24 @@ def in_process(count: int, duration: float) -> list:
     return rows
 
 
-def campaign(count: int, duration: float, workers: int) -> list:
-    """Rows ``(path, trajectories/s, ratio)`` of the campaign run each sample alone and batched."""
+def campaign(count: int, duration: float, workers: int, chunk: int | None = None, repeat: int = 1) -> list:
+    """Rows ``(path, trajectories/s, ratio)`` of the campaign run each sample alone and batched, in tasks of
+    ``chunk`` samples (default: ``count / workers``; 0: the campaign's own default, as the CLI), the best of
+    ``repeat`` runs of each, the two paths alternating."""
     from cablequad.scenario import load_scenario
     from cablequad.studies.campaigns import run_campaign
 
     sc = load_scenario(SCENARIO).with_overrides(**{"simulation.duration": duration})
-    chunk = max(1, count // workers)
-    results, rows = [], []
-    for label, size in (("each sample alone (`batch_size = 1`)", 1), ("batched (a task's samples as lanes)", None)):
-        t0 = time.perf_counter()
-        results.append(run_campaign(sc, count, seed=1, workers=workers, chunk_size=chunk, batch_size=size))
-        t = time.perf_counter() - t0
-        rows.append((label, count / t, None))
+    chunk = max(1, count // workers) if chunk is None else (chunk or None)
+    paths = (("each sample alone (`batch_size = 1`)", 1), ("batched (a task's samples as lanes)", None))
+    results: list = [None, None]
+    best = [float("inf"), float("inf")]
+    for _ in range(repeat):
+        for k, (_, size) in enumerate(paths):
+            t0 = time.perf_counter()
+            results[k] = run_campaign(sc, count, seed=1, workers=workers, chunk_size=chunk, batch_size=size)
+            best[k] = min(best[k], time.perf_counter() - t0)
+    rows = [(label, count / t, None) for (label, _), t in zip(paths, best)]
     same = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in results[0].rows]
     assert json.dumps(same, default=str) == json.dumps(
         [{k: v for k, v in r.items() if k != "wall_time_s"} for r in results[1].rows], default=str)
@@ -144,6 +151,9 @@ def main(argv=None) -> int:
     ap.add_argument("--memory-lanes", type=int, default=10_000)
     ap.add_argument("--memory-duration", type=float, default=10.0)
     ap.add_argument("--memory-output", type=float, default=0.1, help="sample spacing of the memory batch (s)")
+    ap.add_argument("--chunk-size", type=int, default=None,
+                    help="campaign: samples a task (default samples / workers; 0: the campaign's default, as the CLI)")
+    ap.add_argument("--repeat", type=int, default=1, help="campaign: best of this many runs of each path")
     ap.add_argument("--skip", nargs="*", default=[], choices=["inprocess", "campaign", "memory"])
     ap.add_argument("--memory-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -159,7 +169,7 @@ def main(argv=None) -> int:
         print()
     if "campaign" not in args.skip:
         print(f"| campaign path ({args.workers} workers) | trajectories/s | ratio |\n| --- | --- | --- |")
-        for label, rate, ratio in campaign(args.samples, args.duration, args.workers):
+        for label, rate, ratio in campaign(args.samples, args.duration, args.workers, args.chunk_size, args.repeat):
             print(f"| {label} | {rate:.2f} | {ratio:.2f} |")
         print()
     if "memory" not in args.skip:

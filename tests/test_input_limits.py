@@ -195,6 +195,22 @@ def test_a_deep_mapping_from_python_is_refused_before_it_is_copied():
                                             "deep, the limit"
 
 
+@pytest.mark.parametrize("key, levels", [("simulation.x", 5000), ("controller.k_x", MAX_DEPTH - 1),
+                                         ("a.b.c.d", MAX_DEPTH - 3)])
+def test_a_deep_override_is_refused_before_it_is_copied(key, levels):
+    """``with_overrides`` counts only the new values' nesting (its base passed the limit): a value nested past the
+    limit, counting the key's own tables, is refused with the loaders' message, never copied (no RecursionError)."""
+    deep: list = []
+    node = deep
+    for _ in range(levels):
+        node.append([])
+        node = node[0]
+    base = scenario_from_toml_text(TEXT)
+    with pytest.raises(ScenarioError) as info:
+        base.with_overrides(**{key: deep})
+    assert str(info.value) == f"scenario: arrays and tables nested more than {MAX_DEPTH} levels deep, the limit"
+
+
 def test_an_integer_of_thousands_of_digits_is_one_line():
     with pytest.raises(ScenarioError) as info:
         scenario_from_toml_text(TEXT.replace("duration = 0.1", "duration = 1" + "0" * 5000))

@@ -221,6 +221,29 @@ def test_with_overrides_revalidates_and_recomputes_defaults():
         sc.with_overrides(simulation__step=-1.0)
 
 
+OVERRIDES = [  # good and bad, on existing tables, new tables and keys below a value
+    {"vehicle.mass": 2.0}, {"simulation.step": -1.0}, {"cable.link_masses": [0.1, -0.2]},
+    {"environment.gravty": 9.81}, {"initial.velocity": [0.0, 1.0]}, {"vehicle.mass.x": 1.0},
+    {"vehicel.mass": 1.0}, {"simulation.duration": 0.5, "controller.thrust": 3.0}, {},
+]
+
+
+@pytest.mark.parametrize("dotted", OVERRIDES, ids=lambda d: ",".join(d) or "none")
+def test_check_overrides_raises_what_with_overrides_raises_and_leaves_the_scenario_as_it_was(dotted):
+    sc = scenario_from_toml_text(MINIMAL)
+    before = copy.deepcopy(sc.raw)
+
+    def outcome(call):
+        try:
+            call(**copy.deepcopy(dotted))
+        except ScenarioError as e:
+            return str(e)
+        return None
+
+    assert outcome(sc.check_overrides) == outcome(sc.with_overrides)
+    assert sc.raw == before  # the check shares the unchanged tables and modifies none
+
+
 # ---- bad input: each is refused with the field path and the reason ------------------------------------------------
 BAD = [
     # id, field to change, new value (or DELETE), expected field path, expected reason (substring)

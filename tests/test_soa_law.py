@@ -125,3 +125,53 @@ def test_every_lane_of_the_block_law_is_the_scalar_geometric_law_bit_for_bit(B):
         np.testing.assert_array_equal(out["DIAG"][:, b], diag, err_msg=f"diag, lane {b}")
     if B > BLOCK:  # the draw reaches the law's statuses, so their branches are compared too
         assert {0, STATUS_LINK_UP, STATUS_PSI_BOUND} <= seen, seen
+
+
+_VECTOR_PROBE = """
+import json, re
+import numpy as np
+from numba import njit
+from cablequad.control import _soa_geometric as sg
+from cablequad.simulation.soa import BLOCK
+
+n = 5
+lay = sg.law_layout(n, 200)
+Z = np.zeros((lay[sg.L_END], BLOCK))
+out = {}
+for name, args in (("_attitude_rows", (Z, 10, 0, 100, 150, lay)),
+                   ("_tangent_rows", (Z, 10, n, 0, 100, 150, 160, 170, 190, lay))):
+    f = njit(error_model="numpy")(getattr(sg, name).py_func)  # compiled afresh: cached code cannot be inspected
+    f(*args)
+    ir = "".join(f.inspect_llvm().values())
+    out[name] = len(re.findall(r"^vector\\.body\\d*:", ir, re.M))
+print(json.dumps(out))
+"""
+
+
+def _vector_loops(**env) -> dict:
+    import json
+    import os
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", _VECTOR_PROBE], capture_output=True, text=True, check=True,
+                         env={**os.environ, **env})
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def test_the_vectoriser_options_let_llvm_vectorise_the_attitude_and_tangent_lane_loops(tmp_path):
+    """Their lane loops read and write more workspace rows than LLVM's default 8 run-time alias checks allow:
+    with cablequad's thresholds (set at import) each of the attitude half's four loops is vectorised, and more of
+    the tangent's; with CABLEQUAD_LLVM_DEFAULTS=1 (LLVM's defaults) they are not."""
+    ours = _vector_loops(CABLEQUAD_CACHE_DIR=str(tmp_path / "a"))
+    plain = _vector_loops(CABLEQUAD_CACHE_DIR=str(tmp_path / "b"), CABLEQUAD_LLVM_DEFAULTS="1")
+    assert ours["_attitude_rows"] >= 4 and plain["_attitude_rows"] == 0, (ours, plain)
+    assert ours["_tangent_rows"] > plain["_tangent_rows"], (ours, plain)
+
+
+def test_llvm_defaults_are_kept_on_request_and_the_options_key_the_cache():
+    from cablequad import _numba_cache
+
+    assert _numba_cache.vectoriser_options({"CABLEQUAD_LLVM_DEFAULTS": "1"}) == ()
+    assert _numba_cache.vectoriser_options({}) == _numba_cache.VECTORISER_OPTIONS
+    assert _numba_cache.LLVM_OPTIONS == _numba_cache.vectoriser_options()  # this process: what it set

@@ -71,3 +71,16 @@ def test_run_batch_takes_the_soa_path_only_for_the_batches_it_supports():
     dragged = [s.with_overrides(**{"vehicle.drag": [0.1, 0.1, 0.0]}) for s in scs]
     assert _soa_run(lanes(dragged), "stop") is None
     assert batch.CLOSED_LOOPS  # the geometric law registered its run
+
+
+def test_a_lane_whose_state_turns_non_finite_stops_there_as_its_single_run_while_the_others_go_on():
+    """Lane 3 starts spinning at 1e200 rad/s: the step's products overflow, the lane stops with the non-finite
+    reason at the state before (as ``run`` does), and the block's other lanes are unaffected."""
+    scs = flyable(drawn("scenarios/montecarlo_swing.toml", SOA_RUN_MIN_LANES + 4, seed=11))[:SOA_RUN_MIN_LANES]
+    assert len(scs) == SOA_RUN_MIN_LANES  # the SoA path takes the batch
+    scs[3] = scs[3].with_overrides(**{"initial.angular_velocity": [1e200, 0.0, 0.0]})
+    timing = dict(duration=0.2, step=1e-3, output_interval=1e-2)
+    alone = singles(scs, **timing)
+    assert alone[3].termination.name == "NONFINITE_STATE" and any(a.termination.name == "COMPLETED" for a in alone)
+    for a, b in zip(alone, run_batch(*lanes_of(scs), threads=1, **timing)):
+        assert_same_run(a, b)

@@ -22,6 +22,17 @@ When ``<base>`` cannot be written (a read-only home), a per-user temporary folde
 versions under ``<base>`` that no process has used for :data:`STALE_DAYS` days are removed (a few MB each;
 another installed version that still uses one would only compile again). This module must be imported before any
 compiled function is defined (``cablequad/__init__.py`` imports it first).
+
+It also raises two thresholds of LLVM's loop vectoriser (:data:`VECTORISER_OPTIONS`), for the process. The batched
+engine's structure-of-arrays loops (``simulation/soa.py``, ``control/_soa_geometric.py``) read and write many rows
+of one workspace whose row offsets are known only at run time, so each loop needs run-time checks that its rows do
+not overlap; past LLVM's default of 8 checks (or 128 in all) the vectoriser leaves the loop scalar (its remark:
+"too many memory checks needed"). The checks run once per loop, not per lane, and a loop whose rows did overlap
+would take its scalar version: the thresholds change speed only, never a result (no operation is reordered; the
+lanes stay equal to the single runs bit for bit, as the tests check). Measured: the closed loop's lane-step 14 %
+faster (docs/batch.md). It is process-wide (LLVM has no per-function setting reachable from Numba), so it applies
+to the other Numba code of the process too, with the same guarantee; ``CABLEQUAD_LLVM_DEFAULTS=1`` keeps LLVM's
+defaults. The options are part of the cache key, so that code compiled under other options is never loaded.
 """
 
 from __future__ import annotations
@@ -37,10 +48,32 @@ from numba.core import caching
 
 STALE_DAYS = 30
 PACKAGE_ROOT = Path(__file__).resolve().parent
+# Run-time alias checks the loop vectoriser may emit for one loop (LLVM's defaults: 8, then up to 128 when the
+# cost model finds them worth it); 1024 covers the batched engine's widest loop (the attitude half's first one).
+VECTORISER_OPTIONS = ("-runtime-memory-check-threshold=1024", "-vectorize-memory-check-threshold=1024")
+
+
+def vectoriser_options(environ=os.environ) -> tuple[str, ...]:
+    """The LLVM options this module sets: :data:`VECTORISER_OPTIONS`, or none with ``CABLEQUAD_LLVM_DEFAULTS``."""
+    return () if environ.get("CABLEQUAD_LLVM_DEFAULTS") else VECTORISER_OPTIONS
+
+
+def set_vectoriser_options() -> tuple[str, ...]:
+    """Set :func:`vectoriser_options` in LLVM (before anything compiles); returns them."""
+    import llvmlite.binding as llvm
+
+    options = vectoriser_options()
+    for option in options:
+        llvm.set_option("cablequad", option)
+    return options
+
+
+LLVM_OPTIONS = set_vectoriser_options()
 
 
 def _source_hash() -> str:
     h = hashlib.sha256()
+    h.update(repr(LLVM_OPTIONS).encode())  # code compiled under other vectoriser options is another cache
     for path in sorted(PACKAGE_ROOT.rglob("*.py")):
         text = path.read_bytes()
         if b"njit" in text:

@@ -12,12 +12,12 @@ Equality with the scalar law: every lane performs the same IEEE operations in th
 are kept where the scalar law subtracts a zero derivative of the set point or adds a zero feed-forward, since they
 turn ``-0.0`` into ``0.0``; no fast-math), the model's accelerations are
 :func:`~cablequad.simulation.soa._accelerations_rows` (``fast.accelerations_ws``'s order) and their time derivative
-:func:`_tangent_rows` (``fast.accelerations_tangent``'s), and the attitude half calls the scalar tuple kernels
-(``_commanded_s``, ``_errors_s``, ``_moment_s``, ``stop_outward``) lane by lane. The flags (``use_ex``,
-``use_ei``, ``anti_windup``) are per lane (selects). The statuses are the scalar law's: a lane with a link up
-beyond ``max_link_angle`` gets ``STATUS_LINK_UP`` with ``f = 0`` and none of its outputs written; the attitude
-statuses (thrust vanishing, ``b1d`` parallel, ``Psi`` bound) leave what the scalar law leaves (the moment and
-``de_I/dt`` untouched, and for the first two the attitude diagnostics too).
+:func:`_tangent_rows` (``fast.accelerations_tangent``'s), and the attitude half inlines the scalar tuple kernels
+(``_thrust_axis_s``, ``_axes_s``, ``_errors_s``, ``_moment_s``, ``stop_outward``) into four branch-free lane
+loops. The flags (``use_ex``, ``use_ei``, ``anti_windup``) are per lane (selects). The statuses are the scalar law's: a
+lane with a link up beyond ``max_link_angle`` gets ``STATUS_LINK_UP`` with ``f = 0`` and none of its outputs
+written; the attitude statuses (thrust vanishing, ``b1d`` parallel, ``Psi`` bound) leave what the scalar law leaves
+(the moment and ``de_I/dt`` untouched, and for the first two the attitude diagnostics too).
 """
 
 from __future__ import annotations
@@ -47,7 +47,18 @@ from ..simulation.soa import (
     _v3,
 )
 from ..simulation.stepper import NONFINITE
-from .attitude import STATUS_PSI_BOUND, _commanded_s, _errors_s, _moment_s, stop_outward
+from .attitude import (
+    MIN_HEADING_SINE,
+    MIN_THRUST_FRACTION,
+    STATUS_B1D_PARALLEL,
+    STATUS_PSI_BOUND,
+    STATUS_THRUST_VANISHES,
+    _axes_s,
+    _errors_s,
+    _moment_s,
+    _thrust_axis_s,
+    stop_outward,
+)
 from .geometric import (
     GEOMETRIC,
     H_ANTIWINDUP,
@@ -73,7 +84,11 @@ from .geometric import (
 
 # Indices into the tuple of row offsets of :func:`law_layout`.
 (L_XS, L_XD, L_XDD, L_XDDD, L_ACC, L_JERK, L_AP, L_E, L_R, L_T, L_EP, L_DE, L_DR, L_DT, L_DEP, L_DAP, L_ZERO, L_A,
- L_AD, L_ADD, L_S, L_IN, L_DF, L_RATE, L_T1, L_T2, L_ZDOT, L_FTH, L_M, L_F, L_DIAG, L_STATUS, L_UP, L_END) = range(34)
+ L_AD, L_ADD, L_S, L_IN, L_DF, L_RATE, L_T1, L_T2, L_ZDOT, L_FTH, L_M, L_F, L_DIAG, L_STATUS, L_UP, L_ATT,
+ L_END) = range(35)
+# Offsets inside the attitude half's rows (L_ATT): R_c's columns b1, b2, b3, Omega_c, dOmega_c, e_R, e_Omega,
+# R^T R_c Omega_c, Psi.
+(AT_B1, AT_B2, AT_B3, AT_WC, AT_WCD, AT_ER, AT_EW, AT_AB, AT_PSI, AT_SIZE) = (0, 3, 6, 9, 12, 15, 18, 21, 24, 25)
 
 
 @njit(inline="always")
@@ -84,17 +99,18 @@ def law_layout(n, L):
     model's accelerations and jerk (``6 + 3 n`` each, ``fast.accelerations_ws``'s layout), the tension solve's
     rows and its tangent's, a zero moment, ``A, dA/dt, d2A/dt2``, ``sat_sigma(e_x)`` (then its rates),
     ``inside``, ``dFth/dt``, ``(P BB)^T z1`` and two accumulators; then the outputs ``zdot (6), Fth (3), M (3),
-    f, diag, status`` and the link-up mark."""
+    f, diag, status``, the link-up mark and the attitude half's intermediate rows (``AT_*``)."""
     N = 2 * n + 3
     na = 6 + 3 * n
     sizes = (N, N, N, N, na, na, 3, n, n, n, 1, n, n, n, 1, 3, 3, 3, 3, 3, 3, 3, 3, 3, 1, 1, 6, 3, 3, 1, DIAG_SIZE,
-             1, 1)
+             1, 1, AT_SIZE)
     out = [L]
     for s in sizes:
         out.append(out[-1] + s)
     return (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9], out[10], out[11],
             out[12], out[13], out[14], out[15], out[16], out[17], out[18], out[19], out[20], out[21], out[22],
-            out[23], out[24], out[25], out[26], out[27], out[28], out[29], out[30], out[31], out[32], out[33])
+            out[23], out[24], out[25], out[26], out[27], out[28], out[29], out[30], out[31], out[32], out[33],
+            out[34])
 
 
 @njit(cache=True, error_model="numpy")
@@ -360,51 +376,91 @@ def _thrust_rate_rows(Z, nb, ys, lay):
             Z[dF + k, b] = -fd * b3[k] - f * b3d[k]
 
 
+@njit(inline="always")
+def _put3(Z, r, b, v):
+    Z[r, b], Z[r + 1, b], Z[r + 2, b] = v[0], v[1], v[2]
+
+
+@njit(inline="always")
+def _select3(Z, r, b, v, write):
+    """Rows ``r .. r + 2`` of lane ``b`` get the 3-tuple ``v`` if ``write``, else keep theirs."""
+    o0, o1, o2 = Z[r, b], Z[r + 1, b], Z[r + 2, b]
+    Z[r, b] = v[0] if write else o0
+    Z[r + 1, b] = v[1] if write else o1
+    Z[r + 2, b] = v[2] if write else o2
+
+
 @njit(cache=True, error_model="numpy")
 def _attitude_rows(Z, nb, ys, zr, cpb, lay):
-    """``attitude_loop`` lane by lane (the scalar tuple kernels): ``R_c`` and its exact rates, the errors, the
-    moment of ``eqn:Mi`` and ``de_I/dt`` (``eqn:integralterm``), the attitude diagnostics and the status."""
-    A, Ad, Add, zd, mo, dg, st, up = (lay[L_A], lay[L_AD], lay[L_ADD], lay[L_ZDOT], lay[L_M], lay[L_DIAG],
-                                      lay[L_STATUS], lay[L_UP])
-    for b in range(nb):
-        if Z[up, b] != 0.0:
-            Z[st, b] = STATUS_LINK_UP
-            continue
+    """``attitude_loop`` for every lane, branch-free: ``R_c`` and its exact rates, the errors, the moment of
+    ``eqn:Mi`` and ``de_I/dt`` (``eqn:integralterm``), the attitude diagnostics and the status.
+
+    Every lane evaluates the whole attitude half (the inlined scalar kernels ``_thrust_axis_s``, ``_axes_s``,
+    ``_errors_s``, ``_moment_s``, ``stop_outward``: the same operations in the same order) and the statuses select
+    what is written, as ``attitude_loop``'s early returns do: link up, thrust vanishing or ``b1d`` parallel write
+    the status only; the ``Psi`` bound writes the diagnostics too, not the moment or ``de_I/dt``. A lane past a
+    status may compute NaN or inf (divisions by a vanishing norm, ``error_model="numpy"``), never selected. Four
+    lane loops, the intermediate values in the rows ``AT_*``: one loop doing it all is not vectorised by LLVM (its
+    dependence analysis gives up on so many rows), each of these is (with the vectoriser thresholds that
+    :mod:`cablequad._numba_cache` sets)."""
+    A, Ad, Add, zd, mo, dg, st, up, at = (lay[L_A], lay[L_AD], lay[L_ADD], lay[L_ZDOT], lay[L_M], lay[L_DIAG],
+                                          lay[L_STATUS], lay[L_UP], lay[L_ATT])
+    o, j = ys + R_AT, cpb + H_J
+    for b in range(nb):  # R_c and its rates; the statuses of the link domain, the thrust and the heading
+        Av = _v3(Z, A, b)
         b1d = _v3(Z, cpb + H_B1D, b)
-        status, b1, b2, b3, Wc, Wcd = _commanded_s(_v3(Z, A, b), _v3(Z, Ad, b), _v3(Z, Add, b), b1d,
-                                                   Z[cpb + H_THRUST, b])
-        Z[st, b] = status
-        if status != 0:
-            continue
-        o = ys + R_AT
+        b3, b3d, b3dd = _thrust_axis_s(Av, _v3(Z, Ad, b), _v3(Z, Add, b))
+        c = cross3(b3, b1d)
+        b1, b2, b3, Wc, Wcd = _axes_s(b3, b3d, b3dd, b1d, c)
+        _put3(Z, at + AT_B1, b, b1)
+        _put3(Z, at + AT_B2, b, b2)
+        _put3(Z, at + AT_B3, b, b3)
+        _put3(Z, at + AT_WC, b, Wc)
+        _put3(Z, at + AT_WCD, b, Wcd)
+        Z[st, b] = (STATUS_LINK_UP if Z[up, b] != 0.0
+                    else STATUS_THRUST_VANISHES if np.sqrt(dot3(Av, Av)) < MIN_THRUST_FRACTION * Z[cpb + H_THRUST, b]
+                    else STATUS_B1D_PARALLEL if np.sqrt(dot3(c, c)) < MIN_HEADING_SINE else 0)
+    for b in range(nb):  # the errors
         R = (Z[o, b], Z[o + 1, b], Z[o + 2, b], Z[o + 3, b], Z[o + 4, b], Z[o + 5, b], Z[o + 6, b], Z[o + 7, b],
              Z[o + 8, b])
-        Om = _v3(Z, ys + OMEGA_AT, b)
-        eR, eW, psi, ab = _errors_s(R, Om, b1, b2, b3, Wc)
-        Z[dg + DIAG_PSI, b] = psi
-        for k in range(3):
-            Z[dg + DIAG_E_R + k, b] = eR[k]
-            Z[dg + DIAG_E_OMEGA + k, b] = eW[k]
-            Z[dg + DIAG_OMEGA_C + k, b] = Wc[k]
-            Z[dg + DIAG_DOMEGA_C + k, b] = Wcd[k]
-        psi_max = Z[cpb + H_PSI_MAX, b]
-        if psi_max > 0.0 and psi >= psi_max:
-            Z[st, b] = STATUS_PSI_BOUND
-            continue
+        eR, eW, psi, ab = _errors_s(R, _v3(Z, ys + OMEGA_AT, b), _v3(Z, at + AT_B1, b), _v3(Z, at + AT_B2, b),
+                                    _v3(Z, at + AT_B3, b), _v3(Z, at + AT_WC, b))
+        _put3(Z, at + AT_ER, b, eR)
+        _put3(Z, at + AT_EW, b, eW)
+        _put3(Z, at + AT_AB, b, ab)
+        Z[at + AT_PSI, b] = psi
+    for b in range(nb):  # the diagnostics where no status came before; the Psi bound
+        seen = Z[st, b] == 0.0
+        psi, old = Z[at + AT_PSI, b], Z[dg + DIAG_PSI, b]
+        Z[dg + DIAG_PSI, b] = psi if seen else old
+        _select3(Z, dg + DIAG_E_R, b, _v3(Z, at + AT_ER, b), seen)
+        _select3(Z, dg + DIAG_E_OMEGA, b, _v3(Z, at + AT_EW, b), seen)
+        _select3(Z, dg + DIAG_OMEGA_C, b, _v3(Z, at + AT_WC, b), seen)
+        _select3(Z, dg + DIAG_DOMEGA_C, b, _v3(Z, at + AT_WCD, b), seen)
+        psi_max, status = Z[cpb + H_PSI_MAX, b], Z[st, b]
+        Z[st, b] = STATUS_PSI_BOUND if seen and psi_max > 0.0 and psi >= psi_max else status
+    for b in range(nb):  # the moment and de_I/dt where no status came before
+        R = (Z[o, b], Z[o + 1, b], Z[o + 2, b], Z[o + 3, b], Z[o + 4, b], Z[o + 5, b], Z[o + 6, b], Z[o + 7, b],
+             Z[o + 8, b])
         use_i = Z[cpb + H_USE_EI, b] > 0.5
         antiwindup = Z[cpb + H_ANTIWINDUP, b] > 0.5
-        eI = (Z[zr + 3, b], Z[zr + 4, b], Z[zr + 5, b]) if use_i else (0.0, 0.0, 0.0)
-        j = cpb + H_J
+        zI = _v3(Z, zr + 3, b)
+        eI = (zI[0] if use_i else 0.0, zI[1] if use_i else 0.0, zI[2] if use_i else 0.0)
         J = (Z[j, b], Z[j + 1, b], Z[j + 2, b], Z[j + 3, b], Z[j + 4, b], Z[j + 5, b], Z[j + 6, b], Z[j + 7, b],
              Z[j + 8, b])
+        eR, eW = _v3(Z, at + AT_ER, b), _v3(Z, at + AT_EW, b)
         kI = Z[cpb + H_KI, b]
-        Mv = _moment_s(R, Om, b1, b2, b3, ab, Wcd, J, Z[cpb + H_KR, b], Z[cpb + H_KW, b], kI if use_i else 0.0, eI,
-                       eR, eW)
+        Mv = _moment_s(R, _v3(Z, ys + OMEGA_AT, b), _v3(Z, at + AT_B1, b), _v3(Z, at + AT_B2, b),
+                       _v3(Z, at + AT_B3, b), _v3(Z, at + AT_AB, b), _v3(Z, at + AT_WCD, b), J, Z[cpb + H_KR, b],
+                       Z[cpb + H_KW, b], kI if use_i else 0.0, eI, eR, eW)
         c2, eI_max = Z[cpb + H_C2, b], Z[cpb + H_EI_MAX, b]
-        for k in range(3):
-            Z[mo + k, b] = Mv[k]
-            r = (eW[k] + c2 * eR[k]) if use_i else 0.0
-            Z[zd + 3 + k, b] = stop_outward(Z[zr + 3 + k, b], r, eI_max) if antiwindup else r
+        done = Z[st, b] == 0.0
+        _select3(Z, mo, b, Mv, done)
+        r = ((eW[0] + c2 * eR[0]) if use_i else 0.0, (eW[1] + c2 * eR[1]) if use_i else 0.0,
+             (eW[2] + c2 * eR[2]) if use_i else 0.0)
+        _select3(Z, zd + 3, b, (stop_outward(zI[0], r[0], eI_max) if antiwindup else r[0],
+                                stop_outward(zI[1], r[1], eI_max) if antiwindup else r[1],
+                                stop_outward(zI[2], r[2], eI_max) if antiwindup else r[2]), done)
 
 
 @njit(cache=True, error_model="numpy")
@@ -529,9 +585,9 @@ def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, F
     """One RKMK4 step (``integrators.rkmk4_step`` with the law at every stage, ``z`` and the work integrated with
     the plant) of the block's live lanes from ``t = k h``. A lane whose law returns a status at a stage, or whose
     stage finds a compressed rod (``stop``), stops there with its state, ``z`` and work those of the step's start
-    (``status``, and for slack ``slack_t, slack_link``); the others take the step (a non-finite result too: the
-    caller checks)."""
-    yb, ys, kp, ks, _, pb, fm, ft, ap, ee, rr, tt, ep, _, wk, live, _, _ = _layout(n)
+    (``status``, and for slack ``slack_t, slack_link``); the others take the step (a non-finite result too: row
+    ``chk`` is 0 for a lane whose new state and ``z`` are finite, NaN otherwise, and the caller checks it)."""
+    yb, ys, kp, ks, _, pb, fm, ft, ap, ee, rr, tt, ep, _, wk, live, chk, _ = _layout(n)
     zb, zs, kz, kzs, t0r, cpb, L, _ = closed_layout(n, ncp)
     lay = law_layout(n, L)
     lzd, lft, lmo, lst = lay[L_ZDOT], lay[L_FTH], lay[L_M], lay[L_STATUS]
@@ -576,6 +632,9 @@ def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, F
     for j in range(6):
         for b in range(nb):
             Z[zb + j, b] = Z[zb + j, b] + h / 6.0 * Z[kzs + j, b] if Z[live, b] != 0.0 else Z[zb + j, b]
+    for j in range(6):  # row chk (0 for a finite stage point, NaN otherwise, by _finish): z's too
+        for b in range(nb):
+            Z[chk, b] += Z[zb + j, b] * 0.0
     for b in range(nb):
         Z[wk, b] = Z[wk, b] + h / 6.0 * Z[ks + na - 1, b] if Z[live, b] != 0.0 else Z[wk, b]
 
@@ -590,7 +649,7 @@ def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, 
     columns copied whole), so that a stopped lane costs nothing in the steps after (``slot`` maps a slot to its
     lane)."""
     B, ny, npb, ncp = Y.shape[0], Y.shape[1], _model_rows(n), _cp_rows(n)
-    yb, _, _, _, _, pb, _, _, _, _, _, _, _, _, wk, live, _, _ = _layout(n)
+    yb, _, _, _, _, pb, _, _, _, _, _, _, _, _, wk, live, chk, _ = _layout(n)
     zb, _, _, _, t0r, cpb, L, rows = closed_layout(n, ncp)
     lay = law_layout(n, L)
     lft, lmo, lf, ldg, lst = lay[L_FTH], lay[L_M], lay[L_F], lay[L_DIAG], lay[L_STATUS]
@@ -673,12 +732,7 @@ def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, 
                     slack[g, SL_TIMES + slack_link[b]] = slack_t[b]
                     slack[g, SL_FLAGGED] = 1.0
                 continue
-            finite = True
-            for j in range(ny):
-                finite &= np.isfinite(Z[yb + j, b])
-            for j in range(6):
-                finite &= np.isfinite(Z[zb + j, b])
-            if not finite:
+            if Z[chk, b] != 0.0:  # the new state or z is not finite (_closed_step's check row)
                 Z[live, b] = 0.0
                 status[g], k_stop[g] = NONFINITE, k + 1
         pending = -1

@@ -7,7 +7,11 @@ differentiating the normalisations in closed form (no finite differences). The t
 ``e_Omega``, ``Psi`` and the moment of ``eqn:Mi`` are computed here too.
 
 All functions are compiled. :func:`commanded_attitude` takes NumPy arrays (for tests and callers outside the hot
-path); :func:`attitude_loop` and the ``_*_s`` kernels work on tuples of floats and allocate nothing.
+path); :func:`attitude_loop` and the ``_*_s`` kernels work on tuples of floats and allocate nothing. The kernels
+without a branch of their own (``_unit_s``, ``_vee_skew``, ``_thrust_axis_s``, ``_axes_s``, ``_errors_s``,
+``_moment_s``, ``stop_outward``) are inlined into their callers, so that the structure-of-arrays law
+(:mod:`cablequad.control._soa_geometric`) runs the same operations in lane loops the compiler vectorises, with the
+statuses as selects.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ STATUS_MESSAGES = {
 
 
 # Scalar kernels: 3-vectors are tuples of floats, so the hot path allocates nothing.
-@njit(cache=True)
+@njit(inline="always")
 def _unit_s(u, ud, udd):
     """``n = u / |u|`` and its first two time derivatives from those of ``u`` (tuples)."""
     nu = np.sqrt(dot3(u, u))
@@ -52,7 +56,7 @@ def _unit_s(u, ud, udd):
     return n, nd, ndd
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _vee_skew(a0, a1, a2, b0, b1, b2):
     """``vee`` of the 3x3 matrix ``X[i, j] = a_i . b_j`` (its skew part)."""
     return (0.5 * (dot3(a2, b1) - dot3(a1, b2)), 0.5 * (dot3(a0, b2) - dot3(a2, b0)),
@@ -65,13 +69,25 @@ def _commanded_s(A, Ad, Add, b1d, thrust_scale):
     z3 = (0.0, 0.0, 0.0)
     if np.sqrt(dot3(A, A)) < MIN_THRUST_FRACTION * thrust_scale:
         return STATUS_THRUST_VANISHES, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), z3, z3
-    n3, n3d, n3dd = _unit_s(A, Ad, Add)
-    b3 = (-n3[0], -n3[1], -n3[2])
-    b3d = (-n3d[0], -n3d[1], -n3d[2])
-    b3dd = (-n3dd[0], -n3dd[1], -n3dd[2])
+    b3, b3d, b3dd = _thrust_axis_s(A, Ad, Add)
     c = cross3(b3, b1d)
     if np.sqrt(dot3(c, c)) < MIN_HEADING_SINE:
         return STATUS_B1D_PARALLEL, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), z3, z3
+    b1, b2, b3, Wc, Wcd = _axes_s(b3, b3d, b3dd, b1d, c)
+    return 0, b1, b2, b3, Wc, Wcd
+
+
+@njit(inline="always")
+def _thrust_axis_s(A, Ad, Add):
+    """``b3c = -A / |A|`` and its two time derivatives (``eqn:b3c``)."""
+    n3, n3d, n3dd = _unit_s(A, Ad, Add)
+    return (-n3[0], -n3[1], -n3[2]), (-n3d[0], -n3d[1], -n3d[2]), (-n3dd[0], -n3dd[1], -n3dd[2])
+
+
+@njit(inline="always")
+def _axes_s(b3, b3d, b3dd, b1d, c):
+    """``(b1, b2, b3, Omega_c, dOmega_c)`` of :func:`_commanded_s` past its two checks, from ``b3c`` and its
+    rates and ``c = b3c x b1d``."""
     b2, b2d, b2dd = _unit_s(c, cross3(b3d, b1d), cross3(b3dd, b1d))
     b1 = cross3(b2, b3)
     u1, u2 = cross3(b2d, b3), cross3(b2, b3d)
@@ -92,7 +108,7 @@ def _commanded_s(A, Ad, Add, b1d, thrust_scale):
     q10 = W10 * W00 + W11 * W10 + W12 * W20
     q01 = W00 * W01 + W01 * W11 + W02 * W21
     Wcd = (S[0] - 0.5 * (q21 - q12), S[1] - 0.5 * (q02 - q20), S[2] - 0.5 * (q10 - q01))
-    return 0, b1, b2, b3, Wc, Wcd
+    return b1, b2, b3, Wc, Wcd
 
 
 @njit(cache=True)
@@ -117,7 +133,7 @@ def commanded_attitude(A, Ad, Add, b1d, thrust_scale):
     return status, _columns(b1, b2, b3), np.array(Wc), np.array(Wcd)
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _errors_s(R, Om, b1, b2, b3, Wc):
     """``(e_R, e_Omega, Psi, R^T R_c Omega_c)`` on tuples; ``R`` is a 9-tuple (row-major)."""
     r0 = (R[0], R[3], R[6])  # columns of R
@@ -134,7 +150,7 @@ def _errors_s(R, Om, b1, b2, b3, Wc):
     return eR, eW, psi, ab
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _moment_s(R, Om, b1, b2, b3, ab, Wcd, J, kR, kW, kI, eI, eR, eW):
     """The moment of ``eqn:Mi`` on tuples (``ab = R^T R_c Omega_c``; ``J`` a 9-tuple, row-major)."""
     r0 = (R[0], R[3], R[6])
@@ -155,7 +171,7 @@ def _moment_s(R, Om, b1, b2, b3, ab, Wcd, J, kR, kW, kI, eI, eR, eW):
             -kR * eR[2] - kW * eW[2] - kI * eI[2] + g[2] - Ju[2])
 
 
-@njit(cache=True)
+@njit(inline="always")
 def stop_outward(value, rate, bound):
     """Anti-windup by conditional integration: no integration outward once ``|value| >= bound``."""
     if (value >= bound and rate > 0.0) or (value <= -bound and rate < 0.0):

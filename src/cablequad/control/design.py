@@ -242,12 +242,15 @@ def lyapunov(model: LinearModel, Kx, Kxd, Q=None) -> LyapunovCertificate:
     """
     A = closed_loop(model, Kx, Kxd)
     dim = A.shape[0]
-    Q = np.eye(dim) if Q is None else np.asarray(Q, dtype=float)
-    if Q.shape != (dim, dim) or not np.allclose(Q, Q.T):
-        raise ValueError(f"Q must be a symmetric {dim} x {dim} matrix")
-    lq = float(np.linalg.eigvalsh(Q)[0])
-    if lq <= 0.0:
-        raise ValueError(f"Q must be positive definite (lambda_min(Q) = {lq:.3g})")
+    if Q is None:  # the identity: symmetric, lambda_min 1 (no need to check it)
+        Q, lq = np.eye(dim), 1.0
+    else:
+        Q = np.asarray(Q, dtype=float)
+        if Q.shape != (dim, dim) or not np.allclose(Q, Q.T):
+            raise ValueError(f"Q must be a symmetric {dim} x {dim} matrix")
+        lq = float(np.linalg.eigvalsh(Q)[0])
+        if lq <= 0.0:
+            raise ValueError(f"Q must be positive definite (lambda_min(Q) = {lq:.3g})")
     a = spectral_abscissa(A)
     if a >= -1e-12 * max(1.0, float(np.linalg.norm(A, 2))):
         raise ValueError(f"closed loop is not Hurwitz (spectral abscissa {a:.4g}): no Lyapunov matrix P exists")

@@ -90,9 +90,16 @@ def scenario_from_dict(d: dict, source: str | os.PathLike | None = None) -> Scen
     cablequad.errors.ScenarioError
         ``<source>: scenario.<path>: <what is wrong>`` for the first problem in input order.
     """
-    if _depth(d) > MAX_DEPTH:
+    return _scenario_from_raw(d, source, copy.deepcopy)
+
+
+def _scenario_from_raw(raw: dict, source, own=lambda d: d, depth: int | None = None) -> Scenario:
+    """:func:`scenario_from_dict` of ``own(raw)``, the mapping the scenario keeps: a copy of the caller's, or
+    ``raw`` itself when it is the caller's to give (``Scenario.with_overrides``' fresh copy). ``depth``: how deeply
+    ``raw`` nests when the caller knows it (``with_overrides``: its base was checked, only the new values count)."""
+    if (_depth(raw) if depth is None else depth) > MAX_DEPTH:
         raise input_error("scenario", _too_deep(), source)
-    raw = copy.deepcopy(d)
+    raw = own(raw)
     path = None if source is None else Path(source)
     return build(validate(ScenarioModel, raw, root="scenario", source=source), raw, path)
 

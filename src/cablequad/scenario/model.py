@@ -210,16 +210,47 @@ class Scenario:
         Scenario
             The new scenario, with the same ``source``; defaults computed from other keys follow the change.
         """
-        from .load import scenario_from_dict
+        from .load import _scenario_from_raw
 
-        raw = copy.deepcopy(self.raw)
-        for key, value in dotted.items():
-            *tables, leaf = key.replace("__", ".").split(".")
+        raw, depth = self._merged(dotted, share=False)
+        return _scenario_from_raw(raw, self.source, depth=depth)  # raw is a fresh copy: kept as it is
+
+    def check_overrides(self, **dotted: Any) -> None:
+        """Raise what :meth:`with_overrides` would raise for ``dotted``, keeping nothing (a campaign checks each
+        sample this way before anything runs). The scenario it builds shares the unchanged tables with this one's
+        ``raw`` instead of copying them, and is dropped.
+
+        Raises
+        ------
+        cablequad.errors.ScenarioError
+            The new scenario's first problem.
+        """
+        from .load import _scenario_from_raw
+
+        raw, depth = self._merged(dotted, share=True)
+        _scenario_from_raw(raw, self.source, depth=depth)
+
+    def _merged(self, dotted: dict, share: bool) -> tuple[dict, int]:
+        """``raw`` with the dotted keys replaced, and how deeply it nests as far as a check needs (this scenario's
+        raw passed the depth limit, so only the new values count; they are measured before they are copied).
+        ``share``: only the tables on the keys' paths are copied (the rest is this scenario's, not to be
+        modified); else all of it, and the new values, are."""
+        from .load import MAX_DEPTH, _depth
+
+        paths = [(key.replace("__", ".").split("."), value) for key, value in dotted.items()]
+        depth = max([len(keys) + _depth(value) for keys, value in paths], default=0)
+        raw = dict(self.raw) if share else copy.deepcopy(self.raw)
+        if depth > MAX_DEPTH:
+            return raw, depth
+        for (*tables, leaf), value in paths:
             node = raw
             for name in tables:
-                node = node.setdefault(name, {})
-            node[leaf] = value
-        return scenario_from_dict(raw, source=self.source)
+                child = node.get(name)
+                child = {} if not isinstance(child, dict) else dict(child) if share else child
+                node[name] = child
+                node = child
+            node[leaf] = value if share else copy.deepcopy(value)  # a new scenario shares nothing with the caller
+        return raw, depth
 
 
 def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
@@ -272,4 +303,4 @@ def build(model: ScenarioModel, raw: dict, source: Path | None) -> Scenario:
     if model.reference is not None:
         data["reference"] = model.reference.model_dump(mode="json")
     return Scenario(params=params, initial=initial, controller=controller, simulation=simulation,
-                    source=source, data=copy.deepcopy(data), raw=raw, reference=reference)
+                    source=source, data=data, raw=raw, reference=reference)  # data: built afresh above

@@ -255,8 +255,7 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
     def buffer(b):
         def make(N, n, nz):
             if "outs" not in stacked:
-                one = Samples.empty(N, n, nz)
-                stacked["outs"] = Samples(*[np.broadcast_to(a, (B, *a.shape)).copy() for a in one])
+                stacked["outs"] = Samples.empty(N, n, nz, lanes=(B,))
                 stacked["shape"] = (N, n, nz)
             if stacked["shape"] != (N, n, nz):
                 raise ValueError(f"lane {b} has {n} links and {nz} controller states, lane 0 "

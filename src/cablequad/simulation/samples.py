@@ -31,11 +31,14 @@ class Samples(NamedTuple):
     tension: np.ndarray  # (N, n) rod tensions at the sample's state under its inputs, N (positive when taut)
 
     @classmethod
-    def empty(cls, N: int, n: int, nz: int) -> "Samples":
-        """A buffer for ``N`` samples: states, work, diagnostics and tensions NaN until recorded, inputs zero."""
-        return cls(y=np.full((N, LINKS_START + 6 * n), np.nan), z=np.zeros((N, nz)), work=np.full(N, np.nan),
-                   f=np.zeros(N), u=np.zeros((N, 3)), M=np.zeros((N, 3)), diag=np.full((N, DIAG_SIZE), np.nan),
-                   tension=np.full((N, n), np.nan))
+    def empty(cls, N: int, n: int, nz: int, lanes: tuple[int, ...] = ()) -> "Samples":
+        """A buffer for ``N`` samples: states, work, diagnostics and tensions NaN until recorded, inputs zero;
+        with ``lanes = (B,)`` one for each of ``B`` lanes, stacked along a leading axis."""
+        L = tuple(lanes)
+        return cls(y=np.full((*L, N, LINKS_START + 6 * n), np.nan), z=np.zeros((*L, N, nz)),
+                   work=np.full((*L, N), np.nan), f=np.zeros((*L, N)), u=np.zeros((*L, N, 3)),
+                   M=np.zeros((*L, N, 3)), diag=np.full((*L, N, DIAG_SIZE), np.nan),
+                   tension=np.full((*L, N, n), np.nan))
 
     @staticmethod
     def nbytes(N: int, n: int, nz: int) -> int:

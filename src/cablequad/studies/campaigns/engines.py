@@ -124,9 +124,9 @@ def _run_local(tasks: Iterable, workers, submit_args: tuple, on_chunk, on_lost: 
     always ends.
 
     Each worker reports the key of each chunk it starts, so that a broken pool knows which chunks were running.
-    On Ctrl-C (see :class:`_DeferredInterrupt`) the queued chunks are cancelled and the pool's processes are
-    terminated at once rather than waited for (the executor has no public way to do that; they are the children
-    this process gained with the pool).
+    On Ctrl-C (see :class:`_DeferredInterrupt`) the pool's processes are terminated at once rather than waited for
+    (the executor has no public way to do that; they are the children this process gained with the pool), so no
+    queued chunk starts.
     """
     import multiprocessing
 
@@ -205,11 +205,10 @@ def _pool_pass(ctx, pending: dict, workers: int, submit_args: tuple, on_chunk, s
             ex.shutdown(wait=True)
             drain()  # after the shutdown: every report of a started chunk is in the queue
         except KeyboardInterrupt:
-            for f in live:
-                f.cancel()
-            ex.shutdown(wait=False, cancel_futures=True)
-            # stop the chunks in flight now rather than waiting for them: every process this pool started,
-            # whether or not it has reported yet
+            # Stop the chunks in flight now rather than waiting for them: every process this pool started,
+            # whether or not it has reported yet. The futures are left to the pool, which fails them as broken;
+            # cancelling them too makes CPython 3.11's pool thread fail a cancelled future (InvalidStateError).
+            ex.shutdown(wait=False)
             for proc in set(ctx.active_children()) - others:
                 proc.terminate()
             raise

@@ -176,7 +176,7 @@ def _culprit(spec: MonteCarloSpec, err: ScenarioError) -> str:
 
 
 def validate_samples(spec: MonteCarloSpec, base, samples: Samples) -> None:
-    """Check every sampled scenario through ``with_overrides`` before anything runs.
+    """Check every sampled scenario (``base.check_overrides``, what ``with_overrides`` raises) before anything runs.
 
     Parameters
     ----------
@@ -194,7 +194,7 @@ def validate_samples(spec: MonteCarloSpec, base, samples: Samples) -> None:
     """
     for i, ov in enumerate(samples.overrides):
         try:
-            base.with_overrides(**ov)
+            base.check_overrides(**ov)
         except ScenarioError as e:
             clip = " (give clip = [low, high] to keep a normal distribution in range)" \
                 if any(p.dist == "normal" and "clip" not in p.args for p in spec.parameters) else ""
