@@ -216,9 +216,15 @@ class Scenario:
         return _scenario_from_raw(raw, self.source, depth=depth)  # raw is a fresh copy: kept as it is
 
     def check_overrides(self, **dotted: Any) -> None:
-        """Raise what :meth:`with_overrides` would raise for ``dotted``, keeping nothing (a campaign checks each
-        sample this way before anything runs). The scenario it builds shares the unchanged tables with this one's
-        ``raw`` instead of copying them, and is dropped.
+        """Raise what :meth:`with_overrides` would raise for ``dotted``, keeping nothing.
+
+        A campaign checks each sample this way before anything runs. The scenario it builds shares the unchanged
+        tables with this one's ``raw`` instead of copying them, and is dropped.
+
+        Parameters
+        ----------
+        **dotted : Any
+            Values by dotted key below ``scenario``, as for :meth:`with_overrides`.
 
         Raises
         ------
