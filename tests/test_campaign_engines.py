@@ -72,6 +72,7 @@ def test_ctrl_c_while_the_parent_waits_is_raised_at_its_own_check_not_inside_the
     assert signal.getsignal(signal.SIGINT) is before  # the default handler is back
 
 
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to this process")
 def test_a_callers_own_sigint_handler_is_left_in_place():
     seen = []
     previous = signal.signal(signal.SIGINT, lambda signum, frame: seen.append(signum))
@@ -84,7 +85,7 @@ def test_a_callers_own_sigint_handler_is_left_in_place():
         signal.signal(signal.SIGINT, previous)
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc; the pool's fork start method")
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the pool's fork start method; SIGINT to this process")
 def test_a_real_ctrl_c_stops_the_pool_and_every_worker_it_started(tmp_path, monkeypatch):
     monkeypatch.setattr(engines, "run_chunk", _chunk)
 
