@@ -2,7 +2,7 @@
 
 Run:  python benchmarks/batch_engine.py [--samples 32] [--workers 2] [--duration 10] [--chunk-size K] [--repeat R]
                                         [--memory-lanes 10000] [--memory-duration 10] [--memory-output 0.1]
-                                        [--skip campaign memory]
+                                        [--skip inprocess campaign blocks memory]
 
 1. In one process: ``--samples`` flights of the paper's closed loop (``scenarios/montecarlo_swing.toml``, random
    swings, masses and disturbances, ``--duration`` s at the 1 ms step) run one at a time by
@@ -13,7 +13,9 @@ Run:  python benchmarks/batch_engine.py [--samples 32] [--workers 2] [--duration
    sample alone (``batch_size = 1``, today's path) and batched (the samples of a task as the lanes of one loop),
    in tasks of ``--chunk-size`` samples (0: the campaign's default, as the CLI), best of ``--repeat`` runs each,
    alternating; the rows are compared (wall time aside) and the throughputs printed with their ratio.
-3. Memory: a batch of ``--memory-lanes`` lanes of the same closed loop (``--memory-duration`` s, a sample every
+3. Blocks: the compiled structure-of-arrays closed loop alone (one thread) on full blocks of 64 to 256 lanes that
+   all complete 2 s, microseconds a lane-step (the block width's cost; best of three).
+4. Memory: a batch of ``--memory-lanes`` lanes of the same closed loop (``--memory-duration`` s, a sample every
    ``--memory-output`` s) in a fresh process; its peak resident memory (VmHWM) against the interpreter's before
    the batch, per lane, and :func:`cablequad.simulation.lane_nbytes`'s count.
 
@@ -111,6 +113,42 @@ def campaign(count: int, duration: float, workers: int, chunk: int | None = None
     return [(label, rate, rate / base) for label, rate, _ in rows]
 
 
+def block_widths(widths=(64, 128, 192, 256), duration: float = 2.0, repeat: int = 3) -> list:
+    """Rows ``(lanes, us a lane-step)``: the compiled SoA closed loop alone (one thread) on full blocks, lanes
+    that all complete ``duration`` s (so that no block shrinks), best of ``repeat``."""
+    import cablequad
+    import cablequad.control._soa_geometric as sg
+
+    scs = scenarios(3 * max(widths), duration)
+    sim = scs[0].simulation
+    timing = dict(duration=duration, step=sim.step, output_interval=sim.output_interval)
+    probe = cablequad.run_batch([s.params for s in scs], [s.initial for s in scs], [s.controller for s in scs],
+                                **timing)
+    full = [s for s, t in zip(scs, probe) if t.termination.value == "completed"]
+    assert len(full) >= max(widths), "too few completing samples: raise the draw"
+    spent = [0.0]
+    compiled = sg._RUNS[False]
+
+    def timed(*a):
+        t0 = time.perf_counter()
+        compiled(*a)
+        spent[0] += time.perf_counter() - t0
+
+    sg._RUNS[False] = timed
+    best: dict = {}
+    try:
+        for _ in range(repeat):
+            for B in widths:
+                group, spent[0] = full[:B], 0.0
+                cablequad.run_batch([s.params for s in group], [s.initial for s in group],
+                                    [s.controller for s in group], threads=1, **timing)
+                steps = B * round(duration / sim.step)
+                best[B] = min(best.get(B, float("inf")), spent[0] / steps * 1e6)
+    finally:
+        sg._RUNS[False] = compiled
+    return [(B, best[B]) for B in widths]
+
+
 def memory_child(lanes: int, duration: float, output: float) -> None:
     """In the child process: run the batch and print its memory figures as JSON."""
     import cablequad
@@ -154,7 +192,7 @@ def main(argv=None) -> int:
     ap.add_argument("--chunk-size", type=int, default=None,
                     help="campaign: samples a task (default samples / workers; 0: the campaign's default, as the CLI)")
     ap.add_argument("--repeat", type=int, default=1, help="campaign: best of this many runs of each path")
-    ap.add_argument("--skip", nargs="*", default=[], choices=["inprocess", "campaign", "memory"])
+    ap.add_argument("--skip", nargs="*", default=[], choices=["inprocess", "campaign", "blocks", "memory"])
     ap.add_argument("--memory-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.memory_child:
@@ -171,6 +209,11 @@ def main(argv=None) -> int:
         print(f"| campaign path ({args.workers} workers) | trajectories/s | ratio |\n| --- | --- | --- |")
         for label, rate, ratio in campaign(args.samples, args.duration, args.workers, args.chunk_size, args.repeat):
             print(f"| {label} | {rate:.2f} | {ratio:.2f} |")
+        print()
+    if "blocks" not in args.skip:
+        print("| full block (lanes) | SoA closed loop, µs a lane-step |\n| --- | --- |")
+        for B, us in block_widths():
+            print(f"| {B} | {us:.3f} |")
         print()
     if "memory" not in args.skip:
         out = subprocess.run([sys.executable, __file__, "--memory-child", "--memory-lanes", str(args.memory_lanes),

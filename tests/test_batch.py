@@ -5,6 +5,8 @@ exact (``np.array_equal``), not to a tolerance: any difference would mean that l
 computes something else.
 """
 
+import re
+
 import numpy as np
 import pytest
 
@@ -127,6 +129,29 @@ def test_slack_intervals_of_lanes_that_go_on_equal_their_single_runs():
     for a, b in zip(singles(scs, **timing), batch):
         assert_same_run(a, b)
     assert all(len(t.extra["slack_intervals"]) > 0 for t in batch)
+
+
+def test_lanes_that_cannot_be_set_up_are_left_out_on_request_and_the_others_equal_their_single_runs():
+    # sample 114 of the shipped campaign's seed 1 has no controller (a drawn mass leaves the paper's gains' closed
+    # loop not Hurwitz: run() raises for it); another lane's initial state has the wrong number of links
+    scs = drawn("scenarios/montecarlo_swing.toml", 120, seed=1)[110:120]
+    one = load_scenario(ROOT / "scenarios/single_pendulum.toml")
+    params, initial, controllers = lanes_of(scs)
+    initial[7] = one.initial
+    timing = dict(duration=0.1, step=1e-3, output_interval=1e-2)
+    errors = {}
+    for b in (4, 7):
+        with pytest.raises(Exception) as alone:
+            run(params[b], initial[b], controllers[b], **timing)
+        errors[b] = alone.value
+    with pytest.raises(type(errors[4]), match=re.escape(str(errors[4]))):  # by default the first bad lane raises
+        run_batch(params, initial, controllers, threads=1, **timing)
+    refused: dict = {}
+    batch = run_batch(params, initial, controllers, threads=1, refused=refused, **timing)
+    assert {b: (type(e), str(e)) for b, e in refused.items()} == {b: (type(e), str(e)) for b, e in errors.items()}
+    assert batch[4] is None and batch[7] is None
+    for b in sorted(set(range(10)) - {4, 7}):
+        assert_same_run(run(params[b], initial[b], controllers[b], **timing), batch[b])
 
 
 def test_batch_refuses_mixed_chain_sizes_kinds_and_lengths():

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -43,9 +44,16 @@ def _cmdline(pid: int) -> bytes:
 
 
 def _fake_chunk(marks, items):
-    """A stand-in for ``run_chunk``: ``"die"`` kills its worker every time, ``"die-once"`` the first time only."""
+    """A stand-in for ``run_chunk``: ``"die"`` kills its worker every time, ``"die-once"`` the first time only;
+    ``"die-after-K"`` every time too, but only once sample K has died (so that the pool, which terminates its
+    other workers when one dies, cannot stop sample K before its own first death)."""
     for i, what in items:
-        if what == "die" or (what == "die-once" and not (marks / f"{i}").exists()):
+        if what.startswith("die-after-"):
+            first = marks / what.removeprefix("die-after-")
+            deadline = time.monotonic() + 30.0
+            while not first.exists() and time.monotonic() < deadline:
+                time.sleep(0.01)
+        if what.startswith("die-after-") or what == "die" or (what == "die-once" and not (marks / f"{i}").exists()):
             (marks / f"{i}").touch()
             os.kill(os.getpid(), signal.SIGKILL)
     return [(i, {"termination": "completed"}) for i, _ in items]
@@ -54,7 +62,7 @@ def _fake_chunk(marks, items):
 @linux_only
 def test_a_killed_worker_costs_only_its_sample_which_is_retried_once(tmp_path, monkeypatch):
     monkeypatch.setattr(engines, "run_chunk", _fake_chunk)
-    tasks = [[(0, "ok"), (1, "die")], [(2, "die-once")], [(3, "ok"), (4, "ok")], [(5, "ok")]]
+    tasks = [[(0, "ok"), (1, "die-after-2")], [(2, "die-once")], [(3, "ok"), (4, "ok")], [(5, "ok")]]
     got = {}
 
     def collect(result):

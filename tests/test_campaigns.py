@@ -313,7 +313,7 @@ def test_batched_chunks_give_the_per_sample_outcomes_whatever_the_batch_size():
 
 def test_a_sample_the_batch_refuses_runs_alone_and_the_others_stay_batched(monkeypatch):
     # sample 114 of the shipped campaign's seed 1 has no controller (a drawn mass leaves the paper's gains' closed
-    # loop not Hurwitz); in a task of 30 samples it is an error row, and the other 29 still run as one batch (of the
+    # loop not Hurwitz); in a task of 30 samples it is an error row, and the other 29 still run in the one batch (of the
     # vectorised closed loop: >= 16 lanes) to the rows each gives alone
     from cablequad.simulation import batch
     from cablequad.studies.campaigns import draw_indices
@@ -325,9 +325,41 @@ def test_a_sample_the_batch_refuses_runs_alone_and_the_others_stay_batched(monke
     tol = (spec.position_tolerance, spec.deflection_tolerance_deg)
     alone = run_chunk(sc.raw, tol, 1, items)
     assert [i for i, o in alone if o["termination"] == "error"] == [114]
-    sizes = []
+    calls = []
     real = batch.run_batch
-    monkeypatch.setattr(batch, "run_batch", lambda p, *a, **k: sizes.append(len(p)) or real(p, *a, **k))
+
+    def counted(p, *a, **k):
+        trajs = real(p, *a, **k)
+        calls.append((len(p), sorted(k["refused"]), sum(t is not None for t in trajs)))
+        return trajs
+
+    monkeypatch.setattr(batch, "run_batch", counted)
     batched = run_chunk(sc.raw, tol, None, items)
-    assert sizes == [30, 29]  # refused once, then the 29 others together
+    assert calls == [(30, [14], 29)]  # one batch: sample 114 (lane 14) left out, the 29 others run together
     assert normalised([o for _, o in batched]) == normalised([o for _, o in alone])
+
+
+def test_the_default_tasks_are_equal_as_many_a_worker_and_within_the_sample_and_memory_caps():
+    from cablequad.simulation.samples import Samples
+    from cablequad.studies.campaigns import campaign, default_chunk_size
+
+    sc = load_scenario(ROOT / "scenarios" / "montecarlo_swing.toml")
+    short = sc.with_overrides(**{"simulation.duration": 2.0})  # 201 samples a record: the sample cap binds
+    assert default_chunk_size(sc, 1000, 2) == 500  # one round: a task a worker
+    assert default_chunk_size(short, 1500, 2) == 375  # two rounds of two equal tasks, not 512 + 512 + 476
+    assert default_chunk_size(sc, 3, 8) == 1
+    assert default_chunk_size(short, 10 ** 6, 2) == campaign.CHUNK_CAP
+    for samples in (1, 7, 999, 1025, 4097, 10 ** 6):
+        for workers in (1, 2, 3, 16):
+            size = default_chunk_size(short, samples, workers)
+            tasks = math.ceil(samples / size)
+            assert 1 <= size <= campaign.CHUNK_CAP
+            assert math.ceil(samples / (workers * campaign.CHUNK_CAP)) * workers >= tasks  # the fewest rounds
+    # 40 s recorded every 10 ms (2.7 MB a sample), and a minute recorded every step (40 MB): a task holds what
+    # TASK_BYTES allow
+    longer = sc.with_overrides(**{"simulation.duration": 40.0})
+    fine = sc.with_overrides(**{"simulation.duration": 60.0, "simulation.output_interval": 1e-3})
+    for scenario, N in ((longer, 4001), (fine, 60001)):
+        record = Samples.nbytes(N, 5, 6)
+        size = default_chunk_size(scenario, 10 ** 6, 2)
+        assert size * record <= campaign.TASK_BYTES < (size + 1) * record

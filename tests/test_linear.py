@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from cablequad.analysis import controllability as ctrb
 from cablequad.control import design
@@ -350,6 +351,27 @@ def test_lyapunov_P_solves_equation_and_is_positive_definite():
     c2 = design.lyapunov(m, Kx, Kxd, Q=Q)
     assert c2.lambda_min_Q == pytest.approx(1.0)
     assert np.abs(c2.A.T @ c2.P + c2.P @ c2.A + Q).max() <= 1e-10 * np.abs(c2.A).max() * np.abs(c2.P).max()
+
+
+def test_lyapunov_matrix_is_scipys_solution_bit_for_bit_and_its_abscissa_the_eigenvalues():
+    # design.lyapunov runs scipy's Bartels-Stewart steps itself, to read the spectral abscissa off the same Schur
+    # form: P must be scipy's to the bit, and the abscissa it reports the eigenvalues' (the message prints it to 4
+    # significant digits)
+    for n, gains in ((5, "paper"), (5, "lqr"), (1, "lqr"), (3, "lqr")):  # (the paper's gains are for 5 links)
+        p = paper_params(n)
+        m = lin.linearize(p)
+        Kx, Kxd = design.paper_gains(p, structure="consistent") if gains == "paper" else design.lqr_gains(p)
+        A = design.closed_loop(m, Kx, Kxd)
+        for Q in (None, np.diag(np.linspace(1.0, 3.0, 4 * n + 6))):
+            cert = design.lyapunov(m, Kx, Kxd, Q=Q)
+            P = sla.solve_continuous_lyapunov(A.T, -(np.eye(4 * n + 6) if Q is None else Q))
+            assert np.array_equal(cert.P, 0.5 * (P + P.T))
+    Kx, Kxd = design.paper_gains(paper_params(), structure="printed")
+    A = design.closed_loop(lin.linearize(paper_params()), Kx, Kxd)
+    with pytest.raises(ValueError, match="spectral abscissa") as refused:
+        design.lyapunov(lin.linearize(paper_params()), Kx, Kxd)
+    reported = float(str(refused.value).split("spectral abscissa ")[1].split(")")[0])
+    assert reported == pytest.approx(design.spectral_abscissa(A), rel=1e-3)
 
 
 def test_lyapunov_rejects_indefinite_Q_and_non_hurwitz_closed_loop():

@@ -9,11 +9,10 @@ message too.
 
 import pytest
 
-import cablequad.control._soa_geometric  # noqa: F401  (registers the geometric law's SoA run)
+from cablequad.control._soa_geometric import RUN_BLOCK  # (importing it registers the geometric law's SoA run)
 from cablequad.simulation import batch
 from cablequad.simulation.batch import SOA_RUN_MIN_LANES, _soa_run, run_batch
 from cablequad.simulation.loop import _Lane
-from cablequad.simulation.soa import BLOCK
 from test_batch import assert_same_run, drawn, lanes_of, singles
 
 
@@ -45,13 +44,18 @@ def test_soa_closed_loop_lanes_equal_their_single_runs_slack_stops_included(thre
     assert {a.termination.name for a in alone} >= {"COMPLETED", "CABLE_SLACK"}
 
 
-def test_soa_closed_loop_over_several_blocks_equals_the_single_runs():
-    """More lanes than a block (a partial block last), a sample every 20 ms (the chunks end between samples)."""
-    scs = flyable(drawn("scenarios/montecarlo_swing.toml", BLOCK + 20, seed=7))
-    assert len(scs) > BLOCK
+@pytest.mark.parametrize("threads", [1, 2])
+def test_soa_closed_loop_over_several_blocks_equals_the_single_runs(threads):
+    """More lanes than a block (a partial block last), a sample every 20 ms (the chunks end between samples).
+
+    Many of these draws stop at t = 0 (a slack cable) and others later, so from the second chunk on the running
+    lanes are regrouped into fewer blocks (one on one thread), each lane in another block and slot than before."""
+    scs = flyable(drawn("scenarios/montecarlo_swing.toml", RUN_BLOCK + 20, seed=7))
+    assert len(scs) > RUN_BLOCK
     timing = dict(duration=0.3, step=1e-3, output_interval=2e-2)
     alone = singles(scs, **timing)
-    for a, b in zip(alone, run_batch(*lanes_of(scs), threads=2, **timing)):
+    assert sum(a.t_end == 0.0 for a in alone) > len(scs) - RUN_BLOCK  # fewer blocks after the first chunk
+    for a, b in zip(alone, run_batch(*lanes_of(scs), threads=threads, **timing)):
         assert_same_run(a, b)
 
 

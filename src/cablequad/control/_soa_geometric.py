@@ -639,26 +639,29 @@ def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, F
         Z[wk, b] = Z[wk, b] + h / 6.0 * Z[ks + na - 1, b] if Z[live, b] != 0.0 else Z[wk, b]
 
 
+#: Lanes a block of the closed-loop run holds at most (its workspace ``Z[rows, RUN_BLOCK]``, 767 rows for n = 5:
+#: 1.6 MB, within a core's L2 on this machine).
+RUN_BLOCK = 256
+
+
 @njit(cache=True, error_model="numpy")
-def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, active, status,
-               k_stop, slack, b0, size, Z, yv, Fv, Pv, tws):
-    """``simulation.loop._run_steps`` with ``ctrl_every = 0`` for the lanes ``b0 .. b0 + size - 1`` (``size <=
-    BLOCK``; rows of the batch's arrays, lane-major as :func:`~cablequad.simulation.batch.run_batch` stacks them).
+def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, status, k_stop,
+               slack, lanes, Z, yv, Fv, Pv, tws):
+    """``simulation.loop._run_steps`` with ``ctrl_every = 0`` for the running lanes ``lanes`` (at most ``RUN_BLOCK``
+    of them, in order; rows of the batch's arrays, lane-major as :func:`~cablequad.simulation.batch.run_batch`
+    stacks them).
 
     The block's slots hold its running lanes only: when lanes stop, the others move down to fill the gaps (their
     columns copied whole), so that a stopped lane costs nothing in the steps after (``slot`` maps a slot to its
     lane)."""
-    B, ny, npb, ncp = Y.shape[0], Y.shape[1], _model_rows(n), _cp_rows(n)
+    ny, npb, ncp = Y.shape[1], _model_rows(n), _cp_rows(n)
     yb, _, _, _, _, pb, _, _, _, _, _, _, _, _, wk, live, chk, _ = _layout(n)
     zb, _, _, _, t0r, cpb, L, rows = closed_layout(n, ncp)
     lay = law_layout(n, L)
     lft, lmo, lf, ldg, lst = lay[L_FTH], lay[L_M], lay[L_F], lay[L_DIAG], lay[L_STATUS]
     nb = 0
-    slot = np.empty(BLOCK, dtype=np.int64)
-    for c in range(min(size, B - b0)):  # the active lanes of the block, in order
-        g = b0 + c
-        if not active[g]:
-            continue
+    slot = np.empty(RUN_BLOCK, dtype=np.int64)
+    for g in lanes:
         slot[nb] = g
         Z[live, nb] = 1.0
         for j in range(ny):
@@ -672,11 +675,11 @@ def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, 
         Z[wk, nb] = WORK[g, 0]
         k_stop[g] = min(k1, k_final)
         nb += 1
-    st = np.zeros(BLOCK, dtype=np.int64)  # the step's stops, by slot
-    slack_t = np.full(BLOCK, np.nan)
-    slack_link = np.full(BLOCK, -1)
-    t0 = np.zeros(BLOCK)
-    was = np.empty(BLOCK)
+    st = np.zeros(RUN_BLOCK, dtype=np.int64)  # the step's stops, by slot
+    slack_t = np.full(RUN_BLOCK, np.nan)
+    slack_link = np.full(RUN_BLOCK, -1)
+    t0 = np.zeros(RUN_BLOCK)
+    was = np.empty(RUN_BLOCK)
     pending = -1
     for k in range(k0, min(k1, k_final) + 1):
         if nb == 0:
@@ -772,14 +775,19 @@ def _compact(Z, nb, rows, live, slot, yb, zb, wk, ny, Y, ZC, WORK):
 def _closed_entry(parallel: bool):
     def run(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, active, status,
             k_stop, slack, threads):
-        B = Y.shape[0]
         rows = closed_layout(n, _cp_rows(n))[-1]
         ny = Y.shape[1]
-        size = min(BLOCK, (B + threads - 1) // threads)  # at least one block a thread
-        for block in prange((B + size - 1) // size):
-            _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, active,
-                       status, k_stop, slack, block * size, size, np.zeros((rows, BLOCK)), np.empty(ny), np.empty(3),
-                       np.empty(_model_rows(n)), np.empty(3 * n))
+        running = np.nonzero(active)[0]
+        count = running.size
+        # the running lanes, regrouped at every call into the fewest blocks: on one thread full ones (the last
+        # holds the rest: a lane-step costs less in a fuller block), else at least one a thread, shared evenly
+        blocks = max(min(threads, count), (count + RUN_BLOCK - 1) // RUN_BLOCK)
+        size = RUN_BLOCK if threads == 1 else (count + blocks - 1) // max(blocks, 1)
+        for block in prange(blocks):
+            _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, status,
+                       k_stop, slack, running[block * size:min(count, (block + 1) * size)],
+                       np.zeros((rows, RUN_BLOCK)), np.empty(ny), np.empty(3), np.empty(_model_rows(n)),
+                       np.empty(3 * n))
 
     name = f"soa_geometric_run{'_parallel' if parallel else ''}"
     return njit(cache=True, parallel=parallel, error_model="numpy")(variant(run, name))

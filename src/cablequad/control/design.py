@@ -235,10 +235,12 @@ def disturbance_input_matrix(model: LinearModel) -> np.ndarray:
 def lyapunov(model: LinearModel, Kx, Kxd, Q=None) -> LyapunovCertificate:
     """Solve ``A^T P + P A = -Q`` for the closed loop ``A`` of ``(Kx, Kxd)`` (Sec. 3.3, [Kha96, Thm 3.6]).
 
-    Uses ``scipy.linalg.solve_continuous_lyapunov``. ``Q`` defaults to the identity of size 4n+6; it must be
+    Solved as ``scipy.linalg.solve_continuous_lyapunov(A.T, -Q)`` solves it (Bartels-Stewart: the real Schur form of
+    ``A^T``, LAPACK ``trsyl``), step by step, to the same bits. ``Q`` defaults to the identity of size 4n+6; it must be
     symmetric positive definite. Raises ``ValueError`` if ``A`` is not Hurwitz (no positive-definite ``P`` exists
-    then), reporting its spectral abscissa; an abscissa within ``1e-12 max(1, |A|)`` of zero counts as not
-    Hurwitz (eigenvalues on the imaginary axis are computed with real parts of that size).
+    then), reporting its spectral abscissa (from the real Schur form the solve uses); an abscissa within
+    ``1e-12 max(1, |A|_F)`` of zero counts as not Hurwitz (eigenvalues on the imaginary axis are computed with
+    real parts of that size; the Frobenius norm bounds the 2-norm from above).
     """
     A = closed_loop(model, Kx, Kxd)
     dim = A.shape[0]
@@ -251,10 +253,19 @@ def lyapunov(model: LinearModel, Kx, Kxd, Q=None) -> LyapunovCertificate:
         lq = float(np.linalg.eigvalsh(Q)[0])
         if lq <= 0.0:
             raise ValueError(f"Q must be positive definite (lambda_min(Q) = {lq:.3g})")
-    a = spectral_abscissa(A)
-    if a >= -1e-12 * max(1.0, float(np.linalg.norm(A, 2))):
+    # Bartels-Stewart on the real Schur form of A^T (scipy.linalg.solve_continuous_lyapunov(A.T, -Q), step by step,
+    # so P is the same to the bit), whose diagonal also gives the spectral abscissa: LAPACK standardises a complex
+    # pair's 2 x 2 block to equal diagonal entries, the pair's real part.
+    r, u = sla.schur(A.T, output="real")
+    a = float(np.max(np.diag(r)))
+    if a >= -1e-12 * max(1.0, float(np.linalg.norm(A))):
         raise ValueError(f"closed loop is not Hurwitz (spectral abscissa {a:.4g}): no Lyapunov matrix P exists")
-    P = sla.solve_continuous_lyapunov(A.T, -Q)
+    trsyl = sla.get_lapack_funcs("trsyl", (r, Q))
+    y, scale, info = trsyl(r, r, u.T.dot((-Q).dot(u)), tranb="T")
+    if info < 0:
+        raise ValueError(f"LAPACK trsyl: illegal value in argument {-info}")
+    y *= scale
+    P = u.dot(y).dot(u.T)
     P = 0.5 * (P + P.T)
     ev = np.linalg.eigvalsh(P)
     if ev[0] <= 0.0:

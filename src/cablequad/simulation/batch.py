@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._numba_cache import variant
-from ..model.dynamics.fast import has_drag, pack_for_run
+from ..model.dynamics.fast import pack_for_run
 from ..model.params import Params
 from ..model.state import LINKS_START, State
 from .integrators import (
@@ -207,7 +207,8 @@ def lane_nbytes(N: int, n: int, nz: int, model: int, controller: int, law: int =
 
 def run_batch(params, initial, controller=None, *, duration: float, step: float = 1e-3,
               output_interval: float | None = None, reference=None, on_slack: str = "stop",
-              threads: int | None = None, progress: bool = False) -> list[Trajectory]:
+              threads: int | None = None, progress: bool = False,
+              refused: dict | None = None) -> list[Trajectory | None]:
     """Simulate a batch of trajectories of one chain size in one compiled loop.
 
     Each of ``params``, ``initial``, ``controller`` and ``reference`` is one value for every lane or a list (or
@@ -235,53 +236,73 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
         turn in the calling thread.
     progress : bool, optional
         Show a progress bar (steps times lanes).
+    refused : dict, optional
+        Where given, a lane whose run cannot be set up (what :func:`~cablequad.simulation.loop.run` would raise
+        for it alone: a controller with no design for its model, an infeasible reference, mismatched links) is
+        left out and the others run: ``refused[b]`` is its exception and its entry of the result None (a Monte
+        Carlo task's samples, one of which may be bad). Default: such a lane raises for the batch.
 
     Returns
     -------
     list of Trajectory
-        One per lane, in order; ``wall_time`` is the batch's wall time divided by ``B`` (each lane's share).
-        Their arrays view one stacked buffer per field.
+        One per lane, in order (None for a lane in ``refused``); ``wall_time`` is the batch's wall time divided
+        by the number of lanes run (each lane's share). Their arrays view one stacked buffer per field.
 
     Raises
     ------
     ValueError
         Lists of different lengths, lanes with different numbers of links, kinds, controller states or rates, a
-        controller written in Python, or what :func:`~cablequad.simulation.loop.run` refuses for a lane.
+        controller written in Python, or (without ``refused``) what :func:`~cablequad.simulation.loop.run`
+        refuses for a lane.
     """
     B, lane_args = _lanes(None, params=params, initial=initial, controller=controller, reference=reference)
     count = _threads(threads)
-    stacked: dict = {}
-
-    def buffer(b):
-        def make(N, n, nz):
-            if "outs" not in stacked:
-                stacked["outs"] = Samples.empty(N, n, nz, lanes=(B,))
-                stacked["shape"] = (N, n, nz)
-            if stacked["shape"] != (N, n, nz):
-                raise ValueError(f"lane {b} has {n} links and {nz} controller states, lane 0 "
-                                 f"{stacked['shape'][1]} and {stacked['shape'][2]}: a batch is one chain size and "
-                                 "one kind")
-            return _lane(stacked["outs"], b)
-        return make
-
+    shapes: list = []  # each lane's samples buffer (N, n, nz), asked for by prepare
+    ran: list[int] = []  # the lanes set up, by their index in the arguments
     lanes: list[_Lane] = []
     for b in range(B):
-        lane = _Lane.prepare(lane_args["params"][b], lane_args["initial"][b], lane_args["controller"][b],
-                             duration=duration, step=step, output_interval=output_interval, integrator="rkmk4",
-                             reference=lane_args["reference"][b], base_dir=None, on_slack=on_slack,
-                             buffer=buffer(b))
+        asked: list = []
+        try:
+            lane = _Lane.prepare(lane_args["params"][b], lane_args["initial"][b], lane_args["controller"][b],
+                                 duration=duration, step=step, output_interval=output_interval,
+                                 integrator="rkmk4", reference=lane_args["reference"][b], base_dir=None,
+                                 on_slack=on_slack, buffer=lambda N, n, nz, asked=asked: asked.append((N, n, nz)))
+        except Exception as e:
+            if refused is None:
+                raise
+            refused[b] = e
+            continue
         if lane.traj is not None:
             raise ValueError(f"lane {b}: controller kind {lane.controller.kind!r} runs one trajectory at a time "
                              "(cablequad.simulation.run)")
+        shapes.append(asked[0])
         first = lane if not lanes else lanes[0]
+        if shapes[-1] != shapes[0]:
+            raise ValueError(f"lane {b} has {shapes[-1][1]} links and {shapes[-1][2]} controller states, lane "
+                             f"{ran[0]} {shapes[0][1]} and {shapes[0][2]}: a batch is one chain size and one kind")
         if (lane.ctrl.kind, lane.ctrl_every, lane.ctrl.workspace) != (first.ctrl.kind, first.ctrl_every,
                                                                        first.ctrl.workspace):
-            raise ValueError(f"lane {b} has another controller kind, rate or workspace than lane 0 "
-                             f"({lane.controller.kind!r} at {lane.ctrl.rate_hz} Hz, lane 0 "
+            raise ValueError(f"lane {b} has another controller kind, rate or workspace than lane {ran[0]} "
+                             f"({lane.controller.kind!r} at {lane.ctrl.rate_hz} Hz, lane {ran[0]} "
                              f"{first.controller.kind!r} at {first.ctrl.rate_hz} Hz)")
         lanes.append(lane)
+        ran.append(b)
+    result: list[Trajectory | None] = [None] * B
+    if lanes:
+        for b, traj in zip(ran, _run_prepared(lanes, shapes[0], count, on_slack, progress)):
+            result[b] = traj
+    return result
+
+
+def _run_prepared(lanes: list[_Lane], shape: tuple, count: int, on_slack: str, progress: bool) -> list[Trajectory]:
+    """The trajectories of ``lanes`` (set up by :meth:`_Lane.prepare`, every one's samples buffer of
+    ``shape = (N, n, nz)``) run as one batch on ``count`` threads."""
+    B = len(lanes)
+    N, n, nz = shape
+    outs = Samples.empty(N, n, nz, lanes=(B,))
+    for b, lane in enumerate(lanes):
+        lane.outs = _lane(outs, b)
     first = lanes[0]
-    n = first.params.n
     Y = np.stack([lane.y for lane in lanes])
     Z = np.stack([lane.z for lane in lanes])
     P = _rows([lane.P for lane in lanes])
@@ -296,7 +317,6 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
     parallel = count > 1 and B > 1
     steps = _compiled("run", first.ctrl.kind, parallel)
     soa_run = _soa_run(lanes, on_slack)
-    outs = stacked["outs"]
     active = np.ones(B, dtype=np.bool_)
     status = np.zeros(B, dtype=np.int64)
     k_stop = np.zeros(B, dtype=np.int64)
@@ -351,9 +371,8 @@ def _soa_run(lanes: list, on_slack: str):
     every stage, drag-free models, ``on_slack = "stop"``, at least :data:`SOA_RUN_MIN_LANES` lanes), else None."""
     first = lanes[0]
     run = CLOSED_LOOPS.get(first.ctrl.kind)
-    n = first.params.n
     if run is None or first.ctrl_every != 0 or on_slack != "stop" or len(lanes) < SOA_RUN_MIN_LANES \
-            or any(has_drag(lane.P, n) for lane in lanes):
+            or any(lane.params.has_drag for lane in lanes):
         return None
     return run
 

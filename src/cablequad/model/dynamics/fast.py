@@ -67,7 +67,7 @@ def _drag_offsets(n):
     return o, o + 1, o + 4, o + 4 + n, o + 7 + n
 
 
-@njit(inline="always")
+@njit(inline="always", cache=True)  # cached: Python calls it too (a DOP853 run's field)
 def has_drag(P, n):
     """Whether the packed model ``P`` of ``n`` links has drag (the branch that keeps drag-free runs unchanged)."""
     return P[P_LINKS + 5 * n] != 0.0

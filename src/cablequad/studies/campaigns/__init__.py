@@ -33,12 +33,13 @@ Engines: ``"local"`` (a process pool, chunks of several samples per task) and ``
 an existing scheduler, or a ``LocalCluster`` started in-process when no address is given).
 """
 
-from .campaign import STREAM_SAMPLES, CampaignResult, run_campaign
+from .campaign import STREAM_SAMPLES, CampaignResult, default_chunk_size, run_campaign
 from .output import read_samples, write_campaign
 from .sampling import Samples, draw_indices, draw_sample, draw_samples, swing_overrides, validate_samples
 from .spec import OUTCOME_COLUMNS, SWING_KEY, CampaignError, MonteCarloSpec, ParameterSpec, parse_montecarlo
 from .worker import evaluate, run_sample
 
 __all__ = ["OUTCOME_COLUMNS", "STREAM_SAMPLES", "SWING_KEY", "CampaignError", "CampaignResult", "MonteCarloSpec",
-           "ParameterSpec", "Samples", "draw_indices", "draw_sample", "draw_samples", "evaluate", "parse_montecarlo",
-           "read_samples", "run_campaign", "run_sample", "swing_overrides", "validate_samples", "write_campaign"]
+           "ParameterSpec", "Samples", "default_chunk_size", "draw_indices", "draw_sample", "draw_samples", "evaluate",
+           "parse_montecarlo", "read_samples", "run_campaign", "run_sample", "swing_overrides", "validate_samples",
+           "write_campaign"]

@@ -44,11 +44,49 @@ log = logging.getLogger("cablequad.studies.campaigns")
 
 # ---- the campaign ------------------------------------------------------------------------------------------------
 STREAM_SAMPLES = 100_000  # campaigns of this many samples or more stream their rows to partitions by default
-# Samples per task at most by default (a campaign held in memory). A task's samples are the lanes of one batch, and
-# the vectorised closed loop pays from 16 running lanes on (docs/batch.md); 128 keeps what a dead worker or Ctrl-C
-# costs to a few seconds of work.
-CHUNK_CAP = 128
-STREAM_CHUNK_CAP = 256  # the same for a streamed campaign: fewer, larger tasks keep the client's share small
+# The default task (default_chunk_size): as large as CHUNK_CAP samples and TASK_BYTES of records allow, in a whole
+# number of rounds of one task a worker. A task's samples are the lanes of one batch, whose vectorised closed loop
+# runs its lanes in blocks of up to 256 and is fastest with full blocks; lanes that stop early (a slack cable, often
+# at t = 0) leave their block, so a batch needs more samples than one block to keep one full (docs/batch.md: tasks
+# of 500 samples ran 1.1-1.15x the samples/s of 250-sample ones). Equal tasks, as many a worker, leave no worker
+# idle at the end for want of a task. 512 samples keep what a dead worker or Ctrl-C costs to seconds of work;
+# TASK_BYTES bounds the records a worker holds at once (long or finely recorded runs get smaller tasks).
+CHUNK_CAP = 512
+STREAM_CHUNK_CAP = 512  # the same for a streamed campaign
+TASK_BYTES = 512 * 2 ** 20  # bytes
+
+
+def default_chunk_size(scenario, samples: int, workers: int, streamed: bool = False) -> int:
+    """Samples per task by default: equal tasks, as many a worker, each within the sample and memory caps.
+
+    The campaign runs in ``r`` rounds of one task a worker, ``r`` the fewest for which a task holds at most
+    :data:`CHUNK_CAP` samples (:data:`STREAM_CHUNK_CAP` streamed) and :data:`TASK_BYTES` of records.
+
+    Parameters
+    ----------
+    scenario : cablequad.scenario.Scenario
+        The base scenario (its links and its ``[simulation]`` timing size a sample's record).
+    samples : int
+        The campaign's samples.
+    workers : int
+        Worker processes (or threads).
+    streamed : bool, optional
+        Whether the campaign streams its rows.
+
+    Returns
+    -------
+    int
+        ``ceil(samples / (workers r))``, at least 1 and at most the caps.
+    """
+    from ...schema import whole_steps
+    from ...simulation.samples import Samples
+
+    sim = scenario.simulation
+    n_steps, spo = whole_steps(sim.duration, sim.step, sim.output_interval or sim.step)
+    record = Samples.nbytes(n_steps // spo + 1, scenario.params.n, 6)  # 6: the geometric law's integral states
+    cap = max(1, min(STREAM_CHUNK_CAP if streamed else CHUNK_CAP, TASK_BYTES // record))
+    rounds = math.ceil(samples / (workers * cap))
+    return max(1, math.ceil(samples / (workers * rounds)))
 
 
 @dataclass
@@ -158,8 +196,8 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     scheduler : str, optional
         The address of a Dask scheduler; None: a LocalCluster.
     chunk_size : int, optional
-        Samples per task; default about four tasks per worker (at most :data:`CHUNK_CAP` samples, or
-        :data:`STREAM_CHUNK_CAP` for a streamed campaign).
+        Samples per task; default :func:`default_chunk_size` (equal tasks, as many a worker, each at most
+        :data:`CHUNK_CAP` samples and :data:`TASK_BYTES` of records).
     out_dir : str or os.PathLike or RunFolder, optional
         Where :func:`write_campaign` writes the results, checked (and made) before anything runs; None: nothing is
         written.
@@ -211,8 +249,7 @@ def run_campaign(scenario, samples: int, seed: int, *, workers: int | None = Non
     if engine == "dask" and scheduler is not None:
         workers = workers or _dask_threads(scheduler)
     workers = workers or os.cpu_count() or 1
-    chunk_size = chunk_size or max(1, min(STREAM_CHUNK_CAP if streamed else CHUNK_CAP,
-                                          math.ceil(samples / (4 * workers))))
+    chunk_size = chunk_size or default_chunk_size(scenario, samples, workers, streamed)
     drawn = None if streamed else draw_samples(spec, scenario, samples, seed)
     first = drawn if drawn is not None else draw_indices(spec, scenario, range(min(samples, chunk_size)), seed)
     validate_samples(spec, scenario, first)

@@ -176,47 +176,36 @@ def _batch_key(sc):
             sim.on_slack)
 
 
-def _prepares(sc) -> bool:
-    """Whether a batch can set up ``sc``'s run (its controller exists, its reference is feasible, ...)."""
-    from ...simulation.loop import _Lane
-
-    sim = sc.simulation
-    try:
-        _Lane.prepare(sc.params, sc.initial, sc.controller, duration=sim.duration, step=sim.step,
-                      output_interval=sim.output_interval, integrator=sim.integrator, reference=sc.reference,
-                      base_dir=None, on_slack=sim.on_slack, buffer=lambda N, n, nz: None)
-    except Exception:  # noqa: BLE001  (any reason: the sample runs alone and records it)
-        return False
-    return True
-
-
 def _run_lanes(base, members: list, tolerances: tuple) -> dict:
-    """The outcomes of ``members`` = ``[(index, overrides, scenario), ...]`` run as one batch."""
+    """The outcomes of ``members`` = ``[(index, overrides, scenario), ...]`` run as one batch; a sample the batch
+    refuses (a drawn mass can leave the gains' closed loop not Hurwitz: its controller has no design) runs alone
+    and records its own failure, the others stay batched."""
     from ...simulation.batch import run_batch
 
     t0 = time.perf_counter()
     sim = members[0][2].simulation
+    refused: dict = {}
     try:
         trajs = run_batch([sc.params for *_, sc in members], [sc.initial for *_, sc in members],
                           [sc.controller for *_, sc in members], reference=[sc.reference for *_, sc in members],
                           duration=sim.duration, step=sim.step, output_interval=sim.output_interval,
-                          on_slack=sim.on_slack, threads=1)
-    except Exception:  # noqa: BLE001  (a sample the batch refuses: it runs alone and records its own failure)
-        ok = [_prepares(sc) for *_, sc in members]
-        if all(ok):  # refused for no lane's own reason: every sample alone
-            return {i: run_sample(base, ov, *tolerances) for i, ov, _ in members}
-        out = {i: run_sample(base, ov, *tolerances) for (i, ov, _), good in zip(members, ok) if not good}
-        fit = [m for m, good in zip(members, ok) if good]
-        return {**out, **(_run_lanes(base, fit, tolerances) if fit else {})}
+                          on_slack=sim.on_slack, threads=1, refused=refused)
+    except Exception:  # noqa: BLE001  (refused for no one lane's reason: every sample alone records its own)
+        return {i: run_sample(base, ov, *tolerances) for i, ov, _ in members}
     out = {}
     for (i, _, _), traj in zip(members, trajs):
+        if traj is None:
+            continue
         try:
             out[i] = evaluate(traj, traj.extra.get("x_desired", np.zeros(3)), *tolerances)
         except Exception as e:  # noqa: BLE001  (as run_sample records it)
             out[i] = _failed_outcome("error", f"{type(e).__name__}: {e}")
-    share = (time.perf_counter() - t0) / len(members)
+    share = (time.perf_counter() - t0) / max(len(out), 1)
     for o in out.values():
         o["wall_time_s"] = share
+    for b in refused:
+        i, ov, _ = members[b]
+        out[i] = run_sample(base, ov, *tolerances)
     return out
 
 
