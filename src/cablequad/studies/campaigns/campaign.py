@@ -48,9 +48,10 @@ STREAM_SAMPLES = 100_000  # campaigns of this many samples or more stream their 
 # number of rounds of one task a worker. A task's samples are the lanes of one batch, whose vectorised closed loop
 # runs its lanes in blocks of up to 256 and is fastest with full blocks; lanes that stop early (a slack cable, often
 # at t = 0) leave their block, so a batch needs more samples than one block to keep one full (docs/batch.md: tasks
-# of 500 samples ran 1.1-1.15x the samples/s of 250-sample ones). Equal tasks, as many a worker, leave no worker
-# idle at the end for want of a task. 512 samples keep what a dead worker or Ctrl-C costs to seconds of work;
-# TASK_BYTES bounds the records a worker holds at once (long or finely recorded runs get smaller tasks).
+# of 500 samples gave 1.15x the throughput of 250-sample ones in a campaign, 1.04-1.16x in one process). Equal
+# tasks, as many a worker, leave no worker idle at the end for want of a task. 512 samples keep what a dead worker
+# or Ctrl-C costs to seconds of work; TASK_BYTES bounds the records a worker holds at once (long or finely recorded
+# runs get smaller tasks).
 CHUNK_CAP = 512
 STREAM_CHUNK_CAP = 512  # the same for a streamed campaign
 TASK_BYTES = 512 * 2 ** 20  # bytes
