@@ -338,7 +338,9 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--samples", type=int, required=True, help="number of samples")
     mc.add_argument("--seed", type=int, required=True, help="seed of numpy.random.default_rng (reproducible)")
     mc.add_argument("--workers", type=int, default=None, help="worker processes (default: the number of CPUs)")
-    mc.add_argument("--chunk-size", type=int, default=None, help="samples per task (default: ~4 tasks per worker)")
+    mc.add_argument("--chunk-size", type=int, default=None,
+                    help="samples per task (default: equal tasks, as many a worker, each at most 512 samples and "
+                         "512 MiB of records)")
     mc.add_argument("--batch-size", type=int, default=None, metavar="B",
                     help="lanes of one batched compiled loop in a worker (default: a task's samples of one chain "
                          "size, kind and timing together; 1: each sample alone); the rows do not depend on it")
