@@ -257,7 +257,7 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
     """
     B, lane_args = _lanes(None, params=params, initial=initial, controller=controller, reference=reference)
     count = _threads(threads)
-    shapes: list = []  # each lane's samples buffer (N, n, nz), asked for by prepare
+    shape: tuple | None = None  # the samples buffer (N, n, nz) the first lane set up asked for; every lane's
     ran: list[int] = []  # the lanes set up, by their index in the arguments
     lanes: list[_Lane] = []
     for b in range(B):
@@ -275,11 +275,11 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
         if lane.traj is not None:
             raise ValueError(f"lane {b}: controller kind {lane.controller.kind!r} runs one trajectory at a time "
                              "(cablequad.simulation.run)")
-        shapes.append(asked[0])
+        shape = shape or asked[0]
         first = lane if not lanes else lanes[0]
-        if shapes[-1] != shapes[0]:
-            raise ValueError(f"lane {b} has {shapes[-1][1]} links and {shapes[-1][2]} controller states, lane "
-                             f"{ran[0]} {shapes[0][1]} and {shapes[0][2]}: a batch is one chain size and one kind")
+        if asked[0] != shape:
+            raise ValueError(f"lane {b} has {asked[0][1]} links and {asked[0][2]} controller states, lane "
+                             f"{ran[0]} {shape[1]} and {shape[2]}: a batch is one chain size and one kind")
         if (lane.ctrl.kind, lane.ctrl_every, lane.ctrl.workspace) != (first.ctrl.kind, first.ctrl_every,
                                                                        first.ctrl.workspace):
             raise ValueError(f"lane {b} has another controller kind, rate or workspace than lane {ran[0]} "
@@ -288,8 +288,8 @@ def run_batch(params, initial, controller=None, *, duration: float, step: float 
         lanes.append(lane)
         ran.append(b)
     result: list[Trajectory | None] = [None] * B
-    if lanes:
-        for b, traj in zip(ran, _run_prepared(lanes, shapes[0], count, on_slack, progress)):
+    if shape is not None:
+        for b, traj in zip(ran, _run_prepared(lanes, shape, count, on_slack, progress)):
             result[b] = traj
     return result
 
