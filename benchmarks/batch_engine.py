@@ -2,7 +2,7 @@
 
 Run:  python benchmarks/batch_engine.py [--samples 32] [--workers 2] [--duration 10] [--chunk-size K] [--repeat R]
                                         [--memory-lanes 10000] [--memory-duration 10] [--memory-output 0.1]
-                                        [--skip inprocess campaign blocks memory]
+                                        [--buffer-lanes 500] [--skip inprocess campaign blocks buffers memory]
 
 1. In one process: ``--samples`` flights of the paper's closed loop (``scenarios/montecarlo_swing.toml``, random
    swings, masses and disturbances, ``--duration`` s at the 1 ms step) run one at a time by
@@ -15,7 +15,11 @@ Run:  python benchmarks/batch_engine.py [--samples 32] [--workers 2] [--duration
    alternating; the rows are compared (wall time aside) and the throughputs printed with their ratio.
 3. Blocks: the compiled structure-of-arrays closed loop alone (one thread) on full blocks of 64 to 256 lanes that
    all complete 2 s, microseconds a lane-step (the block width's cost; best of three).
-4. Memory: a batch of ``--memory-lanes`` lanes of the same closed loop (``--memory-duration`` s, a sample every
+4. Buffers: a batch's samples buffer (``--buffer-lanes`` lanes of the 10 s loop recorded every 10 ms) allocated
+   and filled in a fresh process, as :meth:`~cablequad.simulation.samples.Samples.empty` allocates it (anonymous
+   memory maps) and as NumPy's own arrays (``np.full`` and ``np.zeros``, which NumPy advises the kernel to back
+   with transparent huge pages), alternately, ``--repeat`` times each (at least 5): the fastest and slowest.
+5. Memory: a batch of ``--memory-lanes`` lanes of the same closed loop (``--memory-duration`` s, a sample every
    ``--memory-output`` s) in a fresh process; its peak resident memory (VmHWM) against the interpreter's before
    the batch, per lane, and :func:`cablequad.simulation.lane_nbytes`'s count.
 
@@ -149,6 +153,34 @@ def block_widths(widths=(64, 128, 192, 256), duration: float = 2.0, repeat: int 
     return [(B, best[B]) for B in widths]
 
 
+_BUFFER_CHILD = """
+import sys, time
+import numpy as np
+from cablequad.simulation.samples import Samples
+B, mapped = int(sys.argv[1]), sys.argv[2] == "mapped"
+t0 = time.perf_counter()
+if mapped:
+    buf = Samples.empty(1001, 5, 6, lanes=(B,))
+else:  # the same arrays as NumPy allocates them
+    one = Samples.empty(1001, 5, 6)
+    buf = [np.zeros((B, *a.shape)) if not np.isnan(a).any() else np.full((B, *a.shape), np.nan) for a in one]
+print(time.perf_counter() - t0)
+"""
+
+
+def buffers(lanes: int, repeat: int) -> list:
+    """Rows ``(allocation, fastest s, slowest s)`` of a batch buffer of ``lanes`` lanes, each allocated and filled
+    in a fresh process, the two ways alternating (the figures vary with the memory's state: each is a new
+    process's first use of that much memory, as in a campaign's worker)."""
+    times: dict = {"mapped": [], "numpy": []}
+    for _ in range(max(repeat, 5)):
+        for how in times:
+            out = subprocess.run([sys.executable, "-c", _BUFFER_CHILD, str(lanes), how], capture_output=True,
+                                 text=True, check=True)
+            times[how].append(float(out.stdout.strip().splitlines()[-1]))
+    return [(how, min(t), max(t)) for how, t in times.items()]
+
+
 def memory_child(lanes: int, duration: float, output: float) -> None:
     """In the child process: run the batch and print its memory figures as JSON."""
     import cablequad
@@ -176,6 +208,13 @@ def memory_child(lanes: int, duration: float, output: float) -> None:
                       "before_mb": before / 1024, "counted_kb": counted / 1024, "wall_s": wall}))
 
 
+def buffer_nbytes() -> int:
+    """Bytes a lane of the 10 s loop recorded every 10 ms sets aside for its samples (n = 5, six integral states)."""
+    from cablequad.simulation.samples import Samples
+
+    return Samples.nbytes(1001, 5, 6)
+
+
 def _vm(key: str) -> float:
     with open("/proc/self/status") as fh:
         return float(next(line.split()[1] for line in fh if line.startswith(key + ":")))
@@ -189,10 +228,11 @@ def main(argv=None) -> int:
     ap.add_argument("--memory-lanes", type=int, default=10_000)
     ap.add_argument("--memory-duration", type=float, default=10.0)
     ap.add_argument("--memory-output", type=float, default=0.1, help="sample spacing of the memory batch (s)")
+    ap.add_argument("--buffer-lanes", type=int, default=500, help="buffers: lanes of the buffer")
     ap.add_argument("--chunk-size", type=int, default=None,
                     help="campaign: samples a task (default samples / workers; 0: the campaign's default, as the CLI)")
     ap.add_argument("--repeat", type=int, default=1, help="campaign: best of this many runs of each path")
-    ap.add_argument("--skip", nargs="*", default=[], choices=["inprocess", "campaign", "blocks", "memory"])
+    ap.add_argument("--skip", nargs="*", default=[], choices=["inprocess", "campaign", "blocks", "buffers", "memory"])
     ap.add_argument("--memory-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.memory_child:
@@ -214,6 +254,14 @@ def main(argv=None) -> int:
         print("| full block (lanes) | SoA closed loop, µs a lane-step |\n| --- | --- |")
         for B, us in block_widths():
             print(f"| {B} | {us:.3f} |")
+        print()
+    if "buffers" not in args.skip:
+        mb = args.buffer_lanes * buffer_nbytes() / 2 ** 20
+        print(f"| samples buffer, {args.buffer_lanes} lanes ({mb:.0f} MB), fresh process | fastest | slowest |\n"
+              "| --- | --- | --- |")
+        for how, fast, slow in buffers(args.buffer_lanes, args.repeat):
+            label = "memory maps (`Samples.empty`)" if how == "mapped" else "NumPy's arrays (huge pages advised)"
+            print(f"| {label} | {fast * 1e3:.0f} ms | {slow * 1e3:.0f} ms |")
         print()
     if "memory" not in args.skip:
         out = subprocess.run([sys.executable, __file__, "--memory-child", "--memory-lanes", str(args.memory_lanes),

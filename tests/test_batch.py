@@ -5,6 +5,8 @@ exact (``np.array_equal``), not to a tolerance: any difference would mean that l
 computes something else.
 """
 
+import gc
+import mmap
 import re
 
 import numpy as np
@@ -15,6 +17,7 @@ from cablequad.model.state import State
 from cablequad.scenario import load_scenario
 from cablequad.simulation.batch import SOA_MIN_LANES, BatchSimulator, lane_nbytes, run_batch
 from cablequad.simulation.loop import _Lane, run
+from cablequad.simulation.samples import Samples
 from cablequad.simulation.soa import BLOCK
 from cablequad.simulation.stepper import Simulator
 from cablequad.studies.campaigns.sampling import draw_samples
@@ -177,6 +180,24 @@ def test_lane_nbytes_counts_what_a_lane_holds():
     counted = lane_nbytes(len(lane.outs.f), sc.params.n, lane.ctrl.nz, lane.P.size, np.asarray(lane.ctrl.cp).size,
                           lane.ctrl.workspace)
     assert counted == held
+
+
+def test_a_batch_buffer_starts_as_a_lanes_own_in_memory_maps_freed_with_its_last_view():
+    # the batch's samples buffer lives in anonymous memory maps (no huge pages advised: docs/batch.md), set as a
+    # single run's buffer is (NaN until recorded, inputs zero); an empty field is an ordinary array
+    one, many = Samples.empty(7, 3, 6), Samples.empty(7, 3, 6, lanes=(4,))
+    for a, b in zip(one, many):
+        assert b.shape == (4, *a.shape) and b.flags.writeable and b.flags.c_contiguous
+        assert all(np.array_equal(a, lane, equal_nan=True) for lane in b)
+        base = b
+        while isinstance(base, np.ndarray):
+            base = base.base
+        assert isinstance(base, memoryview) and isinstance(base.obj, mmap.mmap)
+    assert Samples.empty(7, 3, 0, lanes=(4,)).z.shape == (4, 7, 0)
+    view = Samples.empty(7, 3, 6, lanes=(4,)).y[2, :3]  # a trajectory's view keeps its map alive
+    gc.collect()
+    view[:] = 1.0
+    assert view.sum() == 3 * view.shape[1]
 
 
 @pytest.mark.parametrize("B, threads", [(5, 2), (SOA_MIN_LANES + 4, 1), (2 * BLOCK + 3, 2)])

@@ -374,6 +374,26 @@ def test_lyapunov_matrix_is_scipys_solution_bit_for_bit_and_its_abscissa_the_eig
     assert reported == pytest.approx(design.spectral_abscissa(A), rel=1e-3)
 
 
+def test_lyapunov_reports_the_least_eigenvalue_of_a_diagonal_or_full_Q_and_refuses_one_not_positive():
+    # a diagonal Q's eigenvalues are read off its diagonal, a full one's computed: both lambda_min(Q)
+    p = paper_params(1)
+    m = lin.linearize(p)
+    Kx, Kxd = design.lqr_gains(p)
+    rng = np.random.default_rng(3)
+    D = np.diag(rng.uniform(0.5, 2.0, 10))
+    U = np.linalg.qr(rng.normal(size=(10, 10)))[0]
+    full = U @ D @ U.T
+    full = 0.5 * (full + full.T)
+    assert design.lyapunov(m, Kx, Kxd, Q=D).lambda_min_Q == D.diagonal().min()
+    # eigvalsh of the rotated matrix: its least eigenvalue to a few ulps of the largest
+    assert design.lyapunov(m, Kx, Kxd, Q=full).lambda_min_Q == pytest.approx(D.diagonal().min(), rel=1e-12)
+    for bad in (0.0, -1.0, np.nan):
+        Q = D.copy()
+        Q[4, 4] = bad
+        with pytest.raises(ValueError, match="positive definite|symmetric"):
+            design.lyapunov(m, Kx, Kxd, Q=Q)
+
+
 def test_lyapunov_rejects_indefinite_Q_and_non_hurwitz_closed_loop():
     p = paper_params(1)
     m = lin.linearize(p)

@@ -187,3 +187,14 @@ def test_the_inputs_enter_as_the_open_loop_law_does():
     advance(300, a)
     assert_lanes_equal(300, lanes, Ps, a, F, M, np.ones(2, bool))
     assert np.max(np.abs(a["Y"][:, 0] - hang.pack())) < 1e-12  # hover: the forces cancel to round-off of g
+
+
+@given(st.integers(1, 1100), st.integers(1, 40))
+@settings(max_examples=60, deadline=None)
+def test_a_block_workspaces_rows_are_an_odd_number_of_cache_lines_apart(lanes, rows):
+    # a row stride of a power of two bytes puts the rows a lane loop touches in the same L1 sets (docs/batch.md):
+    # the padded width holds the lanes, is under 16 lanes more, and its stride is an odd number of 64-byte lines
+    Z = njit(lambda r, b: soa.block_workspace(r, b))(rows, lanes)
+    assert Z.shape[0] == rows and lanes <= Z.shape[1] < lanes + 16
+    assert Z.dtype == np.float64 and Z.flags.c_contiguous and not Z.any()
+    assert Z.strides[0] % 64 == 0 and (Z.strides[0] // 64) % 2 == 1

@@ -45,6 +45,7 @@ from ..simulation.soa import (
     _slack_check,
     _slopes,
     _v3,
+    block_workspace,
 )
 from ..simulation.stepper import NONFINITE
 from .attitude import (
@@ -535,7 +536,7 @@ def geometric_law_soa(CP, Y, Zs, n, ZDOT, FTH, MOM, F, DIAG, STATUS):
     zr, cpb = ny, ny + 6
     L = cpb + ncp
     lay = law_layout(n, L)
-    Z = np.zeros((lay[L_END], BLOCK))
+    Z = block_workspace(lay[L_END], BLOCK)
     zd, ft, mo, fr, dg, st = lay[L_ZDOT], lay[L_FTH], lay[L_M], lay[L_F], lay[L_DIAG], lay[L_STATUS]
     for b0 in range(0, B, BLOCK):
         nb = min(BLOCK, B - b0)
@@ -786,7 +787,7 @@ def _closed_entry(parallel: bool):
         for block in prange(blocks):
             _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, ou, oM, od, oT, status,
                        k_stop, slack, running[block * size:min(count, (block + 1) * size)],
-                       np.zeros((rows, RUN_BLOCK)), np.empty(ny), np.empty(3), np.empty(_model_rows(n)),
+                       block_workspace(rows, RUN_BLOCK), np.empty(ny), np.empty(3), np.empty(_model_rows(n)),
                        np.empty(3 * n))
 
     name = f"soa_geometric_run{'_parallel' if parallel else ''}"

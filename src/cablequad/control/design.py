@@ -248,10 +248,12 @@ def lyapunov(model: LinearModel, Kx, Kxd, Q=None) -> LyapunovCertificate:
         Q, lq = np.eye(dim), 1.0
     else:
         Q = np.asarray(Q, dtype=float)
-        if Q.shape != (dim, dim) or not np.allclose(Q, Q.T):
+        if Q.shape != (dim, dim) or not (np.array_equal(Q, Q.T) or np.allclose(Q, Q.T)):
             raise ValueError(f"Q must be a symmetric {dim} x {dim} matrix")
-        lq = float(np.linalg.eigvalsh(Q)[0])
-        if lq <= 0.0:
+        d = np.diag(Q)
+        # a diagonal Q (lyapunov_weight_matrix's) has its diagonal for eigenvalues
+        lq = float(d.min()) if np.count_nonzero(Q) == np.count_nonzero(d) else float(np.linalg.eigvalsh(Q)[0])
+        if not lq > 0.0:  # (NaN too)
             raise ValueError(f"Q must be positive definite (lambda_min(Q) = {lq:.3g})")
     # Bartels-Stewart on the real Schur form of A^T (scipy.linalg.solve_continuous_lyapunov(A.T, -Q), step by step,
     # so P is the same to the bit), whose diagonal also gives the spectral abscissa: LAPACK standardises a complex

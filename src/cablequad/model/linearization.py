@@ -127,12 +127,13 @@ def linear_matrices(params: Params):
     N = 2 * n + 3
     M = np.zeros((N, N))
     M[:3, :3] = params.M00 * np.eye(3)
-    for j in range(n):
-        M[:3, 3 + 2 * j:5 + 2 * j] = -params.M0[j] * HAT_E3_C
+    M[:3, 3:] = (-params.M0[:, None, None] * HAT_E3_C).transpose(1, 0, 2).reshape(3, 2 * n)  # [-M0j hat(e3) C]
     M[3:, :3] = M[:3, 3:].T
-    M[3:, 3:] = np.kron(params.Mlinks, np.eye(2))
+    for a in range(2):  # kron(Mlinks, I2) and kron(diag(...), I2), entry by entry
+        M[3 + a::2, 3 + a::2] = params.Mlinks
     G = np.zeros((N, N))
-    G[3:, 3:] = np.kron(np.diag(params.tail_masses * params.gravity * params.link_lengths), np.eye(2))
+    g = params.tail_masses * params.gravity * params.link_lengths
+    G[3 + np.arange(2 * n), 3 + np.arange(2 * n)] = np.repeat(g, 2)
     B = np.zeros((N, 3))
     B[:3, :3] = np.eye(3)
     return M, G, B
@@ -157,9 +158,11 @@ def linearize(params: Params) -> LinearModel:
     N = M.shape[0]
     MinvG = np.linalg.solve(M, G)
     MinvB = np.linalg.solve(M, B)
-    Z = np.zeros((N, N))
-    A_ol = np.block([[Z, np.eye(N)], [-MinvG, Z]])
-    B_ol = np.vstack([np.zeros((N, 3)), MinvB])
+    A_ol = np.zeros((2 * N, 2 * N))
+    A_ol[:N, N:] = np.eye(N)
+    A_ol[N:, :N] = -MinvG
+    B_ol = np.zeros((2 * N, 3))
+    B_ol[N:] = MinvB
     return LinearModel(n=params.n, M=readonly(M), G=readonly(G), B=readonly(B), A_ol=readonly(A_ol),
                        B_ol=readonly(B_ol), C=readonly(C))
 

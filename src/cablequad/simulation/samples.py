@@ -7,6 +7,7 @@ run's samples are held once).
 
 from __future__ import annotations
 
+import mmap
 from typing import NamedTuple
 
 import numpy as np
@@ -16,6 +17,26 @@ from ..model.dynamics.fast import _drag_tensions, _solve_tensions, has_drag, set
 from ..model.state import LINKS_START, OMEGA_AT, R_AT, V_AT, X_AT
 from .kinds import DIAG_SIZE
 from .trajectory import Trajectory
+
+
+def _pages(shape: tuple, value: float) -> np.ndarray:
+    """A float64 array of ``shape`` set to ``value``, in an anonymous memory map of its own (freed with the last
+    array viewing it): the buffer of a batch's lanes.
+
+    NumPy asks the kernel for transparent huge pages for any array of 4 MiB or more, and where the kernel's THP
+    ``defrag`` setting is ``madvise`` (the Linux default), a first write to such an array may compact memory to
+    find a free 2 MiB page. A batch's buffer is hundreds of MB (0.66 MB a lane for the paper's 10 s closed loop
+    recorded every 10 ms), and filling 500 lanes' in a fresh process took 107-623 ms in NumPy's arrays against
+    113-143 ms in a memory map on the development machine (``benchmarks/batch_engine.py``'s buffer table,
+    docs/batch.md). A memory map is not advised to use huge pages, and its pages are zero until written, so a
+    zero ``value`` touches nothing."""
+    size = int(np.prod(shape))
+    if size == 0:  # a memory map cannot be empty
+        return np.full(shape, value)
+    a = np.frombuffer(mmap.mmap(-1, 8 * size), dtype=np.float64).reshape(shape)
+    if value != 0.0:
+        a.fill(value)
+    return a
 
 
 class Samples(NamedTuple):
@@ -35,10 +56,10 @@ class Samples(NamedTuple):
         """A buffer for ``N`` samples: states, work, diagnostics and tensions NaN until recorded, inputs zero;
         with ``lanes = (B,)`` one for each of ``B`` lanes, stacked along a leading axis."""
         L = tuple(lanes)
-        return cls(y=np.full((*L, N, LINKS_START + 6 * n), np.nan), z=np.zeros((*L, N, nz)),
-                   work=np.full((*L, N), np.nan), f=np.zeros((*L, N)), u=np.zeros((*L, N, 3)),
-                   M=np.zeros((*L, N, 3)), diag=np.full((*L, N, DIAG_SIZE), np.nan),
-                   tension=np.full((*L, N, n), np.nan))
+        new = _pages if L else np.full
+        return cls(y=new((*L, N, LINKS_START + 6 * n), np.nan), z=new((*L, N, nz), 0.0),
+                   work=new((*L, N), np.nan), f=new((*L, N), 0.0), u=new((*L, N, 3), 0.0),
+                   M=new((*L, N, 3), 0.0), diag=new((*L, N, DIAG_SIZE), np.nan), tension=new((*L, N, n), np.nan))
 
     @staticmethod
     def nbytes(N: int, n: int, nz: int) -> int:

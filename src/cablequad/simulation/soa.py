@@ -56,6 +56,21 @@ from .stepper import NONFINITE
 #: loop overhead of each row is spread over more lanes), 16 lanes 1.5x slower, 256 no faster.
 BLOCK = 128
 
+
+@njit(inline="always")
+def block_workspace(rows, lanes):
+    """A zeroed block workspace ``Z[rows, lanes']`` for blocks of up to ``lanes`` lanes: ``lanes`` rounded up to
+    an odd number of 64-byte cache lines (8 float64), so that rows fewer than 64 apart never share an L1 set.
+
+    With a row stride of a power of two bytes (``BLOCK`` lanes: 1 kB; ``RUN_BLOCK``: 2 kB) the rows a lane loop
+    reads at one lane fall in 4 (2) of the 64 sets of the 48 kB, 12-way L1, and the loops of the closed loop read
+    a few dozen rows each. The padded columns are never read. Measured (``benchmarks/batch_engine.py``'s block
+    table, docs/batch.md): the closed loop's lane-step in full blocks of 64, 128, 192 and 256 lanes took 1.85,
+    1.64, 1.56 and 1.48 us padded against 2.20-2.31, 1.79-1.98, 1.68-1.81 and 1.53-1.73 us unpadded.
+    """
+    lines = (lanes + 7) // 8
+    return np.zeros((rows, 8 * (lines + 1 - lines % 2)))
+
 # The coefficient functions of geometry.py, compiled inline with IEEE division (no ZeroDivisionError branch), so
 # that a loop calling them with an argument on the series branch vectorises (the closed-form branch folds away).
 # (Under NUMBA_DISABLE_JIT the dispatchers are the Python functions themselves.)
@@ -517,7 +532,7 @@ def advance_held(k, h, t0, Y, W, F, M, PL, n, active, status, done, slack_t, sla
     """
     B, ny, npb = _checked(t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link)
     rows = _layout(n)[-1]
-    Z = np.zeros((rows, BLOCK))
+    Z = block_workspace(rows, BLOCK)
     yv, Fv, Pv = np.empty(ny), np.empty(3), np.empty(npb)
     _check_drag(PL, npb, active, done)
     for b0 in range(0, B, BLOCK):
@@ -543,7 +558,7 @@ def advance_held_parallel(k, h, t0, Y, W, F, M, PL, n, active, status, done, sla
     rows = _layout(n)[-1]
     _check_drag(PL, npb, active, done)
     for block in prange((B + BLOCK - 1) // BLOCK):
-        Z = np.zeros((rows, BLOCK))
+        Z = block_workspace(rows, BLOCK)
         _advance_block(k, h, t0, Y, W, F, M, PL, n, active, status, done, slack_t, slack_link, block * BLOCK, Z,
                        np.empty(ny), np.empty(3), np.empty(npb))
 
