@@ -32,11 +32,17 @@ def _pages(shape: tuple, value: float) -> np.ndarray:
     zero ``value`` touches nothing."""
     size = int(np.prod(shape))
     if size == 0:  # a memory map cannot be empty
-        return np.full(shape, value)
+        return _plain(shape, value)
     a = np.frombuffer(mmap.mmap(-1, 8 * size), dtype=np.float64).reshape(shape)
     if value != 0.0:
         a.fill(value)
     return a
+
+
+def _plain(shape: tuple, value: float) -> np.ndarray:
+    """A float64 array of ``shape`` set to ``value``, NumPy's own (a zero one by ``np.zeros``, whose pages the
+    system gives at their first write): the buffer of one lane."""
+    return np.zeros(shape) if value == 0.0 else np.full(shape, value)
 
 
 class Samples(NamedTuple):
@@ -54,9 +60,10 @@ class Samples(NamedTuple):
     @classmethod
     def empty(cls, N: int, n: int, nz: int, lanes: tuple[int, ...] = ()) -> "Samples":
         """A buffer for ``N`` samples: states, work, diagnostics and tensions NaN until recorded, inputs zero;
-        with ``lanes = (B,)`` one for each of ``B`` lanes, stacked along a leading axis."""
+        with ``lanes = (B,)`` one for each of ``B`` lanes, stacked along a leading axis, in anonymous memory maps
+        (no huge pages advised: :func:`_pages`)."""
         L = tuple(lanes)
-        new = _pages if L else np.full
+        new = _pages if L else _plain
         return cls(y=new((*L, N, LINKS_START + 6 * n), np.nan), z=new((*L, N, nz), 0.0),
                    work=new((*L, N), np.nan), f=new((*L, N), 0.0), u=new((*L, N, 3), 0.0),
                    M=new((*L, N, 3), 0.0), diag=new((*L, N, DIAG_SIZE), np.nan), tension=new((*L, N, n), np.nan))
