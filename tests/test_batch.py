@@ -8,6 +8,7 @@ computes something else.
 import gc
 import mmap
 import re
+import weakref
 
 import numpy as np
 import pytest
@@ -195,9 +196,16 @@ def test_a_batch_buffer_starts_as_a_lanes_own_in_memory_maps_freed_with_its_last
         assert isinstance(base, memoryview) and isinstance(base.obj, mmap.mmap)
     assert Samples.empty(7, 3, 0, lanes=(4,)).z.shape == (4, 7, 0)
     view = Samples.empty(7, 3, 6, lanes=(4,)).y[2, :3]  # a trajectory's view keeps its map alive
+    base = view
+    while isinstance(base, np.ndarray):
+        base = base.base
+    held = weakref.ref(base.obj)
     gc.collect()
     view[:] = 1.0
-    assert view.sum() == 3 * view.shape[1]
+    assert view.sum() == 3 * view.shape[1] and held() is not None
+    del view, base
+    gc.collect()
+    assert held() is None  # and is unmapped with it
 
 
 @pytest.mark.parametrize("B, threads", [(5, 2), (SOA_MIN_LANES + 4, 1), (2 * BLOCK + 3, 2)])
