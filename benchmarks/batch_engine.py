@@ -153,16 +153,18 @@ def block_widths(widths=(64, 128, 192, 256), duration: float = 2.0, repeat: int 
     return [(B, best[B]) for B in widths]
 
 
+#: ``(N, n, nz)`` of the buffer table's lanes: the 10 s loop recorded every 10 ms, n = 5, six integral states.
+BUFFER_SHAPE = (1001, 5, 6)
 _BUFFER_CHILD = """
 import sys, time
 import numpy as np
 from cablequad.simulation.samples import Samples
-B, mapped = int(sys.argv[1]), sys.argv[2] == "mapped"
+B, mapped, shape = int(sys.argv[1]), sys.argv[2] == "mapped", [int(a) for a in sys.argv[3:]]
 t0 = time.perf_counter()
 if mapped:
-    buf = Samples.empty(1001, 5, 6, lanes=(B,))
+    buf = Samples.empty(*shape, lanes=(B,))
 else:  # the same arrays as NumPy allocates them
-    one = Samples.empty(1001, 5, 6)
+    one = Samples.empty(*shape)
     buf = [np.zeros((B, *a.shape)) if not np.isnan(a).any() else np.full((B, *a.shape), np.nan) for a in one]
 print(time.perf_counter() - t0)
 """
@@ -175,8 +177,8 @@ def buffers(lanes: int, repeat: int) -> list:
     times: dict = {"mapped": [], "numpy": []}
     for _ in range(max(repeat, 5)):
         for how in times:
-            out = subprocess.run([sys.executable, "-c", _BUFFER_CHILD, str(lanes), how], capture_output=True,
-                                 text=True, check=True)
+            out = subprocess.run([sys.executable, "-c", _BUFFER_CHILD, str(lanes), how, *map(str, BUFFER_SHAPE)],
+                                 capture_output=True, text=True, check=True)
             times[how].append(float(out.stdout.strip().splitlines()[-1]))
     return [(how, min(t), max(t)) for how, t in times.items()]
 
@@ -206,13 +208,6 @@ def memory_child(lanes: int, duration: float, output: float) -> None:
     samples = round(duration / output) + 1  # recorded by a lane that completes; every lane's buffer has them
     print(json.dumps({"lanes": len(trajs), "samples": samples, "peak_mb": _vm("VmHWM") / 1024,
                       "before_mb": before / 1024, "counted_kb": counted / 1024, "wall_s": wall}))
-
-
-def buffer_nbytes() -> int:
-    """Bytes a lane of the 10 s loop recorded every 10 ms sets aside for its samples (n = 5, six integral states)."""
-    from cablequad.simulation.samples import Samples
-
-    return Samples.nbytes(1001, 5, 6)
 
 
 def _vm(key: str) -> float:
@@ -256,7 +251,9 @@ def main(argv=None) -> int:
             print(f"| {B} | {us:.3f} |")
         print()
     if "buffers" not in args.skip:
-        mb = args.buffer_lanes * buffer_nbytes() / 2 ** 20
+        from cablequad.simulation.samples import Samples
+
+        mb = args.buffer_lanes * Samples.nbytes(*BUFFER_SHAPE) / 2 ** 20
         print(f"| samples buffer, {args.buffer_lanes} lanes ({mb:.0f} MB), fresh process | fastest | slowest |\n"
               "| --- | --- | --- |")
         for how, fast, slow in buffers(args.buffer_lanes, args.repeat):
