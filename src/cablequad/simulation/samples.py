@@ -28,8 +28,8 @@ def _pages(shape: tuple, value: float) -> np.ndarray:
     find a free 2 MiB page. A batch's buffer is hundreds of MB (0.66 MB a lane for the paper's 10 s closed loop
     recorded every 10 ms), and filling 500 lanes' in a fresh process took 52-3687 ms in NumPy's arrays against
     109-589 ms in a memory map on the development machine, over two runs (``benchmarks/batch_engine.py``'s
-    buffer table, docs/batch.md). A memory map is not advised to use huge pages, and its pages are zero until written, so a
-    zero ``value`` touches nothing."""
+    buffer table, docs/batch.md). A memory map is not advised to use huge pages, and its pages are zero until
+    written, so a zero ``value`` touches nothing."""
     size = int(np.prod(shape))
     if size == 0:  # a memory map cannot be empty
         return _plain(shape, value)
