@@ -23,6 +23,7 @@ from cablequad.control.geometric import (
     H_USE_EI,
     H_USE_EX,
     STATUS_LINK_UP,
+    _offsets,
     geometric_law,
     workspace_size,
 )
@@ -67,12 +68,14 @@ def lane_state(n, rng) -> State:
     return s
 
 
-def lanes(B, rng):
-    """``B`` lanes: campaign cps (with per-lane flags and bounds varied), states and integral states beyond and
+def lanes(B, rng, own_gains=False):
+    """``B`` lanes: campaign cps (with per-lane flags and bounds varied; ``own_gains``: each lane's ``K_x, K_xd``
+    scaled by its own random factors, else every lane has the paper's), states and integral states beyond and
     within ``sigma``, and random prior output buffers."""
     cps = campaign_cps()
     n = 5
     rows = sg.cp_rows(n)
+    _, o_kx, _, o_pb, _ = _offsets(n)
     CP = np.empty((rows, B))
     Y = np.empty((18 + 6 * n, B))
     for b in range(B):
@@ -88,6 +91,8 @@ def lanes(B, rng):
             cp[H_PSI_MAX] = 0.05  # a tight domain D1: some lanes stop at the Psi bound
         elif u < 0.5:
             cp[H_COS_LINK] = np.cos(np.radians(60.0))  # some lanes have a link "up" beyond 60 degrees
+        if own_gains:
+            cp[o_kx:o_pb] *= 1.0 + 0.05 * rng.normal(size=o_pb - o_kx)
         CP[:, b] = cp
         Y[:, b] = lane_state(n, rng).pack()
     Zs = rng.normal(scale=0.3, size=(6, B))  # e_x, e_I: some beyond sigma = 0.3 and integral_R_max = 0.1
@@ -102,12 +107,16 @@ def scalar(cp, y, z, n, prior_b):
     return status, f, zdot, Fth, M, diag
 
 
+@pytest.mark.parametrize("own_gains", [False, True])
 @pytest.mark.parametrize("B", [1, 7, 2 * BLOCK + 45])
-def test_every_lane_of_the_block_law_is_the_scalar_geometric_law_bit_for_bit(B):
+def test_every_lane_of_the_block_law_is_the_scalar_geometric_law_bit_for_bit(B, own_gains):
     """Random states, integral states and campaign cps (flags varied per lane), several blocks incl. a partial
-    one: outputs, statuses and the buffers the law leaves untouched all equal the scalar law's."""
+    one: outputs, statuses and the buffers the law leaves untouched all equal the scalar law's, whether the
+    lanes share their gains (read as scalars) or not."""
     rng = np.random.default_rng(B)
-    n, CP, Y, Zs, prior = lanes(B, rng)
+    n, CP, Y, Zs, prior = lanes(B, rng, own_gains)
+    _, o_kx, _, o_pb, _ = _offsets(n)
+    assert (B > 1 and own_gains) == (not (CP[o_kx:o_pb] == CP[o_kx:o_pb, :1]).all())  # the premise
     out = {k: v.copy() for k, v in prior.items()}
     F = np.full(B, np.nan)
     STATUS = np.full(B, -1, dtype=np.int64)
@@ -125,6 +134,33 @@ def test_every_lane_of_the_block_law_is_the_scalar_geometric_law_bit_for_bit(B):
         np.testing.assert_array_equal(out["DIAG"][:, b], diag, err_msg=f"diag, lane {b}")
     if B > BLOCK:  # the draw reaches the law's statuses, so their branches are compared too
         assert {0, STATUS_LINK_UP, STATUS_PSI_BOUND} <= seen, seen
+
+
+def test_the_block_law_leaves_the_plants_accelerations_and_tensions_under_its_thrust_bit_for_bit():
+    """The closed-loop block reuses the law's rows ``L_ACC`` and ``L_T`` as the plant's accelerations and
+    tensions when the law's model is the plant (``_closed_step``'s ``same``): they are what the plant's
+    ``_accelerations_rows`` gives on that model under the law's ``Fth`` and zero moment, every lane, exactly."""
+    from cablequad.simulation.soa import _accelerations_rows
+
+    rng = np.random.default_rng(4)
+    B = 64
+    n, CP, Y, Zs, _ = lanes(B, rng)
+    ny, ncp = Y.shape[0], CP.shape[0]
+    zr, cpb = ny, ny + 6
+    L = cpb + ncp
+    lay = sg.law_layout(n, L)
+    o_p = _offsets(n)[4]
+    mo, ox, oO, ow, ap, ee, rr, tt, ep = np.cumsum([lay[sg.L_END], 3, 3, 3, 3 * n, 3, n, n, n])
+    Z = np.zeros((ep + 1, B))
+    Z[:ny], Z[zr:zr + 6], Z[cpb:cpb + ncp] = Y, Zs, CP
+    Z[lay[sg.L_FTH]:lay[sg.L_FTH] + 3] = rng.normal(size=(3, B))  # kept by the lanes with a link up
+    sg.law_block(Z, B, n, 0, zr, cpb, L, True)
+    _accelerations_rows(Z, B, n, 0, cpb + o_p, lay[sg.L_FTH], mo, ox, oO, ow, ap, ee, rr, tt, ep)
+    acc, T = lay[sg.L_ACC], lay[sg.L_T]
+    np.testing.assert_array_equal(Z[acc:acc + 6], Z[ox:ox + 6])  # ddx, dOmega at M = 0
+    np.testing.assert_array_equal(Z[acc + 6:acc + 6 + 3 * n], Z[ow:ow + 3 * n])
+    np.testing.assert_array_equal(Z[T:T + n], Z[tt:tt + n])
+    assert np.isfinite(Z[tt:tt + n]).all()
 
 
 _VECTOR_PROBE = """

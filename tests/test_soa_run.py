@@ -7,12 +7,17 @@ sample alone; every recorded array is compared with ``np.array_equal`` (no toler
 message too.
 """
 
+import numpy as np
 import pytest
 
 from cablequad.control._soa_geometric import RUN_BLOCK  # (importing it registers the geometric law's SoA run)
-from cablequad.simulation import batch
+from cablequad.control.geometric import _offsets
+from cablequad.model.dynamics.fast import pack_params
+from cablequad.simulation import batch, compile_controller
 from cablequad.simulation.batch import SOA_RUN_MIN_LANES, _soa_run, run_batch
+from cablequad.simulation.kinds import Horizon
 from cablequad.simulation.loop import _Lane
+from cablequad.simulation.soa import _model_rows
 from test_batch import assert_same_run, drawn, lanes_of, singles
 
 
@@ -20,8 +25,6 @@ def flyable(scenarios):
     """The samples whose controller exists (a drawn mass can leave the gains' closed loop not Hurwitz: no
     Lyapunov matrix for the integral term; the campaign records such a sample as an error row)."""
     from cablequad.errors import ScenarioError
-    from cablequad.simulation import compile_controller
-    from cablequad.simulation.kinds import Horizon
 
     out = []
     for s in scenarios:
@@ -86,5 +89,34 @@ def test_a_lane_whose_state_turns_non_finite_stops_there_as_its_single_run_while
     timing = dict(duration=0.2, step=1e-3, output_interval=1e-2)
     alone = singles(scs, **timing)
     assert alone[3].termination.name == "NONFINITE_STATE" and any(a.termination.name == "COMPLETED" for a in alone)
+    for a, b in zip(alone, run_batch(*lanes_of(scs), threads=1, **timing)):
+        assert_same_run(a, b)
+
+
+@pytest.mark.parametrize("changes", [{"controller.gains": "lqr"}, {"controller.derivative_model": "nominal"},
+                                     "mixed"])
+def test_lanes_with_their_own_gains_or_a_law_model_not_their_plant_equal_their_single_runs(changes):
+    """The block run reads shared gains as scalars and copies the law's accelerations into the plant's when every
+    lane's law model is its plant; here LQR gains designed on each drawn model (gains differ lane to lane), the
+    disturbance-free ``nominal`` model behind dA/dt (the law's model is not the plant), and a block mixing those
+    lanes with the paper's: the general paths, bit for bit too."""
+    if changes == "mixed":
+        base = flyable(drawn("scenarios/montecarlo_swing.toml", 24, seed=5))
+        scs = [s.with_overrides(**[{}, {"controller.gains": "lqr"}, {"controller.derivative_model": "nominal"}][i % 3])
+               for i, s in enumerate(base)]
+    else:
+        scs = flyable(drawn("scenarios/montecarlo_swing.toml", 24, seed=5, **changes))
+    assert len(scs) >= SOA_RUN_MIN_LANES
+    n = 5
+    N, o_kx, _, o_pb, o_p = _offsets(n)
+    cps = [compile_controller(s.controller, s.params, Horizon(duration=1.0, step=1e-3)).cp for s in scs]
+    gains = {cp[o_kx:o_pb].tobytes() for cp in cps}
+    law_is_plant = [np.array_equal(cp[o_p:o_p + _model_rows(n)], pack_params(s.params)[:_model_rows(n)])
+                    for cp, s in zip(cps, scs)]
+    assert (len(gains) > 1) == (changes != {"controller.derivative_model": "nominal"})  # the premise
+    assert all(law_is_plant) == (changes == {"controller.gains": "lqr"})
+    timing = dict(duration=0.6, step=1e-3, output_interval=1e-2)
+    alone = singles(scs, **timing)
+    assert any(a.termination.name == "COMPLETED" for a in alone)
     for a, b in zip(alone, run_batch(*lanes_of(scs), threads=1, **timing)):
         assert_same_run(a, b)

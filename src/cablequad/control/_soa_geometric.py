@@ -38,6 +38,7 @@ from ..simulation.soa import (
     CLOSED_LOOPS,
     _accelerations_rows,
     _accumulate,
+    _body_rate_rows,
     _finish,
     _layout,
     _model_rows,
@@ -46,6 +47,7 @@ from ..simulation.soa import (
     _slopes,
     _v3,
     block_workspace,
+    rows_shared,
 )
 from ..simulation.stepper import NONFINITE
 from .attitude import (
@@ -129,23 +131,50 @@ def _rate_rows(Z, nb, o_pb, N, u, v, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _gain_rows(Z, nb, n, cpb, u, v, s, hover, out, t1, t2):
+def _gain_rows(Z, nb, n, cpb, u, v, s, hover, out, t1, t2, shared):
     """``_gain_terms`` plus the feed-forward: rows ``out .. out + 2`` get ``F + (-K_x u - K_xd v - k_z s)`` with
-    ``F = (0, 0, -M00 g)`` when ``hover`` (``eqn:A``), else 0 (its derivatives); ``t1, t2`` are accumulators."""
+    ``F = (0, 0, -M00 g)`` when ``hover`` (``eqn:A``), else 0 (its derivatives); ``t1, t2`` are accumulators.
+    ``shared``: every lane's ``K_x, K_xd`` are lane 0's (:func:`shared_gains`), read once as scalars (the same
+    products and sums; the lanes' gain rows, 6 N of them, are not streamed through the cache)."""
     N, o_kx, o_kxd, _, _ = _offsets(n)
     for a in range(3):
         for b in range(nb):
             Z[t1, b] = 0.0
             Z[t2, b] = 0.0
-        for j in range(N):
-            k1, k2 = cpb + o_kx + a * N + j, cpb + o_kxd + a * N + j
+        k1, k2 = cpb + o_kx + a * N, cpb + o_kxd + a * N
+        j = 0
+        if shared:  # four terms a pass, added one by one in j's order (the same sums), the partial sums in registers
+            while j + 4 <= N:
+                g10, g11, g12, g13 = Z[k1 + j, 0], Z[k1 + j + 1, 0], Z[k1 + j + 2, 0], Z[k1 + j + 3, 0]
+                g20, g21, g22, g23 = Z[k2 + j, 0], Z[k2 + j + 1, 0], Z[k2 + j + 2, 0], Z[k2 + j + 3, 0]
+                for b in range(nb):
+                    p1 = Z[t1, b] + g10 * Z[u + j, b]
+                    p2 = Z[t2, b] + g20 * Z[v + j, b]
+                    p1 = p1 + g11 * Z[u + j + 1, b]
+                    p2 = p2 + g21 * Z[v + j + 1, b]
+                    p1 = p1 + g12 * Z[u + j + 2, b]
+                    p2 = p2 + g22 * Z[v + j + 2, b]
+                    Z[t1, b] = p1 + g13 * Z[u + j + 3, b]
+                    Z[t2, b] = p2 + g23 * Z[v + j + 3, b]
+                j += 4
+        while j < N:
             for b in range(nb):
-                Z[t1, b] += Z[k1, b] * Z[u + j, b]
-                Z[t2, b] += Z[k2, b] * Z[v + j, b]
+                Z[t1, b] += (Z[k1 + j, 0] if shared else Z[k1 + j, b]) * Z[u + j, b]
+                Z[t2, b] += (Z[k2 + j, 0] if shared else Z[k2 + j, b]) * Z[v + j, b]
+            j += 1
         for b in range(nb):
             val = -Z[t1, b] - Z[t2, b] - Z[cpb + H_KZ, b] * Z[s + a, b]
             c = -Z[cpb + H_M00G, b] if hover and a == 2 else 0.0
             Z[out + a, b] = c + val
+
+
+@njit(inline="always")
+def shared_gains(Z, nb, n, cpb):
+    """Whether the lanes ``0 .. nb - 1`` of a block share lane 0's ``K_x, K_xd`` (``cp`` at rows ``cpb``): the
+    campaigns' usual case (gains fixed, or designed on the nominal model), which :func:`_gain_rows` then reads as
+    scalars."""
+    _, o_kx, _, o_pb, _ = _offsets(n)
+    return rows_shared(Z, nb, cpb + o_kx, cpb + o_pb)
 
 
 @njit(cache=True, error_model="numpy")
@@ -465,14 +494,16 @@ def _attitude_rows(Z, nb, ys, zr, cpb, lay):
 
 
 @njit(cache=True, error_model="numpy")
-def law_block(Z, nb, n, ys, zr, cpb, L):
+def law_block(Z, nb, n, ys, zr, cpb, L, shared):
     """The geometric set-point law for the lanes ``0 .. nb - 1`` of the block workspace ``Z``.
 
     The state at rows ``ys`` (:mod:`cablequad.model.state`'s flat layout), ``z = [e_x, e_I]`` at rows ``zr``,
     the lanes' ``cp`` (``control.geometric._pack``'s layout, at least its first ``o_p + P_LINKS + 5 n + 1``
     entries) at rows ``cpb``, the law's rows from ``L`` (:func:`law_layout`). Writes the outputs rows (``zdot,
     Fth, M, f, diag, status``) as :func:`~cablequad.control.geometric.geometric_law` writes its outputs and
-    returns, lane by lane."""
+    returns, lane by lane, and leaves the model's accelerations under ``Fth`` (``M = 0``) at rows ``L_ACC`` and its
+    tensions at rows ``L_T`` (what :func:`_closed_step` reuses as the plant's when the model is the plant's).
+    ``shared``: the lanes share lane 0's gains (:func:`shared_gains`)."""
     lay = law_layout(n, L)
     N, _, _, o_pb, o_p = _offsets(n)
     up = lay[L_UP]
@@ -486,7 +517,7 @@ def law_block(Z, nb, n, ys, zr, cpb, L):
     _coordinate_rows(Z, nb, n, ys, cpb, 1, acc, jerk, xd)
     _rate_rows(Z, nb, cpb + o_pb, N, xs, xd, lay[L_RATE])
     _integral_rows(Z, nb, cpb, zr, lay)
-    _gain_rows(Z, nb, n, cpb, xs, xd, lay[L_S], True, lay[L_A], lay[L_T1], lay[L_T2])
+    _gain_rows(Z, nb, n, cpb, xs, xd, lay[L_S], True, lay[L_A], lay[L_T1], lay[L_T2], shared)
     _thrust_rows(Z, nb, ys, lay)
     z3 = lay[L_ZERO]
     for k in range(3):
@@ -499,7 +530,7 @@ def law_block(Z, nb, n, ys, zr, cpb, L):
     for k in range(3):  # d sat(e_x)/dt = inside de_x/dt
         for b in range(nb):
             Z[s + k, b] = Z[ins + k, b] * Z[zd + k, b]
-    _gain_rows(Z, nb, n, cpb, xd, xdd, s, False, lay[L_AD], lay[L_T1], lay[L_T2])
+    _gain_rows(Z, nb, n, cpb, xd, xdd, s, False, lay[L_AD], lay[L_T1], lay[L_T2], shared)
     _thrust_rate_rows(Z, nb, ys, lay)
     _tangent_rows(Z, nb, n, ys, cpb + o_p, lay[L_FTH], lay[L_DF], acc, jerk, lay)
     _coordinate_rows(Z, nb, n, ys, cpb, 3, acc, jerk, xddd)
@@ -508,7 +539,7 @@ def law_block(Z, nb, n, ys, zr, cpb, L):
     for k in range(3):  # d2 sat(e_x)/dt2 = inside d2e_x/dt2 (zero without e_x)
         for b in range(nb):
             Z[s + k, b] = Z[ins + k, b] * Z[rt + k, b] if Z[cpb + H_USE_EX, b] > 0.5 else 0.0
-    _gain_rows(Z, nb, n, cpb, xdd, xddd, s, False, lay[L_ADD], lay[L_T1], lay[L_T2])
+    _gain_rows(Z, nb, n, cpb, xdd, xddd, s, False, lay[L_ADD], lay[L_T1], lay[L_T2], shared)
     _attitude_rows(Z, nb, ys, zr, cpb, lay)
 
 
@@ -555,7 +586,7 @@ def geometric_law_soa(CP, Y, Zs, n, ZDOT, FTH, MOM, F, DIAG, STATUS):
                 Z[mo + k, b] = MOM[k, b0 + b]
             for k in range(DIAG_SIZE):
                 Z[dg + k, b] = DIAG[k, b0 + b]
-        law_block(Z, nb, n, 0, zr, cpb, L)
+        law_block(Z, nb, n, 0, zr, cpb, L, shared_gains(Z, nb, n, cpb))
         for b in range(nb):
             for k in range(6):
                 ZDOT[k, b0 + b] = Z[zd + k, b]
@@ -581,17 +612,38 @@ def closed_layout(n, ncp):
     return zb, zs, kz, kzs, t0r, cpb, L, law_layout(n, L)[L_END]
 
 
+@njit(inline="always")
+def model_is_plant(Z, nb, n, ncp):
+    """Whether every lane of a block runs the law on its plant's own model (``derivative_model = "plant"`` on a
+    drag-free plant: the ``cp`` model rows equal the plant's, bit for bit), so that the law's accelerations and
+    tensions at a stage are the plant's there (:func:`_closed_step`)."""
+    pb = _layout(n)[5]
+    cpb = closed_layout(n, ncp)[5]
+    o_p = _offsets(n)[4]
+    for j in range(_model_rows(n)):
+        for b in range(nb):
+            if Z[cpb + o_p + j, b] != Z[pb + j, b]:
+                return False
+    return True
+
+
 @njit(cache=True, error_model="numpy")
-def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, Fv, Pv):
+def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, Fv, Pv, shared, same, fresh):
     """One RKMK4 step (``integrators.rkmk4_step`` with the law at every stage, ``z`` and the work integrated with
     the plant) of the block's live lanes from ``t = k h``. A lane whose law returns a status at a stage, or whose
     stage finds a compressed rod (``stop``), stops there with its state, ``z`` and work those of the step's start
     (``status``, and for slack ``slack_t, slack_link``); the others take the step (a non-finite result too: row
-    ``chk`` is 0 for a lane whose new state and ``z`` are finite, NaN otherwise, and the caller checks it)."""
+    ``chk`` is 0 for a lane whose new state and ``z`` are finite, NaN otherwise, and the caller checks it).
+
+    ``shared``: the lanes share their gains (:func:`shared_gains`). ``same``: every lane's law model is its plant
+    (:func:`model_is_plant`), so the plant's accelerations are the law's (the same function on the same rows and
+    ``Fth``), copied, and only ``dOmega`` (which alone depends on ``M``) is computed. ``fresh``: the law's rows
+    already hold the law at the step's start (the caller evaluated it there to record a sample), so the first
+    stage does not evaluate it again. Either way every lane's numbers are those of the full computation."""
     yb, ys, kp, ks, _, pb, fm, ft, ap, ee, rr, tt, ep, _, wk, live, chk, _ = _layout(n)
     zb, zs, kz, kzs, t0r, cpb, L, _ = closed_layout(n, ncp)
     lay = law_layout(n, L)
-    lzd, lft, lmo, lst = lay[L_ZDOT], lay[L_FTH], lay[L_M], lay[L_STATUS]
+    lzd, lft, lmo, lst, lacc, lT = lay[L_ZDOT], lay[L_FTH], lay[L_M], lay[L_STATUS], lay[L_ACC], lay[L_T]
     ny = LINKS_START + 6 * n
     na = A_PHI + 6 * n + 1
     for s in range(4):
@@ -605,7 +657,8 @@ def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, F
         for j in range(6):  # retract's z0 + th (th = 0 at the first stage)
             for b in range(nb):
                 Z[zs + j, b] = Z[zb + j, b] + (0.0 if s == 0 else ch * Z[kz + j, b])
-        law_block(Z, nb, n, ys, zs, cpb, L)
+        if not (fresh and s == 0):
+            law_block(Z, nb, n, ys, zs, cpb, L, shared)
         for b in range(nb):
             if Z[live, b] != 0.0 and Z[lst, b] != 0.0:  # the law left its domain: the step is not taken
                 Z[live, b] = 0.0
@@ -613,8 +666,20 @@ def _closed_step(Z, nb, n, ncp, h, k, b0, status, slack_t, slack_link, t0, yv, F
             for j in range(3):
                 Z[ft + j, b] = Z[lft + j, b]
                 Z[fm + 1 + j, b] = Z[lmo + j, b]
-        _accelerations_rows(Z, nb, n, ys, pb, ft, fm + 1, kp + A_V, kp + A_OMEGA, kp + A_PHI + 3 * n, ap, ee, rr, tt,
-                            ep)
+        if same:
+            for j in range(3):
+                for b in range(nb):
+                    Z[kp + A_V + j, b] = Z[lacc + j, b]
+            for j in range(3 * n):
+                for b in range(nb):
+                    Z[kp + A_PHI + 3 * n + j, b] = Z[lacc + 6 + j, b]
+            for i in range(n):
+                for b in range(nb):
+                    Z[tt + i, b] = Z[lT + i, b]
+            _body_rate_rows(Z, nb, ys, pb, fm + 1, kp + A_OMEGA)
+        else:
+            _accelerations_rows(Z, nb, n, ys, pb, ft, fm + 1, kp + A_V, kp + A_OMEGA, kp + A_PHI + 3 * n, ap, ee,
+                                rr, tt, ep)
         if s == 0:  # stage 1's tensions: those of a sample taken at t
             for i in range(n):
                 for b in range(nb):
@@ -676,6 +741,8 @@ def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, 
         Z[wk, nb] = WORK[g, 0]
         k_stop[g] = min(k1, k_final)
         nb += 1
+    # what the block's lanes share, checked once: the lanes left after a compaction are a subset, for which it holds
+    shared, same = shared_gains(Z, nb, n, cpb), model_is_plant(Z, nb, n, ncp)
     st = np.zeros(RUN_BLOCK, dtype=np.int64)  # the step's stops, by slot
     slack_t = np.full(RUN_BLOCK, np.nan)
     slack_link = np.full(RUN_BLOCK, -1)
@@ -685,8 +752,9 @@ def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, 
     for k in range(k0, min(k1, k_final) + 1):
         if nb == 0:
             break
-        if k % spo == 0:
-            law_block(Z, nb, n, yb, zb, cpb, L)
+        fresh = k % spo == 0
+        if fresh:
+            law_block(Z, nb, n, yb, zb, cpb, L, shared)
             i = k // spo
             for b in range(nb):
                 g = slot[b]
@@ -722,7 +790,7 @@ def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, 
             break
         for b in range(nb):
             was[b] = Z[live, b]
-        _closed_step(Z, nb, n, ncp, h, k, 0, st, slack_t, slack_link, t0, yv, Fv, Pv)
+        _closed_step(Z, nb, n, ncp, h, k, 0, st, slack_t, slack_link, t0, yv, Fv, Pv, shared, same, fresh)
         for b in range(nb):
             g = slot[b]
             if was[b] == 0.0:

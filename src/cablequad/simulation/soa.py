@@ -126,6 +126,18 @@ def _v3(Z, r, b):
 
 
 @njit(inline="always")
+def rows_shared(Z, nb, r0, r1):
+    """Whether the lanes ``0 .. nb - 1`` hold the same values in rows ``r0 .. r1 - 1`` (lane 0's, compared with
+    ``==``: a NaN is never shared), so that a kernel may read them from lane 0 as scalars."""
+    for r in range(r0, r1):
+        v = Z[r, 0]
+        for b in range(1, nb):
+            if Z[r, b] != v:
+                return False
+    return True
+
+
+@njit(inline="always")
 def _series_arg(t2):
     """``t2`` where the coefficient functions take their series branch, else 0 (that lane is fixed up after)."""
     return t2 if t2 < _SERIES_ANGLE_SQ else 0.0
@@ -315,7 +327,15 @@ def _accelerations_rows(Z, nb, n, ys, pb, ft, mo, ox, oO, ow, ap, ee, rr, tt, ep
             dd = ((aix - Z[ap, b]) * inv_l, (aiy - Z[ap + 1, b]) * inv_l, (aiz - Z[ap + 2, b]) * inv_l)
             Z[o, b], Z[o + 1, b], Z[o + 2, b] = cross3(q, dd)  # domega_i = q_i x ddq_i
             Z[ap, b], Z[ap + 1, b], Z[ap + 2, b] = aix, aiy, aiz
-    for b in range(nb):  # eqn:Wdot: J dOmega = M + Delta_R - Omega x J Omega
+    _body_rate_rows(Z, nb, ys, pb, mo, oO)
+
+
+@njit(cache=True, error_model="numpy")
+def _body_rate_rows(Z, nb, ys, pb, mo, oO):
+    """``dOmega`` of ``eqn:Wdot`` (``J dOmega = M + Delta_R - Omega x J Omega``, rad/s^2, body frame) into rows
+    ``oO`` for the lanes ``0 .. nb - 1``: the state at rows ``ys``, the model at ``pb``, ``M`` (N m) at ``mo``
+    (the last part of :func:`_accelerations_rows`, which alone depends on ``M``)."""
+    for b in range(nb):
         Om = _v3(Z, ys + OMEGA_AT, b)
         J = pb + P_J
         JO = (Z[J, b] * Om[0] + Z[J + 1, b] * Om[1] + Z[J + 2, b] * Om[2],
