@@ -198,3 +198,30 @@ def test_a_block_workspaces_rows_are_an_odd_number_of_cache_lines_apart(lanes, r
     assert Z.shape[0] == rows and lanes <= Z.shape[1] < lanes + 16
     assert Z.dtype == np.float64 and Z.flags.c_contiguous and not Z.any()
     assert Z.strides[0] % 64 == 0 and (Z.strides[0] // 64) % 2 == 1
+
+
+_ROWS_SHARED = njit(lambda Z, nb, r0, r1: soa.rows_shared(Z, nb, r0, r1))
+
+
+@given(st.integers(1, 40), st.integers(0, 6), st.integers(0, 6), st.data())
+@settings(max_examples=80, deadline=None)
+def test_rows_are_shared_exactly_when_every_lane_holds_lane_0s_values_nans_of_two_lanes_never(nb, r0, span, data):
+    # the block kernels read a shared row from lane 0 as a scalar: one differing bit in one lane must say no,
+    # NaNs in two lanes must say no (they cannot be compared), lanes past nb and rows outside r0 .. r1 - 1
+    # must not count
+    rows = r0 + span + 2
+    Z = np.tile(np.random.default_rng(nb).normal(size=(rows, 1)), (1, nb + 3))
+    Z[:, nb:] = 7.0  # lanes past nb
+    r1 = r0 + span
+    assert _ROWS_SHARED(Z, nb, r0, r1)
+    Z[r1] = np.arange(nb + 3)  # a row outside the range
+    assert _ROWS_SHARED(Z, nb, r0, r1)
+    if span and nb > 1:
+        r, b = data.draw(st.integers(r0, r1 - 1)), data.draw(st.integers(1, nb - 1))
+        W = Z.copy()
+        W[r, b] = np.nextafter(W[r, b], np.inf)
+        assert not _ROWS_SHARED(W, nb, r0, r1)
+    if span:  # NaN in every lane: two lanes' NaN cannot be told equal; one lane reading its own value is exact
+        W = Z.copy()
+        W[data.draw(st.integers(r0, r1 - 1)), :nb] = np.nan
+        assert _ROWS_SHARED(W, nb, r0, r1) is (nb == 1)

@@ -128,7 +128,8 @@ def _v3(Z, r, b):
 @njit(inline="always")
 def rows_shared(Z, nb, r0, r1):
     """Whether the lanes ``0 .. nb - 1`` hold the same values in rows ``r0 .. r1 - 1`` (lane 0's, compared with
-    ``==``: a NaN is never shared), so that a kernel may read them from lane 0 as scalars."""
+    ``==``: a NaN in a row of two lanes or more is not shared), so that a kernel may read them from lane 0 as
+    scalars."""
     for r in range(r0, r1):
         v = Z[r, 0]
         for b in range(1, nb):
