@@ -613,12 +613,10 @@ def closed_layout(n, ncp):
 
 
 @njit(inline="always")
-def model_is_plant(Z, nb, n, ncp):
+def model_is_plant(Z, nb, n, pb, cpb):
     """Whether every lane of a block runs the law on its plant's own model (``derivative_model = "plant"`` on a
-    drag-free plant: the ``cp`` model rows equal the plant's, bit for bit), so that the law's accelerations and
-    tensions at a stage are the plant's there (:func:`_closed_step`)."""
-    pb = _layout(n)[5]
-    cpb = closed_layout(n, ncp)[5]
+    drag-free plant: the model rows of its ``cp``, at rows ``cpb``, equal the plant's at rows ``pb``, bit for bit),
+    so that the law's accelerations and tensions at a stage are the plant's there (:func:`_closed_step`)."""
     o_p = _offsets(n)[4]
     for j in range(_model_rows(n)):
         for b in range(nb):
@@ -742,7 +740,7 @@ def _run_block(k0, k1, k_final, h, spo, n, Y, ZC, WORK, PL, CP, oy, oz, ow, of, 
         k_stop[g] = min(k1, k_final)
         nb += 1
     # what the block's lanes share, checked once: the lanes left after a compaction are a subset, for which it holds
-    shared, same = shared_gains(Z, nb, n, cpb), model_is_plant(Z, nb, n, ncp)
+    shared, same = shared_gains(Z, nb, n, cpb), model_is_plant(Z, nb, n, pb, cpb)
     st = np.zeros(RUN_BLOCK, dtype=np.int64)  # the step's stops, by slot
     slack_t = np.full(RUN_BLOCK, np.nan)
     slack_link = np.full(RUN_BLOCK, -1)
